@@ -1,0 +1,146 @@
+//! The analytic linear error model `δρ = B δχ` (paper eqs. 1–17) and the
+//! identification Jacobian `H` (eqs. 26–27).
+//!
+//! # Equations
+//! A source error `δζ` of the fixed transform `T_{k,k+1}` (left-multiplied,
+//! expressed in frame k) moves every frame after it by the spatial twist
+//! `Ad_{g_k} J_l(ζ_k) δζ` (eq. 3; `J_l` is the left Jacobian of SE(3), the
+//! identity about the nominal robot, so `B` stays exact about an actual robot).
+//! An actuated joint's offset moves them by its unit twist `ξ_j δς_j` (eq. 7).
+//!
+//! For the platform of a hybrid robot, each limb gives
+//! `δρ_P = Σ_passive ξ_j δq_j + Σ (its errors)`; taking the product with the
+//! wrenches reciprocal to the limb's passive joints removes the unknown passive
+//! motions (eq. 11): `W δρ_P = [wᵀ Σ(errors of its limb)]`, a 6x6 system
+//! (the actuation wrench of each UPS limb, the three constraint wrenches of
+//! the UP limb). The serial chain after the platform adds its own errors
+//! (eqs. 13–14). The twist is then expressed at the point M and in `{R_w}`
+//! (eqs. 16–17), and `dθ = log(R_a R_cᵀ)` gets its SO(3) Jacobian `J_l⁻¹`.
+
+use nalgebra::{DMatrix, Matrix3, Matrix6, OMatrix, U6};
+
+use crate::error::{Error, Result};
+use crate::kinematics::{forward_kinematics, platform_wrenches, pose_error, Geometry, State};
+use crate::robot::Model;
+use crate::se3::{adjoint, hat3, left_jacobian_so3_inv, rotation_matrix, Pose, Twist};
+
+/// A 6 x n matrix: one pose's rows of the error model.
+pub type PoseJacobian = OMatrix<f64, U6, nalgebra::Dyn>;
+
+/// Adds the spatial (`{R_0}`) twist of every source error of limb `l`, for
+/// transforms `k in transforms` and joints `j in joints`, into `out` (6 x n).
+fn limb_error_twists(
+    geom: &Geometry,
+    s: &State,
+    l: usize,
+    transforms: std::ops::Range<usize>,
+    joints: std::ops::Range<usize>,
+    mut sink: impl FnMut(usize, &Twist),
+) {
+    let model = geom.model;
+    for k in transforms {
+        let block: Matrix6<f64> = adjoint(&s.frames[l][k]) * geom.left_jacobians[l][k];
+        let start = model.structural_index(l, k);
+        for c in 0..6 {
+            sink(start + c, &block.column(c).into_owned());
+        }
+    }
+    for j in joints {
+        if let Some(i) = model.offset_index(l, j) {
+            sink(i, &s.twists[l][j]);
+        }
+    }
+}
+
+/// The spatial error twist of the tool frame (`{R_0}`, 6 x n) per unit of
+/// each source error, at state `s` (paper eq. 14 before eq. 16).
+pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
+    let model = geom.model;
+    let n = model.n_parameters();
+    let main = model.main;
+    let main_len = model.limbs[main].joints.len();
+    let mut out = PoseJacobian::zeros(n);
+    let after = match model.platform {
+        None => 0,
+        Some(p) => {
+            let wrenches = platform_wrenches(model, s)?;
+            // W δρ_P = rhs (one row per wrench), eq. 11
+            let w = Matrix6::from_fn(|i, j| wrenches[i].1[j]);
+            let mut rhs = PoseJacobian::zeros(n);
+            for (row, (l, wr)) in wrenches.iter().enumerate() {
+                let len = model.limbs[*l].joints.len();
+                let (tr, jr) = if *l == main { (0..p.joint, 0..p.joint) } else { (0..len + 1, 0..len) };
+                limb_error_twists(geom, s, *l, tr, jr, |i, t| rhs[(row, i)] += wr.dot(t));
+            }
+            let inv = w
+                .try_inverse()
+                .ok_or_else(|| Error::Closure { reason: "the platform is not fixed here (singular wrench matrix)".into() })?;
+            out = inv * rhs;
+            p.joint
+        }
+    };
+    limb_error_twists(geom, s, main, after..main_len + 1, after..main_len, |i, t| {
+        let mut c = out.column_mut(i);
+        c += t;
+    });
+    Ok(out)
+}
+
+/// `B` (6 x n): the derivative of the measurement frame's pose error
+/// `δρ = (dr; dθ)` against `reference` (`{R_w}`) with respect to every source
+/// error, about the actual robot `geom` at state `s` (paper eqs. 14–17).
+/// Rows: dr_x, dr_y, dr_z (mm), dθ_x, dθ_y, dθ_z (rad); columns canonical.
+pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<PoseJacobian> {
+    let spatial = tool_error_twists(geom, s)?;
+    Ok(measurement_rows(geom.model, s, reference, &spatial))
+}
+
+/// Maps spatial twists of `{R_0}` to rows of `δρ` at M in `{R_w}` (eqs. 16–17).
+fn measurement_rows(model: &Model, s: &State, reference: &Pose, spatial: &PoseJacobian) -> PoseJacobian {
+    let r_w0 = rotation_matrix(&model.base_in_world);
+    let p_m = s.measurement_in_base(model).translation.vector;
+    let phi = crate::kinematics::pose_error(&s.measurement, reference).fixed_rows::<3>(3).into_owned();
+    let jinv = left_jacobian_so3_inv(&phi) * r_w0;
+    // v_M = v - p_M × ω  (point velocity at M), then rotate into {R_w}
+    let pos = r_w0 * Matrix3::identity();
+    let pos_w = -r_w0 * hat3(&p_m);
+    let mut map = Matrix6::zeros();
+    map.fixed_view_mut::<3, 3>(0, 0).copy_from(&pos);
+    map.fixed_view_mut::<3, 3>(0, 3).copy_from(&pos_w);
+    map.fixed_view_mut::<3, 3>(3, 3).copy_from(&jinv);
+    map * spatial
+}
+
+/// The command Jacobian `J` (6 x m): `δρ` per unit of each command (the offset
+/// columns of `B`, since `q = command + offset`; paper eq. 37).
+pub fn command_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<nalgebra::DMatrix<f64>> {
+    let b = pose_error_jacobian(geom, s, reference)?;
+    let model = geom.model;
+    let cols: Vec<usize> = model.actuated.iter().map(|&(l, j)| model.offset_index(l, j).expect("actuated")).collect();
+    Ok(DMatrix::from_fn(6, cols.len(), |i, c| b[(i, cols[c])]))
+}
+
+/// One pose of an identification data set: the commands sent and the pose they
+/// were meant to reach (`{R_w}`).
+#[derive(Debug, Clone)]
+pub struct PoseCommand {
+    pub commands: Vec<f64>,
+    pub reference: Pose,
+}
+
+/// The identification Jacobian `H` (6N x n, eq. 27) about `geom`, with the
+/// model's predicted pose errors `δρ_model` (6N) of the same poses.
+pub fn identification_jacobian(geom: &Geometry, poses: &[PoseCommand]) -> Result<(DMatrix<f64>, Vec<f64>)> {
+    let n = geom.model.n_parameters();
+    let mut h = DMatrix::zeros(6 * poses.len(), n);
+    let mut pred = Vec::with_capacity(6 * poses.len());
+    let mut warm: Option<State> = None;
+    for (k, p) in poses.iter().enumerate() {
+        let s = forward_kinematics(geom, &p.commands, warm.as_ref())?;
+        let b = pose_error_jacobian(geom, &s, &p.reference)?;
+        h.view_mut((6 * k, 0), (6, n)).copy_from(&b);
+        pred.extend(pose_error(&s.measurement, &p.reference).iter());
+        warm = Some(s);
+    }
+    Ok((h, pred))
+}

@@ -1,0 +1,383 @@
+//! Forward and inverse kinematics of the actual (erroneous) robot, with the
+//! passive joints of every closed loop solved by Newton on the closure.
+//!
+//! [`Geometry`] is a model with one value of the source errors (the *actual*
+//! robot: `T = exp(δζ^) T_nominal`, `q = command + offset`); [`State`] is one
+//! evaluated configuration (Pinocchio's `Data`): joint values, the pose of
+//! every joint frame and the spatial unit twist of every joint, all in `{R_0}`.
+
+use nalgebra::{DMatrix, DVector, Matrix6};
+
+use crate::error::{Error, Result};
+use crate::robot::Model;
+use crate::se3::{adjoint, exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist};
+
+/// A robot with one value of its source errors.
+#[derive(Debug, Clone)]
+pub struct Geometry<'m> {
+    pub model: &'m Model,
+    /// The source errors, canonical order (mm, rad).
+    pub errors: Vec<f64>,
+    /// Actual fixed transforms `exp(δζ^) T_nominal`, per limb.
+    pub transforms: Vec<Vec<Pose>>,
+    /// `J_l(δζ)` of every transform (the error model's left Jacobian), per limb.
+    pub left_jacobians: Vec<Vec<Matrix6<f64>>>,
+}
+
+impl<'m> Geometry<'m> {
+    /// The nominal robot (all source errors zero).
+    pub fn nominal(model: &'m Model) -> Self {
+        Self::new(model, &vec![0.0; model.n_parameters()]).expect("zero errors have the right length")
+    }
+
+    /// The actual robot with source errors `errors` (canonical order, mm and rad).
+    pub fn new(model: &'m Model, errors: &[f64]) -> Result<Self> {
+        if errors.len() != model.n_parameters() {
+            return Err(Error::Parameters {
+                reason: format!("{} values given, the robot has {} source errors", errors.len(), model.n_parameters()),
+            });
+        }
+        if let Some(i) = errors.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Parameters { reason: format!("{} is not finite", model.parameters[i].name) });
+        }
+        let mut transforms = Vec::with_capacity(model.limbs.len());
+        let mut left_jacobians = Vec::with_capacity(model.limbs.len());
+        for (li, limb) in model.limbs.iter().enumerate() {
+            let mut ts = Vec::with_capacity(limb.transforms.len());
+            let mut js = Vec::with_capacity(limb.transforms.len());
+            for (k, t) in limb.transforms.iter().enumerate() {
+                let s = model.structural_index(li, k);
+                let zeta = Twist::from_column_slice(&errors[s..s + 6]);
+                ts.push(exp_se3(&zeta) * t);
+                js.push(left_jacobian_se3(&zeta));
+            }
+            transforms.push(ts);
+            left_jacobians.push(js);
+        }
+        Ok(Geometry { model, errors: errors.to_vec(), transforms, left_jacobians })
+    }
+
+    /// The offset of `joint` of `limb` (0 for a passive joint).
+    pub fn offset(&self, limb: usize, joint: usize) -> f64 {
+        self.model.offset_index(limb, joint).map_or(0.0, |i| self.errors[i])
+    }
+}
+
+/// One evaluated configuration of a [`Geometry`].
+#[derive(Debug, Clone)]
+pub struct State {
+    /// Actual joint values per limb (mm, rad).
+    pub q: Vec<Vec<f64>>,
+    /// `frames[l][k]`: pose of the frame after joint k of limb l (k = 0: the base), in `{R_0}`.
+    pub frames: Vec<Vec<Pose>>,
+    /// `twists[l][j]`: spatial unit twist of joint j of limb l, in `{R_0}`.
+    pub twists: Vec<Vec<Twist>>,
+    /// End frame of each limb, in `{R_0}`.
+    pub ends: Vec<Pose>,
+    /// The measurement frame `{R_m}` in `{R_w}`.
+    pub measurement: Pose,
+    /// Newton iterations the closure took.
+    pub closure_iterations: usize,
+}
+
+impl State {
+    /// The tool frame `{R_t}` in `{R_0}`.
+    pub fn tool(&self, model: &Model) -> Pose {
+        self.ends[model.main]
+    }
+    /// The measurement frame in `{R_0}`.
+    pub fn measurement_in_base(&self, model: &Model) -> Pose {
+        model.base_in_world.inverse() * self.measurement
+    }
+    /// The platform frame in `{R_0}` (None for a serial robot).
+    pub fn platform(&self, model: &Model) -> Option<Pose> {
+        model.platform.map(|p| self.frames[model.main][p.joint])
+    }
+}
+
+/// Fills the frames and twists of every limb at joint values `q`.
+pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
+    let model = geom.model;
+    let mut frames = Vec::with_capacity(model.limbs.len());
+    let mut twists = Vec::with_capacity(model.limbs.len());
+    let mut ends = Vec::with_capacity(model.limbs.len());
+    for (li, limb) in model.limbs.iter().enumerate() {
+        let ts = &geom.transforms[li];
+        let mut g = Pose::identity();
+        let mut fr = Vec::with_capacity(limb.joints.len() + 1);
+        let mut tw = Vec::with_capacity(limb.joints.len());
+        fr.push(g);
+        for (j, joint) in limb.joints.iter().enumerate() {
+            let a = g * ts[j];
+            tw.push(adjoint(&a) * joint.local_twist());
+            g = a * joint.displacement(q[li][j]);
+            fr.push(g);
+        }
+        ends.push(g * ts[limb.joints.len()]);
+        frames.push(fr);
+        twists.push(tw);
+    }
+    let measurement = model.base_in_world * ends[model.main] * model.tool_in_measurement.inverse();
+    State { q, frames, twists, ends, measurement, closure_iterations: 0 }
+}
+
+/// Closure residual of every closing limb: `log(end · (platform · attach)⁻¹)`, spatial, stacked.
+fn closure_residual(model: &Model, s: &State) -> DVector<f64> {
+    let closing: Vec<usize> = (0..model.limbs.len()).filter(|&l| model.limbs[l].closes_on_platform).collect();
+    let mut r = DVector::zeros(6 * closing.len());
+    if let Some(platform) = s.platform(model) {
+        for (i, &l) in closing.iter().enumerate() {
+            let target = platform * model.limbs[l].attach;
+            let e = log_se3(&(s.ends[l] * target.inverse()));
+            r.fixed_rows_mut::<6>(6 * i).copy_from(&e);
+        }
+    }
+    r
+}
+
+/// Newton options of the closure.
+const CLOSURE_MAX_ITER: usize = 50;
+/// Residual (mm / rad) below which the closure counts as solved.
+const CLOSURE_TOL: f64 = 1e-9;
+
+/// Forward kinematics of the actual robot at `commands` (command order of
+/// [`Model::actuated`], mm and rad): applies the offsets, solves the passive
+/// joints of the closed loops by Newton (from `warm`, or the home values),
+/// and checks joint limits.
+///
+/// # Errors
+/// [`Error::Closure`] when Newton does not converge or the closure Jacobian is
+/// singular (a singular configuration); [`Error::Unreachable`] when a joint
+/// leaves its limits.
+pub fn forward_kinematics(geom: &Geometry, commands: &[f64], warm: Option<&State>) -> Result<State> {
+    let model = geom.model;
+    assert_eq!(commands.len(), model.n_commands(), "command vector length");
+    let mut q: Vec<Vec<f64>> = match warm {
+        Some(w) => w.q.clone(),
+        None => model.limbs.iter().map(|l| l.joints.iter().map(|j| j.home).collect()).collect(),
+    };
+    for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
+        q[l][j] = c + geom.offset(l, j);
+    }
+    let mut state = compute_state(geom, q);
+    if !model.passive.is_empty() {
+        solve_closure(geom, &mut state)?;
+    }
+    check_limits(model, &state)?;
+    Ok(state)
+}
+
+fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
+    let model = geom.model;
+    let closing: Vec<usize> = (0..model.limbs.len()).filter(|&l| model.limbs[l].closes_on_platform).collect();
+    let n_eq = 6 * closing.len();
+    let n_unk = model.passive.len();
+    let mut prev = f64::INFINITY;
+    for it in 0..CLOSURE_MAX_ITER {
+        let r = closure_residual(model, state);
+        let norm = r.amax();
+        if !norm.is_finite() {
+            break;
+        }
+        if norm < CLOSURE_TOL && (norm > 0.5 * prev || norm < 1e-13) {
+            state.closure_iterations = it;
+            return Ok(());
+        }
+        prev = norm;
+        let mut jac = DMatrix::zeros(n_eq, n_unk);
+        for (c, &(l, j)) in model.passive.iter().enumerate() {
+            let xi = state.twists[l][j];
+            if l == model.main {
+                for i in 0..closing.len() {
+                    jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&(-xi));
+                }
+            } else {
+                let i = closing.iter().position(|&x| x == l).expect("passive joint on a closing limb");
+                jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&xi);
+            }
+        }
+        let step = if n_eq == n_unk {
+            jac.lu().solve(&(-&r))
+        } else {
+            jac.svd(true, true).solve(&(-&r), 1e-12).ok()
+        };
+        let step = step.ok_or_else(|| Error::Closure { reason: "singular closure Jacobian (singular configuration)".into() })?;
+        if step.amax() > 1e4 || !step.amax().is_finite() {
+            return Err(Error::Closure { reason: format!("Newton diverged at iteration {it}") });
+        }
+        let mut q = std::mem::take(&mut state.q);
+        for (c, &(l, j)) in model.passive.iter().enumerate() {
+            q[l][j] += step[c];
+        }
+        *state = compute_state(geom, q);
+    }
+    Err(Error::Closure { reason: format!("no convergence in {CLOSURE_MAX_ITER} Newton iterations (residual {prev:.3e})") })
+}
+
+fn check_limits(model: &Model, s: &State) -> Result<()> {
+    for (l, limb) in model.limbs.iter().enumerate() {
+        for (j, joint) in limb.joints.iter().enumerate() {
+            if let Some((lo, hi)) = joint.limits {
+                let v = s.q[l][j];
+                if v < lo || v > hi {
+                    return Err(Error::Unreachable {
+                        pose: String::new(),
+                        reason: format!("joint {}.{} = {v:.4} outside [{lo:.4}, {hi:.4}]", limb.name, joint.name),
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The pose error `δρ = (dr; dθ)` of `actual` against `reference`, both in
+/// `{R_w}`: dr the position difference, dθ = vee(log(R_a R_rᵀ)) (paper eq. 23,
+/// with the rotation vector in place of a difference of angles).
+pub fn pose_error(actual: &Pose, reference: &Pose) -> Twist {
+    let dr = actual.translation.vector - reference.translation.vector;
+    let dth = log_so3(&(rotation_matrix(actual) * rotation_matrix(reference).transpose()));
+    Twist::new(dr.x, dr.y, dr.z, dth.x, dth.y, dth.z)
+}
+
+/// Unit wrenches reciprocal to `twists` (a basis of `{w : w·ξ = 0}`), by
+/// Gram–Schmidt. Returns None when the twists are linearly dependent.
+pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
+    let mut basis: Vec<Twist> = Vec::with_capacity(6);
+    let orth = |v: &mut Twist, basis: &[Twist]| {
+        for _ in 0..2 {
+            for b in basis {
+                *v -= b * b.dot(v);
+            }
+        }
+    };
+    for t in twists {
+        let scale = t.norm();
+        let mut v = *t;
+        orth(&mut v, &basis);
+        if v.norm() < 1e-9 * scale.max(1.0) {
+            return None;
+        }
+        basis.push(v.normalize());
+    }
+    let mut wrenches = Vec::with_capacity(6 - basis.len());
+    while basis.len() < 6 {
+        let mut best = (Twist::zeros(), 0.0);
+        for i in 0..6 {
+            let mut v = Twist::zeros();
+            v[i] = 1.0;
+            orth(&mut v, &basis);
+            if v.norm() > best.1 {
+                best = (v, v.norm());
+            }
+        }
+        let w = best.0.normalize();
+        basis.push(w);
+        wrenches.push(w);
+    }
+    Some(wrenches)
+}
+
+/// The wrenches that fix the platform, one row each, with the limb each comes
+/// from: for every closing limb those reciprocal to its passive joints (a UPS
+/// limb's actuation wrench along the leg), for the main limb those reciprocal
+/// to its passive joints before the platform (the UP limb's constraint wrenches).
+pub fn platform_wrenches(model: &Model, s: &State) -> Result<Vec<(usize, Twist)>> {
+    let Some(p) = model.platform else { return Ok(Vec::new()) };
+    let mut out = Vec::new();
+    for (l, limb) in model.limbs.iter().enumerate() {
+        let upto = if l == model.main { p.joint } else { limb.joints.len() };
+        let passive: Vec<Twist> =
+            (0..upto).filter(|&j| !limb.joints[j].actuated).map(|j| s.twists[l][j]).collect();
+        let ws = reciprocal_wrenches(&passive).ok_or_else(|| {
+            Error::description(format!("limbs ({})", limb.name), "its passive joint axes are linearly dependent")
+        })?;
+        out.extend(ws.into_iter().map(|w| (l, w)));
+    }
+    Ok(out)
+}
+
+/// Checks at the reference configuration that the limbs fix the platform: six
+/// independent wrenches in all (paper eq. 11 needs `[J_Pa; J_Pc]` invertible).
+pub(crate) fn check_platform_is_fixed(model: &Model) -> Result<()> {
+    if model.platform.is_none() {
+        return Ok(());
+    }
+    let geom = Geometry::nominal(model);
+    let q = model.limbs.iter().map(|l| l.joints.iter().map(|j| j.home).collect()).collect();
+    let s = compute_state(&geom, q);
+    let ws = platform_wrenches(model, &s)?;
+    if ws.len() != 6 {
+        return Err(Error::description(
+            "limbs",
+            format!(
+                "the limbs impose {} wrenches on the platform, 6 are needed to fix it (actuated + constraint)",
+                ws.len()
+            ),
+        ));
+    }
+    let a = Matrix6::from_fn(|i, j| ws[i].1[j]);
+    let sv = a.svd(false, false).singular_values;
+    let (mx, mn) = (sv.max(), sv.min());
+    if mn < 1e-9 * mx {
+        return Err(Error::description(
+            "limbs",
+            format!("the limbs do not fix the platform at the reference configuration (wrench matrix condition {:.1e})", mx / mn),
+        ));
+    }
+    Ok(())
+}
+
+/// Position (mm) and orientation (rad) tolerances of [`inverse_kinematics`].
+pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
+
+/// Inverse kinematics of `geom` by Newton on the commands: the commands that
+/// bring the measurement frame to `target` (`{R_w}`), starting from `initial`
+/// (the home commands when None). With the nominal geometry this is the
+/// nominal inverse kinematics; with an identified geometry it is the paper's
+/// compensator iterated Gauss–Newton (eq. 38 repeated until convergence).
+///
+/// # Errors
+/// [`Error::Unreachable`] naming `pose` when the closure fails, a joint leaves
+/// its limits, the command Jacobian is singular, or Newton does not converge.
+pub fn inverse_kinematics(
+    geom: &Geometry,
+    target: &Pose,
+    initial: Option<&[f64]>,
+    pose: &str,
+) -> Result<(Vec<f64>, State)> {
+    let model = geom.model;
+    let unreachable = |reason: String| Error::Unreachable { pose: pose.to_string(), reason };
+    let mut cmd = initial.map_or_else(|| model.home_commands(), |c| c.to_vec());
+    let mut warm: Option<State> = None;
+    let mut best = f64::INFINITY;
+    for it in 0..40 {
+        let s = forward_kinematics(geom, &cmd, warm.as_ref()).map_err(|e| unreachable(e.to_string()))?;
+        let e = pose_error(&s.measurement, target);
+        let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        if ep < IK_TOL.0 && er < IK_TOL.1 {
+            return Ok((cmd, s));
+        }
+        let size = ep + 1e3 * er;
+        if it > 8 && size > 0.9 * best && ep < 1e-8 && er < 1e-11 {
+            // converged to rounding level
+            return Ok((cmd, s));
+        }
+        best = best.min(size);
+        let j = crate::error_model::command_jacobian(geom, &s, target).map_err(|e| unreachable(e.to_string()))?;
+        let step = if j.is_square() {
+            j.lu().solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())))
+        } else {
+            j.svd(true, true).solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())), 1e-12).ok()
+        }
+        .ok_or_else(|| unreachable("singular command Jacobian (singular configuration)".into()))?;
+        if !step.amax().is_finite() || step.amax() > 1e3 {
+            return Err(unreachable(format!("Newton diverged (step {:.3e})", step.amax())));
+        }
+        for (c, d) in cmd.iter_mut().zip(step.iter()) {
+            *c += d;
+        }
+        warm = Some(s);
+    }
+    Err(unreachable(format!("no convergence in 40 Newton iterations (best error {best:.3e})")))
+}

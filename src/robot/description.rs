@@ -1,0 +1,265 @@
+//! The robot as data: the serde schema of a robot description (TOML) and its
+//! validation into a [`Model`].
+//!
+//! A description draws the robot at one **reference configuration** (every
+//! joint at its `home` value), all frames in the base frame `{R_0}`:
+//! - each joint gives its joint frame (`z` along the joint axis) as placed
+//!   *before its own displacement*: a prismatic joint's frame sits where the
+//!   slider is at zero stroke, and the link after it at `home` along `z`;
+//! - each limb gives its `end` frame (frame n+1);
+//! - a limb with `closes_on_platform = true` ends on the platform, the frame
+//!   after joint `platform.after_joint` of limb `platform.limb` (the main
+//!   limb); the end frame coincides with a platform-fixed frame;
+//! - the main limb (the one that carries the tool) is the platform limb for a
+//!   hybrid robot, else the only limb; its `end` frame is the tool frame.
+//!
+//! Units in files: mm for lengths, degrees for revolute home values and limits.
+
+use std::collections::HashSet;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{Joint, JointKind, Limb, Model, Platform};
+use crate::error::{Error, Result};
+use crate::se3::{pose_from_parts, Pose};
+
+/// A frame: origin and the x and z axes (y = z × x), in `{R_0}` unless said.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FrameDesc {
+    pub origin: [f64; 3],
+    pub x: [f64; 3],
+    pub z: [f64; 3],
+}
+
+/// One joint of a limb.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointDesc {
+    pub name: String,
+    /// `"revolute"` or `"prismatic"`.
+    pub kind: String,
+    pub actuated: bool,
+    /// Joint value at the reference configuration (mm or deg).
+    #[serde(default)]
+    pub home: f64,
+    /// Optional `[min, max]` of the joint value (mm or deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<[f64; 2]>,
+    pub frame: FrameDesc,
+}
+
+/// One limb: a chain of joints from the base.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimbDesc {
+    pub name: String,
+    #[serde(default)]
+    pub closes_on_platform: bool,
+    pub joints: Vec<JointDesc>,
+    pub end: FrameDesc,
+}
+
+/// Where the platform of a hybrid robot is.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlatformDesc {
+    pub limb: String,
+    pub after_joint: String,
+}
+
+/// The measurement frame and the reference points of the measurement tool.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MeasurementDesc {
+    /// The measurement frame `{R_m}` in the tool frame.
+    pub in_tool: FrameDesc,
+    /// Reference points (tracker reflectors) in `{R_m}`, mm.
+    pub points: Vec<[f64; 3]>,
+}
+
+/// A whole robot description.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Description {
+    pub name: String,
+    #[serde(default)]
+    pub summary: String,
+    /// The base frame `{R_0}` in the workpiece frame `{R_w}`.
+    pub base_in_world: FrameDesc,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub platform: Option<PlatformDesc>,
+    pub measurement: MeasurementDesc,
+    pub limbs: Vec<LimbDesc>,
+}
+
+/// Tolerance on orthonormality of a described frame.
+const ORTHO_TOL: f64 = 1e-9;
+
+impl FrameDesc {
+    /// The frame as a pose, refusing axes that are not orthonormal.
+    pub fn to_pose(&self, field: &str) -> Result<Pose> {
+        let finite = self.origin.iter().chain(&self.x).chain(&self.z).all(|v| v.is_finite());
+        if !finite {
+            return Err(Error::description(field, "non-finite number"));
+        }
+        let x = Vector3::from(self.x);
+        let z = Vector3::from(self.z);
+        for (axis, v) in [("x", &x), ("z", &z)] {
+            if (v.norm() - 1.0).abs() > ORTHO_TOL {
+                return Err(Error::description(
+                    format!("{field}.{axis}"),
+                    format!("axis is not a unit vector (norm {:.12})", v.norm()),
+                ));
+            }
+        }
+        if x.dot(&z).abs() > ORTHO_TOL {
+            return Err(Error::description(
+                field,
+                format!("x and z are not orthogonal (x·z = {:.3e}): not a rotation", x.dot(&z)),
+            ));
+        }
+        let y = z.cross(&x);
+        let r = Matrix3::from_columns(&[x, y, z]);
+        Ok(pose_from_parts(&r, &Vector3::from(self.origin)))
+    }
+
+    /// The description of a pose.
+    pub fn from_pose(g: &Pose) -> Self {
+        let r = crate::se3::rotation_matrix(g);
+        let t = g.translation.vector;
+        FrameDesc {
+            origin: [t.x, t.y, t.z],
+            x: [r[(0, 0)], r[(1, 0)], r[(2, 0)]],
+            z: [r[(0, 2)], r[(1, 2)], r[(2, 2)]],
+        }
+    }
+}
+
+impl Description {
+    /// Parses a TOML description; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| Error::Toml { file: file.to_string(), reason: e.to_string() })
+    }
+
+    /// The description as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a description always serialises")
+    }
+
+    /// Validates the description and builds the constant [`Model`].
+    pub fn build(&self) -> Result<Model> {
+        if self.limbs.is_empty() {
+            return Err(Error::description("limbs", "a robot needs at least one limb"));
+        }
+        let mut names = HashSet::new();
+        let mut limbs = Vec::with_capacity(self.limbs.len());
+        for (li, ld) in self.limbs.iter().enumerate() {
+            let field = format!("limbs[{li}] ({})", ld.name);
+            if ld.name.is_empty() || ld.name.contains(['.', ',']) {
+                return Err(Error::description(format!("{field}.name"), "must be non-empty, without '.' or ','"));
+            }
+            if !names.insert(ld.name.clone()) {
+                return Err(Error::description(format!("{field}.name"), "duplicate limb name"));
+            }
+            limbs.push(build_limb(ld, &field)?);
+        }
+        let base_in_world = self.base_in_world.to_pose("base_in_world")?;
+        let tool_in_measurement = self.measurement.in_tool.to_pose("measurement.in_tool")?.inverse();
+        let points: Vec<Vector3<f64>> = self.measurement.points.iter().map(|p| Vector3::from(*p)).collect();
+        if points.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(Error::description("measurement.points", "non-finite coordinate"));
+        }
+        let (main, platform) = match &self.platform {
+            None => {
+                if limbs.len() != 1 {
+                    return Err(Error::description("platform", "a robot with several limbs needs a [platform]"));
+                }
+                (0, None)
+            }
+            Some(p) => {
+                let main = self
+                    .limbs
+                    .iter()
+                    .position(|l| l.name == p.limb)
+                    .ok_or_else(|| Error::description("platform.limb", format!("no limb named '{}'", p.limb)))?;
+                let joint = limbs[main]
+                    .joints
+                    .iter()
+                    .position(|j| j.name == p.after_joint)
+                    .ok_or_else(|| {
+                        Error::description("platform.after_joint", format!("limb '{}' has no joint '{}'", p.limb, p.after_joint))
+                    })?;
+                (main, Some(Platform { joint: joint + 1 }))
+            }
+        };
+        for (li, l) in limbs.iter().enumerate() {
+            if li == main && l.closes_on_platform {
+                return Err(Error::description(
+                    format!("limbs[{li}] ({}).closes_on_platform", l.name),
+                    "the main limb carries the platform; it cannot close on it",
+                ));
+            }
+            if li != main && !l.closes_on_platform {
+                return Err(Error::description(
+                    format!("limbs[{li}] ({}).closes_on_platform", l.name),
+                    "every limb but the main one must close on the platform",
+                ));
+            }
+        }
+        Model::assemble(self.name.clone(), base_in_world, tool_in_measurement, points, limbs, main, platform)
+    }
+}
+
+fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
+    if ld.joints.is_empty() {
+        return Err(Error::description(format!("{field}.joints"), "a limb needs at least one joint"));
+    }
+    let mut joints = Vec::with_capacity(ld.joints.len());
+    let mut transforms = Vec::with_capacity(ld.joints.len() + 1);
+    // pose of the previous joint frame after its home displacement
+    let mut prev = Pose::identity();
+    let mut names = HashSet::new();
+    for (ji, jd) in ld.joints.iter().enumerate() {
+        let jf = format!("{field}.joints[{ji}] ({})", jd.name);
+        if jd.name.is_empty() || jd.name.contains(['.', ',']) || !names.insert(jd.name.clone()) {
+            return Err(Error::description(format!("{jf}.name"), "must be unique, non-empty, without '.' or ','"));
+        }
+        let kind = match jd.kind.as_str() {
+            "revolute" => JointKind::Revolute,
+            "prismatic" => JointKind::Prismatic,
+            other => {
+                return Err(Error::description(
+                    format!("{jf}.kind"),
+                    format!("'{other}' is not a joint kind (revolute, prismatic)"),
+                ))
+            }
+        };
+        let frame = jd.frame.to_pose(&format!("{jf}.frame"))?;
+        let to_internal = |v: f64| if kind == JointKind::Revolute { v.to_radians() } else { v };
+        if !jd.home.is_finite() {
+            return Err(Error::description(format!("{jf}.home"), "non-finite"));
+        }
+        let home = to_internal(jd.home);
+        let limits = match jd.limits {
+            None => None,
+            Some([lo, hi]) => {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(Error::description(format!("{jf}.limits"), "need finite min < max"));
+                }
+                if jd.home < lo || jd.home > hi {
+                    return Err(Error::description(format!("{jf}.limits"), "home lies outside the limits"));
+                }
+                Some((to_internal(lo), to_internal(hi)))
+            }
+        };
+        transforms.push(prev.inverse() * frame);
+        let joint = Joint { name: jd.name.clone(), kind, actuated: jd.actuated, home, limits };
+        prev = frame * joint.displacement(home);
+        joints.push(joint);
+    }
+    let end = ld.end.to_pose(&format!("{field}.end"))?;
+    transforms.push(prev.inverse() * end);
+    Ok(Limb { name: ld.name.clone(), joints, transforms, closes_on_platform: ld.closes_on_platform, attach: Pose::identity() })
+}

@@ -1,0 +1,294 @@
+//! The constant robot [`Model`]: limbs of joints and fixed transforms, the
+//! platform of a hybrid robot, the measurement frame, and the layout of the
+//! source-error parameter vector.
+//!
+//! Each limb is the chain `T01 J1(q1) T12 J2(q2) … Tn,n+1` (paper eq. 1):
+//! frame j sits on joint j with `z_j` along its axis; `J(q)` turns about or
+//! slides along local `z`. The actual robot has
+//! `T_actual = exp(δζ^) T_nominal` on every fixed transform (δζ expressed in
+//! frame j, translation first) and `q_actual = command + offset` on every
+//! actuated joint. The model is never mutated: parameter values live in a
+//! separate vector laid out by [`Model::parameters`].
+
+pub mod builtin;
+pub mod description;
+
+use nalgebra::Vector3;
+
+use crate::error::{Error, Result};
+use crate::se3::{exp_se3, prismatic_twist, Pose, Twist};
+
+pub use description::Description;
+
+/// Revolute (about local z) or prismatic (along local z).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+}
+
+/// One joint of a limb.
+#[derive(Debug, Clone)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// Driven by the controller (carries an offset) or passive (decided by closure).
+    pub actuated: bool,
+    /// Joint value at the reference configuration (mm or rad).
+    pub home: f64,
+    /// Optional joint range (mm or rad).
+    pub limits: Option<(f64, f64)>,
+}
+
+impl Joint {
+    /// The unit twist of the joint in its own frame: `e_z` rotation or slide.
+    pub fn local_twist(&self) -> Twist {
+        match self.kind {
+            JointKind::Revolute => Twist::new(0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+            JointKind::Prismatic => prismatic_twist(&Vector3::z()),
+        }
+    }
+
+    /// `J(q)`: the displacement of the joint at value `q`.
+    pub fn displacement(&self, q: f64) -> Pose {
+        exp_se3(&(self.local_twist() * q))
+    }
+
+    /// Millimetres for a prismatic joint, radians for a revolute one.
+    pub fn unit(&self) -> Unit {
+        match self.kind {
+            JointKind::Revolute => Unit::Rad,
+            JointKind::Prismatic => Unit::Mm,
+        }
+    }
+}
+
+/// A chain of joints from the base.
+#[derive(Debug, Clone)]
+pub struct Limb {
+    pub name: String,
+    pub joints: Vec<Joint>,
+    /// `T_{j,j+1}`, j = 0..n: n+1 fixed transforms (nominal).
+    pub transforms: Vec<Pose>,
+    /// Whether the end frame closes on the platform.
+    pub closes_on_platform: bool,
+    /// For a closing limb: the end frame in the platform frame (nominal).
+    pub attach: Pose,
+}
+
+/// The platform of a hybrid robot: the frame after joint `joint` (1-based
+/// count of joints) of the main limb.
+#[derive(Debug, Clone, Copy)]
+pub struct Platform {
+    pub joint: usize,
+}
+
+/// Unit of a parameter inside the code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    Mm,
+    Rad,
+}
+
+/// What a source-error parameter is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParameterKind {
+    /// Offset of actuated joint `joint` (0-based) of `limb`.
+    Offset { limb: usize, joint: usize },
+    /// Component `component` (0..6: dx dy dz dα dβ dγ) of transform `T_{k,k+1}` of `limb`.
+    Structural { limb: usize, transform: usize, component: usize },
+}
+
+/// One source-error parameter.
+#[derive(Debug, Clone)]
+pub struct Parameter {
+    /// Canonical name, e.g. `L1.off_l1`, `L4.T23.dx`.
+    pub name: String,
+    /// The paper's notation, e.g. `δς_{3,1}`, `^2δx_{3,4}`.
+    pub paper: String,
+    pub kind: ParameterKind,
+    pub unit: Unit,
+}
+
+impl Parameter {
+    /// The limb the parameter belongs to.
+    pub fn limb(&self) -> usize {
+        match self.kind {
+            ParameterKind::Offset { limb, .. } | ParameterKind::Structural { limb, .. } => limb,
+        }
+    }
+    /// Whether this is a joint offset.
+    pub fn is_offset(&self) -> bool {
+        matches!(self.kind, ParameterKind::Offset { .. })
+    }
+}
+
+const COMPONENTS: [&str; 6] = ["dx", "dy", "dz", "da", "db", "dg"];
+const PAPER_COMPONENTS: [&str; 6] = ["δx", "δy", "δz", "δα", "δβ", "δγ"];
+
+/// The constant description of a robot (Pinocchio's `Model`).
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub name: String,
+    /// `{R_0}` in `{R_w}`.
+    pub base_in_world: Pose,
+    /// The tool frame in the measurement frame (inverse of `{R_m}` in `{R_t}`).
+    pub tool_in_measurement: Pose,
+    /// Reference points of the measurement tool in `{R_m}`, mm.
+    pub points: Vec<Vector3<f64>>,
+    pub limbs: Vec<Limb>,
+    /// Index of the main limb (carries the tool).
+    pub main: usize,
+    pub platform: Option<Platform>,
+    /// `(limb, joint)` of each actuated joint, in command order.
+    pub actuated: Vec<(usize, usize)>,
+    /// `(limb, joint)` of each passive joint, in closure-unknown order.
+    pub passive: Vec<(usize, usize)>,
+    /// All source-error parameters, canonical order.
+    pub parameters: Vec<Parameter>,
+    /// Index of the first structural parameter of `T_{k,k+1}` of each limb.
+    structural_start: Vec<Vec<usize>>,
+    /// Index of the offset of each joint (None when passive).
+    offset_index: Vec<Vec<Option<usize>>>,
+}
+
+impl Model {
+    pub(crate) fn assemble(
+        name: String,
+        base_in_world: Pose,
+        tool_in_measurement: Pose,
+        points: Vec<Vector3<f64>>,
+        mut limbs: Vec<Limb>,
+        main: usize,
+        platform: Option<Platform>,
+    ) -> Result<Model> {
+        let mut actuated = Vec::new();
+        let mut passive = Vec::new();
+        for (li, l) in limbs.iter().enumerate() {
+            for (ji, j) in l.joints.iter().enumerate() {
+                if j.actuated {
+                    actuated.push((li, ji));
+                } else {
+                    if li == main && platform.is_none_or(|p| ji >= p.joint) {
+                        return Err(Error::description(
+                            format!("limbs[{li}] ({}).joints[{ji}] ({}).actuated", l.name, j.name),
+                            "a passive joint on the main limb must lie before the platform: nothing decides it",
+                        ));
+                    }
+                    passive.push((li, ji));
+                }
+            }
+        }
+        if actuated.is_empty() {
+            return Err(Error::description("limbs", "the robot has no actuated joint"));
+        }
+        // Parameters: offsets first, then per limb the six components of every transform.
+        let mut parameters = Vec::new();
+        let mut offset_index: Vec<Vec<Option<usize>>> = limbs.iter().map(|l| vec![None; l.joints.len()]).collect();
+        for &(li, ji) in &actuated {
+            let j = &limbs[li].joints[ji];
+            offset_index[li][ji] = Some(parameters.len());
+            parameters.push(Parameter {
+                name: format!("{}.off_{}", limbs[li].name, j.name),
+                paper: format!("δς_{{{},{}}}", ji + 1, li + 1),
+                kind: ParameterKind::Offset { limb: li, joint: ji },
+                unit: j.unit(),
+            });
+        }
+        let mut structural_start = Vec::new();
+        for (li, l) in limbs.iter().enumerate() {
+            let mut starts = Vec::new();
+            for k in 0..l.transforms.len() {
+                starts.push(parameters.len());
+                for (c, comp) in COMPONENTS.iter().enumerate() {
+                    parameters.push(Parameter {
+                        name: format!("{}.T{}{}.{}", l.name, k, k + 1, comp),
+                        paper: format!("^{}{}_{{{},{}}}", k, PAPER_COMPONENTS[c], k + 1, li + 1),
+                        kind: ParameterKind::Structural { limb: li, transform: k, component: c },
+                        unit: if c < 3 { Unit::Mm } else { Unit::Rad },
+                    });
+                }
+            }
+            structural_start.push(starts);
+        }
+        let mut model = Model {
+            name,
+            base_in_world,
+            tool_in_measurement,
+            points,
+            limbs: Vec::new(),
+            main,
+            platform,
+            actuated,
+            passive,
+            parameters,
+            structural_start,
+            offset_index,
+        };
+        // Attachment of closing limbs: their end frame in the platform frame at the reference.
+        if let Some(p) = platform {
+            let platform_ref = chain_pose(&limbs[main], &home_values(&limbs[main]), p.joint);
+            for l in limbs.iter_mut().filter(|l| l.closes_on_platform) {
+                let end = chain_pose(l, &home_values(l), l.joints.len() + 1);
+                l.attach = platform_ref.inverse() * end;
+            }
+        }
+        model.limbs = limbs;
+        crate::kinematics::check_platform_is_fixed(&model)?;
+        Ok(model)
+    }
+
+    /// Number of source-error parameters.
+    pub fn n_parameters(&self) -> usize {
+        self.parameters.len()
+    }
+
+    /// Number of actuated joints (length of a command vector).
+    pub fn n_commands(&self) -> usize {
+        self.actuated.len()
+    }
+
+    /// Index of the first of the six parameters of `T_{k,k+1}` of `limb`.
+    pub fn structural_index(&self, limb: usize, k: usize) -> usize {
+        self.structural_start[limb][k]
+    }
+
+    /// Index of the offset of `joint` of `limb`, if it is actuated.
+    pub fn offset_index(&self, limb: usize, joint: usize) -> Option<usize> {
+        self.offset_index[limb][joint]
+    }
+
+    /// Index of a parameter by canonical name.
+    pub fn parameter_index(&self, name: &str) -> Option<usize> {
+        self.parameters.iter().position(|p| p.name == name)
+    }
+
+    /// The commands of the reference configuration.
+    pub fn home_commands(&self) -> Vec<f64> {
+        self.actuated.iter().map(|&(l, j)| self.limbs[l].joints[j].home).collect()
+    }
+
+    /// The actuated joints, in command order.
+    pub fn actuated_joints(&self) -> impl Iterator<Item = &Joint> {
+        self.actuated.iter().map(|&(l, j)| &self.limbs[l].joints[j])
+    }
+}
+
+/// The home values of a limb's joints.
+pub(crate) fn home_values(l: &Limb) -> Vec<f64> {
+    l.joints.iter().map(|j| j.home).collect()
+}
+
+/// Pose (in `{R_0}`) of the frame after joint `upto` (1-based; `n+1` = end
+/// frame) of a nominal limb at joint values `q`.
+pub(crate) fn chain_pose(l: &Limb, q: &[f64], upto: usize) -> Pose {
+    let n = l.joints.len();
+    let mut g = Pose::identity();
+    for k in 0..upto.min(n) {
+        g = g * l.transforms[k] * l.joints[k].displacement(q[k]);
+    }
+    if upto > n {
+        g *= l.transforms[n];
+    }
+    g
+}
