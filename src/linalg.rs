@@ -1,0 +1,171 @@
+//! Dense linear algebra on stacked data: a rank-revealing column-pivoted QR
+//! (pivoting on the largest remaining column norm, which nalgebra's `ColPivQR`
+//! does not do) and a thin SVD of tall matrices through QR first.
+//!
+//! kinecal uses nalgebra for everything: its fixed-size types serve the
+//! geometry, and for the stacked identification matrices (648 x 100 and
+//! so) a QR to the small square factor followed by its SVD keeps the cost
+//! well inside the budgets, without a second matrix type system.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Householder QR with column pivoting: `A P = Q R`, |R_11| ≥ |R_22| ≥ … .
+#[derive(Debug, Clone)]
+pub struct ColPivQr {
+    /// Column order: `perm[k]` is the column of A pivoted k-th.
+    pub perm: Vec<usize>,
+    /// |R_kk| in pivot order.
+    pub r_diag: Vec<f64>,
+}
+
+/// Column-pivoted QR of `a`. The columns in `first` are pivoted before all
+/// others (greedily among themselves by remaining norm), then the rest.
+/// Stops after `max_steps` pivots (all by default).
+pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -> ColPivQr {
+    let (m, n) = a.shape();
+    let mut r = a.clone();
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut norms: Vec<f64> = (0..n).map(|j| r.column(j).norm_squared()).collect();
+    let steps = max_steps.unwrap_or(n).min(m).min(n);
+    let mut r_diag = Vec::with_capacity(steps);
+    let forced: Vec<bool> = (0..n).map(|j| first.contains(&j)).collect();
+    let mut n_forced = first.len();
+    for k in 0..steps {
+        // choose pivot among remaining columns (forced ones first)
+        let mut best = k;
+        let mut best_norm = -1.0;
+        for j in k..n {
+            let eligible = n_forced == 0 || forced[perm[j]];
+            if eligible && norms[j] > best_norm {
+                best_norm = norms[j];
+                best = j;
+            }
+        }
+        if n_forced > 0 {
+            n_forced -= 1;
+        }
+        r.swap_columns(k, best);
+        perm.swap(k, best);
+        norms.swap(k, best);
+        // Householder reflection on column k, rows k..m
+        let x = r.view((k, k), (m - k, 1)).into_owned();
+        let alpha = -x[0].signum() * x.norm();
+        let mut v = x;
+        v[0] -= alpha;
+        let vn = v.norm_squared();
+        r_diag.push(alpha.abs());
+        if vn > 0.0 {
+            let mut block = r.view_mut((k, k), (m - k, n - k));
+            let w = block.tr_mul(&v) * (2.0 / vn); // (n-k) x 1
+            block -= &v * w.transpose();
+        }
+        for j in k + 1..n {
+            // downdate, recompute when cancellation is severe
+            let rkj = r[(k, j)];
+            norms[j] -= rkj * rkj;
+            if norms[j] < 1e-8 * r.view((k + 1, j), (m - k - 1, 1)).norm_squared().max(1e-300) || norms[j] < 0.0 {
+                norms[j] = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
+            }
+        }
+    }
+    ColPivQr { perm, r_diag }
+}
+
+/// Thin SVD `A = U Σ Vᵀ` with singular values in nonincreasing order.
+#[derive(Debug, Clone)]
+pub struct ThinSvd {
+    pub u: DMatrix<f64>,
+    pub s: DVector<f64>,
+    pub v: DMatrix<f64>,
+}
+
+/// Thin SVD of a tall (or any) matrix; for tall ones through QR first.
+pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
+    let (m, n) = a.shape();
+    let (u, s, v) = if m > 2 * n {
+        let qr = a.clone().qr();
+        let (q, r) = (qr.q(), qr.r());
+        let svd = r.svd(true, true);
+        (q * svd.u.expect("u"), svd.singular_values, svd.v_t.expect("v").transpose())
+    } else {
+        let svd = a.clone().svd(true, true);
+        (svd.u.expect("u"), svd.singular_values, svd.v_t.expect("v").transpose())
+    };
+    // sort nonincreasing
+    let mut idx: Vec<usize> = (0..s.len()).collect();
+    idx.sort_by(|&i, &j| s[j].total_cmp(&s[i]));
+    ThinSvd {
+        u: DMatrix::from_fn(u.nrows(), idx.len(), |r, c| u[(r, idx[c])]),
+        s: DVector::from_iterator(idx.len(), idx.iter().map(|&i| s[i])),
+        v: DMatrix::from_fn(v.nrows(), idx.len(), |r, c| v[(r, idx[c])]),
+    }
+}
+
+/// Singular values (nonincreasing) only.
+pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
+    let (m, n) = a.shape();
+    let s = if m > 2 * n { a.clone().qr().r().singular_values() } else { a.singular_values() };
+    let mut v: Vec<f64> = s.iter().copied().collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v
+}
+
+/// The columns of `a` scaled to unit norm, with the scales (zero columns keep scale 1).
+pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
+    let scales: Vec<f64> = (0..a.ncols()).map(|j| a.column(j).norm()).map(|s| if s > 0.0 { s } else { 1.0 }).collect();
+    let mut b = a.clone();
+    for (j, s) in scales.iter().enumerate() {
+        b.column_mut(j).unscale_mut(*s);
+    }
+    (b, scales)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn random(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
+        let mut r = Rng::new(seed);
+        DMatrix::from_fn(m, n, |_, _| r.normal())
+    }
+
+    #[test]
+    fn pivoted_qr_reveals_rank_and_orders_diagonal() {
+        // rank-5 matrix of 12 columns: |R_kk| falls off after 5 and is nonincreasing
+        let a = random(40, 5, 1) * random(5, 12, 2);
+        let qr = col_piv_qr(&a, &[], None);
+        for w in qr.r_diag[..6].windows(2) {
+            assert!(w[1] <= w[0] * (1.0 + 1e-12), "{:?}", qr.r_diag);
+        }
+        assert!(qr.r_diag[4] > 1e-6 * qr.r_diag[0]);
+        assert!(qr.r_diag[5] < 1e-10 * qr.r_diag[0]);
+        // the permutation is one
+        let mut p = qr.perm.clone();
+        p.sort();
+        assert_eq!(p, (0..12).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn forced_columns_come_first() {
+        let a = random(30, 6, 3);
+        let qr = col_piv_qr(&a, &[4, 1], None);
+        let mut head = qr.perm[..2].to_vec();
+        head.sort();
+        assert_eq!(head, vec![1, 4]);
+    }
+
+    #[test]
+    fn thin_svd_reconstructs_and_matches_eigen() {
+        let a = random(60, 7, 4);
+        let svd = thin_svd(&a);
+        let back = &svd.u * DMatrix::from_diagonal(&svd.s) * svd.v.transpose();
+        assert!((back - &a).amax() < 1e-12);
+        let mut eig: Vec<f64> = (a.transpose() * &a).symmetric_eigenvalues().iter().map(|l| l.sqrt()).collect();
+        eig.sort_by(|x, y| y.total_cmp(x));
+        for (s, e) in svd.s.iter().zip(&eig) {
+            assert!((s - e).abs() < 1e-10 * eig[0]);
+        }
+        assert_eq!(singular_values(&a).len(), 7);
+    }
+}
