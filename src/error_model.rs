@@ -144,3 +144,62 @@ pub fn identification_jacobian(geom: &Geometry, poses: &[PoseCommand]) -> Result
     }
     Ok((h, pred))
 }
+
+/// Central finite differences of the nonlinear pose error with respect to
+/// every source error (Richardson-extrapolated, O(h⁴)): the independent
+/// check of [`pose_error_jacobian`]. Steps: 0.1 mm and 1 mrad, large enough
+/// that the closure's rounding noise (about 1e-12 mm) stays below 1e-10.
+pub fn finite_difference_jacobian(geom: &Geometry, s: &State, commands: &[f64], reference: &Pose) -> Result<PoseJacobian> {
+    let model = geom.model;
+    let n = model.n_parameters();
+    let mut fd = PoseJacobian::zeros(n);
+    for j in 0..n {
+        let h = if model.parameters[j].unit == crate::robot::Unit::Mm { 1e-1 } else { 1e-3 };
+        let central = |h: f64| -> Result<Twist> {
+            let mut e = geom.errors.clone();
+            e[j] += h;
+            let sp = forward_kinematics(&Geometry::new(model, &e)?, commands, Some(s))?;
+            e[j] -= 2.0 * h;
+            let sm = forward_kinematics(&Geometry::new(model, &e)?, commands, Some(s))?;
+            Ok((pose_error(&sp.measurement, reference) - pose_error(&sm.measurement, reference)) / (2.0 * h))
+        };
+        let d = (central(h / 2.0)? * 4.0 - central(h)?) / 3.0;
+        fd.column_mut(j).copy_from(&d);
+    }
+    Ok(fd)
+}
+
+/// The largest deviation of `B` from its finite differences over `poses`,
+/// relative to each column's scale: its norm, or for a structurally zero
+/// column (zero on the nominal robot, or below 1e-5 of the largest column of
+/// its unit, where the differences' own noise is already 1e-6 of it) the
+/// largest column norm of the same unit. Returns `(deviation, where)`.
+pub fn finite_difference_check(geom: &Geometry, poses: &[PoseCommand]) -> Result<(f64, String)> {
+    use crate::robot::Unit;
+    let model = geom.model;
+    let nominal = Geometry::nominal(model);
+    let n = model.n_parameters();
+    let mut worst = (0.0, String::new());
+    for (k, p) in poses.iter().enumerate() {
+        let s = forward_kinematics(geom, &p.commands, None)?;
+        let b = pose_error_jacobian(geom, &s, &p.reference)?;
+        let s0 = forward_kinematics(&nominal, &p.commands, None)?;
+        let b0 = pose_error_jacobian(&nominal, &s0, &p.reference)?;
+        let fd = finite_difference_jacobian(geom, &s, &p.commands, &p.reference)?;
+        let unit_max = |u: Unit| {
+            (0..n).filter(|&j| model.parameters[j].unit == u).map(|j| b.column(j).norm()).fold(0.0, f64::max)
+        };
+        let (mm, rad) = (unit_max(Unit::Mm), unit_max(Unit::Rad));
+        for j in 0..n {
+            let norm = b.column(j).norm();
+            let same_unit = if model.parameters[j].unit == Unit::Mm { mm } else { rad };
+            let structural_zero = b0.column(j).norm() < 1e-6 * same_unit || norm < 1e-5 * same_unit;
+            let scale = if structural_zero { same_unit } else { norm };
+            let dev = (b.column(j) - fd.column(j)).amax() / scale;
+            if dev > worst.0 {
+                worst = (dev, format!("pose {k}, column {}", model.parameters[j].name));
+            }
+        }
+    }
+    Ok(worst)
+}

@@ -51,3 +51,38 @@ pub fn identification_plan(model: &Model) -> Vec<PlanPose> {
 pub fn verification_plan(model: &Model) -> Vec<PlanPose> {
     grid_plan(model, &[30.0, -30.0], 6, 500.0)
 }
+
+/// The poses that excite the source errors for identifiability analysis:
+/// for a robot with a platform, the 108-pose identification grid (nominal
+/// inverse kinematics); for a serial arm, 108 seeded random configurations
+/// within ±40° (or ±40 mm) of home, since a fixed-orientation grid does not
+/// move a wrist enough to tell its parameters apart.
+pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::PoseCommand>> {
+    use crate::error_model::PoseCommand;
+    use crate::kinematics::inverse_kinematics;
+    let geom = Geometry::nominal(model);
+    if model.platform.is_some() {
+        identification_plan(model)
+            .iter()
+            .map(|p| {
+                inverse_kinematics(&geom, &p.pose, None, &p.id)
+                    .map(|(commands, _)| PoseCommand { commands, reference: p.pose })
+            })
+            .collect()
+    } else {
+        let mut rng = crate::rng::Rng::new(1);
+        (0..108)
+            .map(|_| {
+                let commands: Vec<f64> = model
+                    .actuated_joints()
+                    .map(|j| {
+                        let span = if j.kind == crate::robot::JointKind::Revolute { 0.7 } else { 40.0 };
+                        j.home + span * (2.0 * rng.uniform() - 1.0)
+                    })
+                    .collect();
+                let reference = forward_kinematics(&geom, &commands, None)?.measurement;
+                Ok(PoseCommand { commands, reference })
+            })
+            .collect()
+    }
+}
