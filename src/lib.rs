@@ -20,9 +20,11 @@
 
 pub mod error;
 pub mod error_model;
+pub mod formats;
 pub mod identifiability;
 pub mod kinematics;
 pub mod linalg;
+pub mod measurement;
 pub mod plan;
 pub mod rng;
 pub mod robot;

@@ -1,0 +1,407 @@
+//! The files users exchange with kinecal (`shared/design/formats.md`):
+//! poses.csv, commands.csv, measurements.csv — read and written here only.
+//!
+//! Plain CSV with a header row; every column names its unit; `#` starts a
+//! comment line; blank lines are skipped; columns match by name in any order.
+//! Every bad input is an [`Error::Data`] naming file, line and column.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use nalgebra::Vector3;
+
+use crate::error::{Error, Result};
+use crate::robot::{Model, Unit};
+use crate::se3::{exp_so3, log_so3, pose_from_parts, rotation_matrix, Pose};
+
+/// Below this every |coordinate| of a mm file looks like metres.
+const METRES_SUSPECT: f64 = 5.0;
+
+/// One parsed data line.
+#[derive(Debug, Clone)]
+struct Line {
+    number: usize,
+    fields: Vec<String>,
+}
+
+/// A parsed CSV table with its header.
+#[derive(Debug)]
+struct Table {
+    file: String,
+    columns: Vec<String>,
+    lines: Vec<Line>,
+}
+
+impl Table {
+    fn parse(text: &str, file: &str, expected: &[String]) -> Result<Table> {
+        let err = |line: usize, column: &str, reason: String| Error::Data {
+            file: file.to_string(),
+            line,
+            column: column.to_string(),
+            reason,
+        };
+        let mut header: Option<(usize, Vec<String>)> = None;
+        let mut lines = Vec::new();
+        let ends_with_newline = text.ends_with('\n');
+        let all: Vec<&str> = text.lines().collect();
+        for (i, raw) in all.iter().enumerate() {
+            let number = i + 1;
+            let t = raw.trim();
+            if t.is_empty() || t.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<String> = t.split(',').map(|f| f.trim().to_string()).collect();
+            match &header {
+                None => {
+                    for f in &fields {
+                        if !expected.contains(f) {
+                            return Err(err(number, f, format!("unknown column (expected: {})", expected.join(","))));
+                        }
+                    }
+                    for e in expected {
+                        if !fields.contains(e) {
+                            return Err(err(number, e, "missing column".into()));
+                        }
+                    }
+                    let mut seen = HashSet::new();
+                    for f in &fields {
+                        if !seen.insert(f) {
+                            return Err(err(number, f, "duplicate column".into()));
+                        }
+                    }
+                    header = Some((number, fields));
+                }
+                Some((_, cols)) => {
+                    if fields.len() != cols.len() {
+                        let last = i + 1 == all.len() && !ends_with_newline;
+                        let column = cols.get(fields.len().min(cols.len() - 1)).cloned().unwrap_or_default();
+                        let reason = if last && fields.len() < cols.len() {
+                            format!("truncated last line: {} of {} fields", fields.len(), cols.len())
+                        } else {
+                            format!("{} fields, the header has {}", fields.len(), cols.len())
+                        };
+                        return Err(err(number, &column, reason));
+                    }
+                    lines.push(Line { number, fields });
+                }
+            }
+        }
+        let Some((_, columns)) = header else {
+            return Err(Error::File { file: file.to_string(), reason: "empty file: no header".into() });
+        };
+        if lines.is_empty() {
+            return Err(Error::File { file: file.to_string(), reason: "no data rows".into() });
+        }
+        Ok(Table { file: file.to_string(), columns, lines })
+    }
+
+    fn index(&self, column: &str) -> usize {
+        self.columns.iter().position(|c| c == column).expect("checked by parse")
+    }
+
+    fn text<'a>(&self, line: &'a Line, column: &str) -> &'a str {
+        &line.fields[self.index(column)]
+    }
+
+    /// A finite number, or None for an empty field when `optional`.
+    fn number(&self, line: &Line, column: &str, optional: bool) -> Result<Option<f64>> {
+        let s = self.text(line, column);
+        let err = |reason: String| Error::Data { file: self.file.clone(), line: line.number, column: column.into(), reason };
+        if s.is_empty() {
+            return if optional { Ok(None) } else { Err(err("empty value".into())) };
+        }
+        let v: f64 = s.parse().map_err(|_| err(format!("'{s}' is not a number")))?;
+        if !v.is_finite() {
+            return Err(err(format!("'{s}' is not finite")));
+        }
+        Ok(Some(v))
+    }
+
+    fn required(&self, line: &Line, column: &str) -> Result<f64> {
+        Ok(self.number(line, column, false)?.expect("required"))
+    }
+
+    fn id(&self, line: &Line) -> Result<String> {
+        let s = self.text(line, "pose");
+        if s.is_empty() {
+            return Err(Error::Data { file: self.file.clone(), line: line.number, column: "pose".into(), reason: "empty pose id".into() });
+        }
+        Ok(s.to_string())
+    }
+
+    /// Refuses a file whose mm columns all look like metres.
+    fn check_not_metres(&self, columns: &[String], values: &[f64]) -> Result<()> {
+        let max = values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if max > 0.0 && max < METRES_SUSPECT {
+            return Err(Error::Data {
+                file: self.file.clone(),
+                line: self.lines[0].number,
+                column: columns.join(","),
+                reason: format!("every |value| is below {METRES_SUSPECT} (largest {max}): these look like metres, mm are expected"),
+            });
+        }
+        Ok(())
+    }
+}
+
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.display().to_string(), source: e })
+}
+
+/// Writes `content` to `path`, refusing to overwrite an existing file unless `force`.
+pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        return Err(Error::Exists { path: path.display().to_string() });
+    }
+    std::fs::write(path, content).map_err(|e| Error::Io { path: path.display().to_string(), source: e })
+}
+
+// ---------------------------------------------------------------- poses.csv
+
+/// A target pose of `{R_m}` in `{R_w}`.
+#[derive(Debug, Clone)]
+pub struct TargetPose {
+    pub id: String,
+    pub pose: Pose,
+}
+
+const POSE_COLUMNS: [&str; 7] = ["pose", "x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"];
+
+/// Writes poses.csv; orientation as the rotation vector (deg) of `R R_refᵀ`.
+pub fn format_poses(poses: &[TargetPose], reference: &Pose) -> String {
+    let mut s = POSE_COLUMNS.join(",") + "\n";
+    let rref = rotation_matrix(reference);
+    for p in poses {
+        let t = p.pose.translation.vector;
+        let r = log_so3(&(rotation_matrix(&p.pose) * rref.transpose())).map(f64::to_degrees);
+        writeln!(s, "{},{:.6},{:.6},{:.6},{:.9},{:.9},{:.9}", p.id, t.x, t.y, t.z, r.x, r.y, r.z).unwrap();
+    }
+    s
+}
+
+/// Parses poses.csv text.
+pub fn parse_poses(text: &str, file: &str, reference: &Pose) -> Result<Vec<TargetPose>> {
+    let cols: Vec<String> = POSE_COLUMNS.iter().map(|c| c.to_string()).collect();
+    let t = Table::parse(text, file, &cols)?;
+    let rref = rotation_matrix(reference);
+    let mut seen = HashSet::new();
+    let mut out = Vec::with_capacity(t.lines.len());
+    let mut coords = Vec::new();
+    for line in &t.lines {
+        let id = t.id(line)?;
+        if !seen.insert(id.clone()) {
+            return Err(Error::Data { file: file.into(), line: line.number, column: "pose".into(), reason: format!("duplicate pose '{id}'") });
+        }
+        let v: Vec<f64> = POSE_COLUMNS[1..].iter().map(|c| t.required(line, c)).collect::<Result<_>>()?;
+        coords.extend_from_slice(&v[..3]);
+        let rv = Vector3::new(v[3], v[4], v[5]).map(f64::to_radians);
+        let r = exp_so3(&rv) * rref;
+        out.push(TargetPose { id, pose: pose_from_parts(&r, &Vector3::new(v[0], v[1], v[2])) });
+    }
+    t.check_not_metres(&cols[1..4], &coords)?;
+    Ok(out)
+}
+
+/// Reads poses.csv.
+pub fn read_poses(path: &Path, reference: &Pose) -> Result<Vec<TargetPose>> {
+    parse_poses(&read_text(path)?, &path.display().to_string(), reference)
+}
+
+// ------------------------------------------------------------- commands.csv
+
+/// Joint commands for one pose (internal units: mm, rad).
+#[derive(Debug, Clone)]
+pub struct CommandRow {
+    pub id: String,
+    pub commands: Vec<f64>,
+}
+
+/// The command column names of a model: `{joint}_{mm|deg}` in command order.
+pub fn command_columns(model: &Model) -> Vec<String> {
+    model
+        .actuated_joints()
+        .map(|j| format!("{}_{}", j.name, if j.unit() == Unit::Mm { "mm" } else { "deg" }))
+        .collect()
+}
+
+fn to_file_units(model: &Model, c: &[f64]) -> Vec<f64> {
+    c.iter().zip(model.actuated_joints()).map(|(v, j)| if j.unit() == Unit::Rad { v.to_degrees() } else { *v }).collect()
+}
+
+fn write_command_values(s: &mut String, model: &Model, c: &[f64]) {
+    for (v, j) in to_file_units(model, c).iter().zip(model.actuated_joints()) {
+        if j.unit() == Unit::Mm {
+            write!(s, ",{v:.7}").unwrap();
+        } else {
+            write!(s, ",{v:.10}").unwrap();
+        }
+    }
+}
+
+/// Formats commands.csv.
+pub fn format_commands(model: &Model, rows: &[CommandRow]) -> String {
+    let mut s = format!("pose,{}\n", command_columns(model).join(","));
+    for r in rows {
+        s.push_str(&r.id);
+        write_command_values(&mut s, model, &r.commands);
+        s.push('\n');
+    }
+    s
+}
+
+fn read_command_values(t: &Table, line: &Line, model: &Model, cols: &[String]) -> Result<Vec<f64>> {
+    cols.iter()
+        .zip(model.actuated_joints())
+        .map(|(c, j)| t.required(line, c).map(|v| if j.unit() == Unit::Rad { v.to_radians() } else { v }))
+        .collect()
+}
+
+fn check_prismatic_not_metres(t: &Table, model: &Model, cols: &[String], rows: &[Vec<f64>]) -> Result<()> {
+    let mm: Vec<usize> = model.actuated_joints().enumerate().filter(|(_, j)| j.unit() == Unit::Mm).map(|(i, _)| i).collect();
+    if mm.is_empty() {
+        return Ok(());
+    }
+    let values: Vec<f64> = rows.iter().flat_map(|r| mm.iter().map(move |&i| r[i])).collect();
+    let names: Vec<String> = mm.iter().map(|&i| cols[i].clone()).collect();
+    t.check_not_metres(&names, &values)
+}
+
+/// Parses commands.csv text.
+pub fn parse_commands(model: &Model, text: &str, file: &str) -> Result<Vec<CommandRow>> {
+    let cc = command_columns(model);
+    let mut cols = vec!["pose".to_string()];
+    cols.extend(cc.iter().cloned());
+    let t = Table::parse(text, file, &cols)?;
+    let mut seen = HashSet::new();
+    let mut out = Vec::with_capacity(t.lines.len());
+    for line in &t.lines {
+        let id = t.id(line)?;
+        if !seen.insert(id.clone()) {
+            return Err(Error::Data { file: file.into(), line: line.number, column: "pose".into(), reason: format!("duplicate pose '{id}'") });
+        }
+        out.push(CommandRow { id, commands: read_command_values(&t, line, model, &cc)? });
+    }
+    let all: Vec<Vec<f64>> = out.iter().map(|r| to_file_units(model, &r.commands)).collect();
+    check_prismatic_not_metres(&t, model, &cc, &all)?;
+    Ok(out)
+}
+
+/// Reads commands.csv.
+pub fn read_commands(model: &Model, path: &Path) -> Result<Vec<CommandRow>> {
+    parse_commands(model, &read_text(path)?, &path.display().to_string())
+}
+
+// --------------------------------------------------------- measurements.csv
+
+/// One tracker measurement of one visit of a pose.
+#[derive(Debug, Clone)]
+pub struct MeasurementRow {
+    pub id: String,
+    pub rep: u32,
+    /// The commands actually sent (mm, rad).
+    pub commands: Vec<f64>,
+    /// The reference points in `{R_w}` (mm).
+    pub points: Vec<Vector3<f64>>,
+}
+
+/// What a measurements file held: the usable rows and the warnings (lost reflectors).
+#[derive(Debug, Clone)]
+pub struct Measurements {
+    pub rows: Vec<MeasurementRow>,
+    pub warnings: Vec<String>,
+}
+
+fn point_columns(model: &Model) -> Vec<String> {
+    (1..=model.points.len()).flat_map(|k| ["x", "y", "z"].map(|a| format!("m{k}{a}_mm"))).collect()
+}
+
+/// The header of measurements.csv for a model.
+pub fn measurement_columns(model: &Model) -> Vec<String> {
+    let mut cols = vec!["pose".to_string(), "rep".to_string()];
+    cols.extend(command_columns(model));
+    cols.extend(point_columns(model));
+    cols
+}
+
+/// Formats measurements.csv; a lost point (None) is written as empty fields.
+pub fn format_measurements(model: &Model, rows: &[(String, u32, Vec<f64>, Vec<Option<Vector3<f64>>>)]) -> String {
+    let mut s = measurement_columns(model).join(",") + "\n";
+    for (id, rep, cmd, pts) in rows {
+        write!(s, "{id},{rep}").unwrap();
+        write_command_values(&mut s, model, cmd);
+        for p in pts {
+            match p {
+                Some(p) => write!(s, ",{:.6},{:.6},{:.6}", p.x, p.y, p.z).unwrap(),
+                None => s.push_str(",,,"),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Parses measurements.csv text. A pose with a lost reflector (empty point)
+/// is left out whole, with a warning naming it.
+pub fn parse_measurements(model: &Model, text: &str, file: &str) -> Result<Measurements> {
+    let cols = measurement_columns(model);
+    let t = Table::parse(text, file, &cols)?;
+    let cc = command_columns(model);
+    let pc = point_columns(model);
+    let mut seen = HashSet::new();
+    let mut rows = Vec::with_capacity(t.lines.len());
+    let mut lost: Vec<(String, usize, String)> = Vec::new();
+    let mut coords = Vec::new();
+    for line in &t.lines {
+        let id = t.id(line)?;
+        let rep_text = t.text(line, "rep");
+        let rep: u32 = rep_text.parse().map_err(|_| Error::Data {
+            file: file.into(),
+            line: line.number,
+            column: "rep".into(),
+            reason: format!("'{rep_text}' is not a repeat number"),
+        })?;
+        if !seen.insert((id.clone(), rep)) {
+            return Err(Error::Data { file: file.into(), line: line.number, column: "rep".into(), reason: format!("duplicate (pose, rep) = ({id}, {rep})") });
+        }
+        let commands = read_command_values(&t, line, model, &cc)?;
+        let mut points = Vec::with_capacity(model.points.len());
+        let mut missing = None;
+        for k in 0..model.points.len() {
+            let xyz: Vec<Option<f64>> = (0..3).map(|a| t.number(line, &pc[3 * k + a], true)).collect::<Result<_>>()?;
+            match (xyz[0], xyz[1], xyz[2]) {
+                (Some(x), Some(y), Some(z)) => {
+                    coords.extend([x, y, z]);
+                    points.push(Vector3::new(x, y, z));
+                }
+                (None, None, None) => missing = Some(k + 1),
+                _ => {
+                    let col = (0..3).find(|&a| xyz[a].is_none()).map(|a| pc[3 * k + a].clone()).unwrap_or_default();
+                    return Err(Error::Data { file: file.into(), line: line.number, column: col, reason: "partly empty point".into() });
+                }
+            }
+        }
+        if let Some(k) = missing {
+            lost.push((id.clone(), line.number, format!("m{k}")));
+        }
+        rows.push(MeasurementRow { id, rep, commands, points });
+    }
+    t.check_not_metres(&pc, &coords)?;
+    let all: Vec<Vec<f64>> = rows.iter().map(|r| to_file_units(model, &r.commands)).collect();
+    check_prismatic_not_metres(&t, model, &cc, &all)?;
+    let lost_ids: HashSet<&String> = lost.iter().map(|(id, _, _)| id).collect();
+    let warnings = lost
+        .iter()
+        .map(|(id, line, point)| format!("{file}:{line}: pose '{id}' left out: reflector {point} lost"))
+        .collect();
+    let rows: Vec<MeasurementRow> = rows.into_iter().filter(|r| !lost_ids.contains(&r.id)).collect();
+    if rows.is_empty() {
+        return Err(Error::File { file: file.into(), reason: "no pose left after dropping lost reflectors".into() });
+    }
+    Ok(Measurements { rows, warnings })
+}
+
+/// Reads measurements.csv.
+pub fn read_measurements(model: &Model, path: &Path) -> Result<Measurements> {
+    parse_measurements(model, &read_text(path)?, &path.display().to_string())
+}
