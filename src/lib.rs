@@ -20,6 +20,7 @@
 
 pub mod error;
 pub mod error_model;
+pub mod evaluation;
 pub mod formats;
 pub mod identifiability;
 pub mod kinematics;

@@ -1,1 +1,381 @@
-fn main(){}
+//! `kinecal`: the thin command-line front of the library. Parses arguments,
+//! reads files, calls the library, prints. No calibration logic lives here.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use serde_json::json;
+
+use kinecal::error_model::{identification_jacobian, PoseCommand};
+use kinecal::evaluation::{evaluate_measurements, pose_result, summarise, Evaluation, Stats};
+use kinecal::formats::{self, CommandRow, ParameterFile, TargetPose};
+use kinecal::identifiability::{analyse, per_limb};
+use kinecal::kinematics::{forward_kinematics, inverse_kinematics, Geometry};
+use kinecal::plan::{excitation_poses, grid_plan, reference_pose};
+use kinecal::robot::{builtin::load_robot, Model};
+use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+
+#[derive(Parser)]
+#[command(name = "kinecal", version, about = "Kinematic calibration of serial and hybrid robots with a laser tracker")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The robot, its source errors, the irreducible set and the error-model check.
+    Model {
+        /// Built-in robot (paper, 6r) or a description FILE.toml.
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Writes the identification Jacobian H at the given commands (about the nominal robot).
+    Jacobian {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        commands: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Writes a plan of target poses (grids on layers, reference orientation).
+    Plan {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        /// Layer heights z (mm) in {R_w} relative to the reference pose.
+        #[arg(long, default_value = "60,0,-60", value_delimiter = ',', allow_hyphen_values = true)]
+        layers: Vec<f64>,
+        /// Grid points per side.
+        #[arg(long, default_value_t = 6)]
+        grid: usize,
+        /// Side of the grid (mm).
+        #[arg(long, default_value_t = 500.0)]
+        size: f64,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Nominal inverse kinematics: commands for target poses.
+    Ik {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        poses: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Draws the virtual robot's source errors.
+    Truth {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        seed: u64,
+        /// Scale of the default sigmas of paper-robot.md.
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Sends commands to the virtual robot and writes what the virtual tracker sees.
+    Simulate {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        commands: PathBuf,
+        #[arg(long, default_value_t = 3)]
+        reps: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Tracker noise per point and axis (mm, 1 sigma).
+        #[arg(long, default_value_t = 0.010)]
+        tracker_sigma: f64,
+        /// Per-visit joint noise: "default" (1.4e-3 mm, 1.4e-5 rad) or "LEG_MM,WRIST_RAD".
+        #[arg(long, default_value = "default")]
+        joint_noise: String,
+        /// Probability that a reflector is lost on a visit.
+        #[arg(long, default_value_t = 0.0)]
+        lost_rate: f64,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
+    Evaluate {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        /// Tracker measurements (or use --truth with --commands for a perfect tracker).
+        #[arg(long)]
+        measurements: Option<PathBuf>,
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        #[arg(long)]
+        commands: Option<PathBuf>,
+        #[arg(long)]
+        poses: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Model { robot, json } => cmd_model(&robot, json),
+        Command::Jacobian { robot, commands, out, force } => cmd_jacobian(&robot, &commands, &out, force),
+        Command::Plan { robot, layers, grid, size, out, force } => cmd_plan(&robot, &layers, grid, size, &out, force),
+        Command::Ik { robot, poses, out, force } => cmd_ik(&robot, &poses, &out, force),
+        Command::Truth { robot, seed, scale, out, force } => cmd_truth(&robot, seed, scale, &out, force),
+        Command::Simulate { robot, truth, commands, reps, seed, tracker_sigma, joint_noise, lost_rate, out, force } => {
+            let mut s = TrackerSettings { reps, tracker_sigma, lost_rate, ..TrackerSettings::default() };
+            if joint_noise != "default" {
+                let v: Vec<f64> = joint_noise
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<std::result::Result<_, _>>()
+                    .with_context(|| format!("--joint-noise '{joint_noise}': expected 'default' or 'LEG_MM,WRIST_RAD'"))?;
+                if v.len() != 2 || v.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                    bail!("--joint-noise '{joint_noise}': expected two non-negative numbers 'LEG_MM,WRIST_RAD'");
+                }
+                (s.prismatic_noise, s.revolute_noise) = (v[0], v[1]);
+            }
+            if !(0.0..1.0).contains(&lost_rate) {
+                bail!("--lost-rate {lost_rate}: must be in [0, 1)");
+            }
+            if !(tracker_sigma.is_finite() && tracker_sigma >= 0.0) {
+                bail!("--tracker-sigma {tracker_sigma}: must be a non-negative number (mm)");
+            }
+            if reps == 0 {
+                bail!("--reps 0: at least one measurement per pose");
+            }
+            cmd_simulate(&robot, &truth, &commands, &s, seed, &out, force)
+        }
+        Command::Evaluate { robot, measurements, truth, commands, poses, json } => {
+            cmd_evaluate(&robot, measurements.as_deref(), truth.as_deref(), commands.as_deref(), &poses, json)
+        }
+    }
+}
+
+fn robot(spec: &str) -> Result<Model> {
+    load_robot(spec).with_context(|| format!("loading robot '{spec}'"))
+}
+
+fn write_out(path: &Path, content: &str, force: bool) -> Result<()> {
+    formats::write_new(path, content, force)?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+fn cmd_model(spec: &str, json: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let poses = excitation_poses(&model).context("excitation poses")?;
+    let geom = Geometry::nominal(&model);
+    let (h, _) = identification_jacobian(&geom, &poses)?;
+    let id = analyse(&model, &h);
+    let (fd_dev, fd_where) = kinecal::error_model::finite_difference_check(&geom, &poses)?;
+    let names: Vec<&str> = id.irreducible.iter().map(|&i| model.parameters[i].name.as_str()).collect();
+    let limbs = per_limb(&model, &id);
+    if json {
+        let per: serde_json::Map<String, serde_json::Value> = limbs.iter().map(|(l, c)| (l.clone(), json!(c))).collect();
+        let out = json!({
+            "robot": model.name,
+            "parameters": model.n_parameters(),
+            "structurally_zero": id.zero.len(),
+            "irreducible": id.rank,
+            "irreducible_names": names,
+            "per_limb": per,
+            "singular_values": id.singular_values,
+            "rank_gap": id.gap,
+            "poses": poses.len(),
+            "fd_max_rel_dev": fd_dev,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("robot {} — {} limbs, {} actuated joints, {} source errors", model.name, model.limbs.len(), model.n_commands(), model.n_parameters());
+    for (l, limb) in model.limbs.iter().enumerate() {
+        let joints: Vec<String> = limb
+            .joints
+            .iter()
+            .map(|j| format!("{}({}{})", j.name, if j.kind == kinecal::robot::JointKind::Revolute { "R" } else { "P" }, if j.actuated { ", actuated" } else { "" }))
+            .collect();
+        let role = if l == model.main { "main" } else if limb.closes_on_platform { "closes on platform" } else { "" };
+        println!("  {} [{role}]: {}", limb.name, joints.join(" "));
+    }
+    println!("\nidentification Jacobian H: {} x {} at {} poses; {} structurally zero columns", h.nrows(), h.ncols(), poses.len(), id.zero.len());
+    println!("irreducible source errors: {} (singular-value gap {:.2e} after the {}th)", id.rank, id.gap, id.rank);
+    for (l, (name, count)) in limbs.iter().enumerate() {
+        let members: Vec<String> = id
+            .irreducible
+            .iter()
+            .filter(|&&i| model.parameters[i].limb() == l)
+            .map(|&i| format!("{} ({})", model.parameters[i].name, model.parameters[i].paper))
+            .collect();
+        println!("  {name}: {count}\n    {}", members.join(", "));
+    }
+    let s0 = id.singular_values.first().copied().unwrap_or(1.0);
+    let lo = id.rank.saturating_sub(8);
+    let hi = (id.rank + 4).min(id.singular_values.len());
+    println!("\nsingular values of the unit-scaled live columns around the cut (σ/σ1):");
+    for k in lo..hi {
+        let mark = if k + 1 == id.rank { "  <- rank" } else { "" };
+        println!("  σ{:<3} {:.3e}{mark}", k + 1, id.singular_values[k] / s0);
+    }
+    println!("\nanalytic B vs finite differences, max relative deviation: {fd_dev:.2e} ({fd_where})");
+    Ok(())
+}
+
+fn cmd_jacobian(spec: &str, commands: &Path, out: &Path, force: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let rows = formats::read_commands(&model, commands)?;
+    let geom = Geometry::nominal(&model);
+    let poses = poses_from_commands(&geom, &rows)?;
+    let (h, _) = identification_jacobian(&geom, &poses)?;
+    let mut s = String::from("pose,row");
+    for p in &model.parameters {
+        s.push(',');
+        s.push_str(&p.name);
+    }
+    s.push('\n');
+    for (k, r) in rows.iter().enumerate() {
+        for row in 0..6 {
+            s.push_str(&format!("{},{row}", r.id));
+            for c in 0..h.ncols() {
+                s.push_str(&format!(",{:.12e}", h[(6 * k + row, c)]));
+            }
+            s.push('\n');
+        }
+    }
+    write_out(out, &s, force)
+}
+
+/// The poses commanded: nominal forward kinematics of each command row.
+fn poses_from_commands(geom: &Geometry, rows: &[CommandRow]) -> Result<Vec<PoseCommand>> {
+    rows.iter()
+        .map(|r| {
+            let s = forward_kinematics(geom, &r.commands, None).with_context(|| format!("pose '{}'", r.id))?;
+            Ok(PoseCommand { commands: r.commands.clone(), reference: s.measurement })
+        })
+        .collect()
+}
+
+fn cmd_plan(spec: &str, layers: &[f64], grid: usize, size: f64, out: &Path, force: bool) -> Result<()> {
+    let model = robot(spec)?;
+    if grid == 0 || !(size.is_finite() && size >= 0.0) || layers.iter().any(|z| !z.is_finite()) {
+        bail!("--grid must be at least 1, --size and --layers finite numbers (mm)");
+    }
+    let plan = grid_plan(&model, layers, grid, size);
+    let poses: Vec<TargetPose> = plan.into_iter().map(|p| TargetPose { id: p.id, pose: p.pose }).collect();
+    write_out(out, &formats::format_poses(&poses, &reference_pose(&model)), force)?;
+    eprintln!("{} poses", poses.len());
+    Ok(())
+}
+
+fn read_targets(model: &Model, path: &Path) -> Result<Vec<TargetPose>> {
+    Ok(formats::read_poses(path, &reference_pose(model))?)
+}
+
+fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let targets = read_targets(&model, poses)?;
+    let geom = Geometry::nominal(&model);
+    let mut rows = Vec::with_capacity(targets.len());
+    for t in &targets {
+        let (c, _) = inverse_kinematics(&geom, &t.pose, None, &t.id)?;
+        rows.push(CommandRow { id: t.id.clone(), commands: c });
+    }
+    write_out(out, &formats::format_commands(&model, &rows), force)
+}
+
+fn cmd_truth(spec: &str, seed: u64, scale: f64, out: &Path, force: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let values = draw_truth(&model, &TruthSigmas::default().scaled(scale), seed);
+    let file = ParameterFile {
+        robot: model.name.clone(),
+        values,
+        standard_errors: vec![None; model.n_parameters()],
+        unidentifiable: Vec::new(),
+        comment: format!("kinecal truth --robot {spec} --seed {seed} --scale {scale}\nvirtual robot source errors (paper-robot.md sigmas x {scale})"),
+    };
+    write_out(out, &formats::format_parameters(&model, &file), force)
+}
+
+fn cmd_simulate(spec: &str, truth: &Path, commands: &Path, s: &TrackerSettings, seed: u64, out: &Path, force: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let t = formats::read_parameters(&model, truth)?;
+    let geom = Geometry::new(&model, &t.values)?;
+    let rows = formats::read_commands(&model, commands)?;
+    let cmds: Vec<(String, Vec<f64>)> = rows.into_iter().map(|r| (r.id, r.commands)).collect();
+    let sim = simulate_measurements(&geom, &cmds, s, seed)?;
+    write_out(out, &formats::format_measurements(&model, &sim), force)
+}
+
+fn cmd_evaluate(spec: &str, meas: Option<&Path>, truth: Option<&Path>, commands: Option<&Path>, poses: &Path, json: bool) -> Result<()> {
+    let model = robot(spec)?;
+    let targets = read_targets(&model, poses)?;
+    let eval = match (meas, truth, commands) {
+        (Some(m), None, None) => {
+            let data = formats::read_measurements(&model, m)?;
+            for w in &data.warnings {
+                eprintln!("warning: {w}");
+            }
+            evaluate_measurements(&model, &data.rows, &targets)?
+        }
+        (None, Some(t), Some(c)) => {
+            let t = formats::read_parameters(&model, t)?;
+            let geom = Geometry::new(&model, &t.values)?;
+            let rows = formats::read_commands(&model, c)?;
+            let by_id: std::collections::HashMap<&str, &TargetPose> = targets.iter().map(|t| (t.id.as_str(), t)).collect();
+            let mut results = Vec::with_capacity(rows.len());
+            for r in &rows {
+                let target = by_id.get(r.id.as_str()).with_context(|| format!("pose '{}' of the commands is not among the targets", r.id))?;
+                let s = forward_kinematics(&geom, &r.commands, None).with_context(|| format!("pose '{}'", r.id))?;
+                results.push(pose_result(&r.id, &target.pose, &[s.measurement]));
+            }
+            summarise(results)
+        }
+        _ => bail!("give either --measurements, or --truth with --commands"),
+    };
+    print_evaluation(&eval, json)
+}
+
+fn print_evaluation(eval: &Evaluation, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(eval)?);
+        return Ok(());
+    }
+    println!("{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} {:>8}", "layer", "poses", "pos max", "pos mean", "pos rms", "ori max", "ori mean", "ori rms", "RP mm", "RP deg", "l̄ mm", "l̄ deg");
+    println!("{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} |", "z mm", "", "mm", "mm", "mm", "deg", "deg", "deg");
+    let line = |name: &str, s: &Stats| {
+        println!(
+            "{name:>8} {:>5} | {:>9.4} {:>9.4} {:>9.4} | {:>9.4} {:>9.4} {:>9.4} | {:>8.4} {:>8.4} {:>8.4} {:>8.4}",
+            s.poses, s.pos_max_mm, s.pos_mean_mm, s.pos_rms_mm, s.ori_max_deg, s.ori_mean_deg, s.ori_rms_deg, s.rp_mm, s.rp_deg, s.lbar_mm, s.lbar_deg
+        )
+    };
+    for (k, s) in &eval.layers {
+        line(k, s);
+    }
+    line("all", &eval.all);
+    Ok(())
+}

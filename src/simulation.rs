@@ -57,3 +57,73 @@ pub fn draw_truth(model: &Model, sigmas: &TruthSigmas, seed: u64) -> Vec<f64> {
         })
         .collect()
 }
+
+/// The virtual tracker and the robot's repeatability.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackerSettings {
+    /// Measurements per pose.
+    pub reps: u32,
+    /// Tracker noise per point and axis (mm, 1 sigma).
+    pub tracker_sigma: f64,
+    /// Per-visit joint noise of prismatic joints (mm, 1 sigma).
+    pub prismatic_noise: f64,
+    /// Per-visit joint noise of revolute joints (rad, 1 sigma).
+    pub revolute_noise: f64,
+    /// Probability that a reflector is lost on a visit.
+    pub lost_rate: f64,
+}
+
+impl Default for TrackerSettings {
+    /// `paper-robot.md`: 3 reps, 0.010 mm tracker, 1.4e-3 mm legs, 1.4e-5 rad wrist.
+    fn default() -> Self {
+        TrackerSettings { reps: 3, tracker_sigma: 0.010, prismatic_noise: 1.4e-3, revolute_noise: 1.4e-5, lost_rate: 0.0 }
+    }
+}
+
+/// One simulated measurement row: id, rep, commands sent, points (None = lost).
+pub type SimulatedRow = (String, u32, Vec<f64>, Vec<Option<nalgebra::Vector3<f64>>>);
+
+/// Sends `commands` to the actual robot `truth` and returns what the tracker
+/// sees, `reps` visits each with joint noise, point noise and lost reflectors.
+/// Seeded: the same inputs give the same numbers.
+pub fn simulate_measurements(
+    truth: &crate::kinematics::Geometry,
+    commands: &[(String, Vec<f64>)],
+    settings: &TrackerSettings,
+    seed: u64,
+) -> crate::Result<Vec<SimulatedRow>> {
+    use crate::kinematics::forward_kinematics;
+    let model = truth.model;
+    let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
+    let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);
+    for (id, cmd) in commands {
+        let mut warm = None;
+        for rep in 1..=settings.reps {
+            let noisy: Vec<f64> = cmd
+                .iter()
+                .zip(model.actuated_joints())
+                .map(|(c, j)| {
+                    let s = if j.kind == JointKind::Prismatic { settings.prismatic_noise } else { settings.revolute_noise };
+                    c + s * rng.normal()
+                })
+                .collect();
+            let s = forward_kinematics(truth, &noisy, warm.as_ref()).map_err(|e| crate::Error::Unreachable {
+                pose: id.clone(),
+                reason: format!("the virtual robot cannot go there: {e}"),
+            })?;
+            let pts = model
+                .points
+                .iter()
+                .map(|p| {
+                    let q = (s.measurement * nalgebra::Point3::from(*p)).coords;
+                    let noise = nalgebra::Vector3::new(rng.normal(), rng.normal(), rng.normal()) * settings.tracker_sigma;
+                    let lost = settings.lost_rate > 0.0 && rng.uniform() < settings.lost_rate;
+                    (!lost).then_some(q + noise)
+                })
+                .collect();
+            out.push((id.clone(), rep, cmd.clone(), pts));
+            warm = Some(s);
+        }
+    }
+    Ok(out)
+}
