@@ -15,7 +15,12 @@ pub enum Error {
     Toml { file: String, reason: String },
     /// A data file (CSV) with a bad value, header or line.
     #[error("{file}:{line}: column '{column}': {reason}")]
-    Data { file: String, line: usize, column: String, reason: String },
+    Data {
+        file: String,
+        line: usize,
+        column: String,
+        reason: String,
+    },
     /// A whole data file that is unusable (empty, no rows, wrong kind).
     #[error("{file}: {reason}")]
     File { file: String, reason: String },
@@ -42,7 +47,10 @@ pub enum Error {
     Exists { path: String },
     /// An operating-system I/O failure on a named file.
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 /// `Result` with kinecal's [`Error`].
@@ -50,6 +58,9 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub(crate) fn description(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::Description { field: field.into(), reason: reason.into() }
+        Error::Description {
+            field: field.into(),
+            reason: reason.into(),
+        }
     }
 }

@@ -69,20 +69,31 @@ pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
             let mut rhs = PoseJacobian::zeros(n);
             for (row, (l, wr)) in wrenches.iter().enumerate() {
                 let len = model.limbs[*l].joints.len();
-                let (tr, jr) = if *l == main { (0..p.joint, 0..p.joint) } else { (0..len + 1, 0..len) };
+                let (tr, jr) = if *l == main {
+                    (0..p.joint, 0..p.joint)
+                } else {
+                    (0..len + 1, 0..len)
+                };
                 limb_error_twists(geom, s, *l, tr, jr, |i, t| rhs[(row, i)] += wr.dot(t));
             }
-            let inv = w
-                .try_inverse()
-                .ok_or_else(|| Error::Closure { reason: "the platform is not fixed here (singular wrench matrix)".into() })?;
+            let inv = w.try_inverse().ok_or_else(|| Error::Closure {
+                reason: "the platform is not fixed here (singular wrench matrix)".into(),
+            })?;
             out = inv * rhs;
             p.joint
         }
     };
-    limb_error_twists(geom, s, main, after..main_len + 1, after..main_len, |i, t| {
-        let mut c = out.column_mut(i);
-        c += t;
-    });
+    limb_error_twists(
+        geom,
+        s,
+        main,
+        after..main_len + 1,
+        after..main_len,
+        |i, t| {
+            let mut c = out.column_mut(i);
+            c += t;
+        },
+    );
     Ok(out)
 }
 
@@ -96,10 +107,17 @@ pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Resu
 }
 
 /// Maps spatial twists of `{R_0}` to rows of `δρ` at M in `{R_w}` (eqs. 16–17).
-fn measurement_rows(model: &Model, s: &State, reference: &Pose, spatial: &PoseJacobian) -> PoseJacobian {
+fn measurement_rows(
+    model: &Model,
+    s: &State,
+    reference: &Pose,
+    spatial: &PoseJacobian,
+) -> PoseJacobian {
     let r_w0 = rotation_matrix(&model.base_in_world);
     let p_m = s.measurement_in_base(model).translation.vector;
-    let phi = crate::kinematics::pose_error(&s.measurement, reference).fixed_rows::<3>(3).into_owned();
+    let phi = crate::kinematics::pose_error(&s.measurement, reference)
+        .fixed_rows::<3>(3)
+        .into_owned();
     let jinv = left_jacobian_so3_inv(&phi) * r_w0;
     // v_M = v - p_M × ω  (point velocity at M), then rotate into {R_w}
     let pos = r_w0 * Matrix3::identity();
@@ -113,10 +131,18 @@ fn measurement_rows(model: &Model, s: &State, reference: &Pose, spatial: &PoseJa
 
 /// The command Jacobian `J` (6 x m): `δρ` per unit of each command (the offset
 /// columns of `B`, since `q = command + offset`; paper eq. 37).
-pub fn command_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<nalgebra::DMatrix<f64>> {
+pub fn command_jacobian(
+    geom: &Geometry,
+    s: &State,
+    reference: &Pose,
+) -> Result<nalgebra::DMatrix<f64>> {
     let b = pose_error_jacobian(geom, s, reference)?;
     let model = geom.model;
-    let cols: Vec<usize> = model.actuated.iter().map(|&(l, j)| model.offset_index(l, j).expect("actuated")).collect();
+    let cols: Vec<usize> = model
+        .actuated
+        .iter()
+        .map(|&(l, j)| model.offset_index(l, j).expect("actuated"))
+        .collect();
     Ok(DMatrix::from_fn(6, cols.len(), |i, c| b[(i, cols[c])]))
 }
 
@@ -130,7 +156,10 @@ pub struct PoseCommand {
 
 /// The identification Jacobian `H` (6N x n, eq. 27) about `geom`, with the
 /// model's predicted pose errors `δρ_model` (6N) of the same poses.
-pub fn identification_jacobian(geom: &Geometry, poses: &[PoseCommand]) -> Result<(DMatrix<f64>, Vec<f64>)> {
+pub fn identification_jacobian(
+    geom: &Geometry,
+    poses: &[PoseCommand],
+) -> Result<(DMatrix<f64>, Vec<f64>)> {
     let n = geom.model.n_parameters();
     let mut h = DMatrix::zeros(6 * poses.len(), n);
     let mut pred = Vec::with_capacity(6 * poses.len());
@@ -149,19 +178,31 @@ pub fn identification_jacobian(geom: &Geometry, poses: &[PoseCommand]) -> Result
 /// every source error (Richardson-extrapolated, O(h⁴)): the independent
 /// check of [`pose_error_jacobian`]. Steps: 0.1 mm and 1 mrad, large enough
 /// that the closure's rounding noise (about 1e-12 mm) stays below 1e-10.
-pub fn finite_difference_jacobian(geom: &Geometry, s: &State, commands: &[f64], reference: &Pose) -> Result<PoseJacobian> {
+pub fn finite_difference_jacobian(
+    geom: &Geometry,
+    s: &State,
+    commands: &[f64],
+    reference: &Pose,
+) -> Result<PoseJacobian> {
     let model = geom.model;
     let n = model.n_parameters();
     let mut fd = PoseJacobian::zeros(n);
     for j in 0..n {
-        let h = if model.parameters[j].unit == crate::robot::Unit::Mm { 1e-1 } else { 1e-3 };
+        let h = if model.parameters[j].unit == crate::robot::Unit::Mm {
+            1e-1
+        } else {
+            1e-3
+        };
         let central = |h: f64| -> Result<Twist> {
             let mut e = geom.errors.clone();
             e[j] += h;
             let sp = forward_kinematics(&Geometry::new(model, &e)?, commands, Some(s))?;
             e[j] -= 2.0 * h;
             let sm = forward_kinematics(&Geometry::new(model, &e)?, commands, Some(s))?;
-            Ok((pose_error(&sp.measurement, reference) - pose_error(&sm.measurement, reference)) / (2.0 * h))
+            Ok(
+                (pose_error(&sp.measurement, reference) - pose_error(&sm.measurement, reference))
+                    / (2.0 * h),
+            )
         };
         let d = (central(h / 2.0)? * 4.0 - central(h)?) / 3.0;
         fd.column_mut(j).copy_from(&d);
@@ -187,17 +228,27 @@ pub fn finite_difference_check(geom: &Geometry, poses: &[PoseCommand]) -> Result
         let b0 = pose_error_jacobian(&nominal, &s0, &p.reference)?;
         let fd = finite_difference_jacobian(geom, &s, &p.commands, &p.reference)?;
         let unit_max = |u: Unit| {
-            (0..n).filter(|&j| model.parameters[j].unit == u).map(|j| b.column(j).norm()).fold(0.0, f64::max)
+            (0..n)
+                .filter(|&j| model.parameters[j].unit == u)
+                .map(|j| b.column(j).norm())
+                .fold(0.0, f64::max)
         };
         let (mm, rad) = (unit_max(Unit::Mm), unit_max(Unit::Rad));
         for j in 0..n {
             let norm = b.column(j).norm();
-            let same_unit = if model.parameters[j].unit == Unit::Mm { mm } else { rad };
+            let same_unit = if model.parameters[j].unit == Unit::Mm {
+                mm
+            } else {
+                rad
+            };
             let structural_zero = b0.column(j).norm() < 1e-6 * same_unit || norm < 1e-5 * same_unit;
             let scale = if structural_zero { same_unit } else { norm };
             let dev = (b.column(j) - fd.column(j)).amax() / scale;
             if dev > worst.0 {
-                worst = (dev, format!("pose {k}, column {}", model.parameters[j].name));
+                worst = (
+                    dev,
+                    format!("pose {k}, column {}", model.parameters[j].name),
+                );
             }
         }
     }

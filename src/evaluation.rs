@@ -66,14 +66,24 @@ pub fn layer_key(target: &Pose) -> String {
 fn mean_sd(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let m = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+    let sd = if v.len() > 1 {
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
     (m, sd)
 }
 
 /// Statistics over pose results.
 pub fn stats(results: &[&PoseResult]) -> Stats {
-    let pos: Vec<f64> = results.iter().map(|r| r.error.fixed_rows::<3>(0).norm()).collect();
-    let ori: Vec<f64> = results.iter().map(|r| r.error.fixed_rows::<3>(3).norm().to_degrees()).collect();
+    let pos: Vec<f64> = results
+        .iter()
+        .map(|r| r.error.fixed_rows::<3>(0).norm())
+        .collect();
+    let ori: Vec<f64> = results
+        .iter()
+        .map(|r| r.error.fixed_rows::<3>(3).norm().to_degrees())
+        .collect();
     let n = results.len().max(1) as f64;
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
@@ -132,11 +142,21 @@ pub fn pose_result(id: &str, target: &Pose, attained: &[Pose]) -> PoseResult {
     } else {
         Vec::new()
     };
-    PoseResult { id: id.to_string(), target: *target, attained: mean, error: pose_error(&mean, target), spread }
+    PoseResult {
+        id: id.to_string(),
+        target: *target,
+        attained: mean,
+        error: pose_error(&mean, target),
+        spread,
+    }
 }
 
 /// Registers every measurement, groups repeats by pose and compares with the targets.
-pub fn evaluate_measurements(model: &Model, rows: &[MeasurementRow], targets: &[TargetPose]) -> Result<Evaluation> {
+pub fn evaluate_measurements(
+    model: &Model,
+    rows: &[MeasurementRow],
+    targets: &[TargetPose],
+) -> Result<Evaluation> {
     let by_id: BTreeMap<&str, &TargetPose> = targets.iter().map(|t| (t.id.as_str(), t)).collect();
     let mut order: Vec<&str> = Vec::new();
     let mut groups: BTreeMap<&str, Vec<Pose>> = BTreeMap::new();
@@ -149,7 +169,10 @@ pub fn evaluate_measurements(model: &Model, rows: &[MeasurementRow], targets: &[
     }
     let mut results = Vec::with_capacity(order.len());
     for id in order {
-        let t = by_id.get(id).ok_or_else(|| Error::Measurement { pose: id.into(), reason: "measured but not among the target poses".into() })?;
+        let t = by_id.get(id).ok_or_else(|| Error::Measurement {
+            pose: id.into(),
+            reason: "measured but not among the target poses".into(),
+        })?;
         results.push(pose_result(id, &t.pose, &groups[id]));
     }
     Ok(summarise(results))

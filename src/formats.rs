@@ -56,7 +56,11 @@ impl Table {
                 None => {
                     for f in &fields {
                         if !expected.contains(f) {
-                            return Err(err(number, f, format!("unknown column (expected: {})", expected.join(","))));
+                            return Err(err(
+                                number,
+                                f,
+                                format!("unknown column (expected: {})", expected.join(",")),
+                            ));
                         }
                     }
                     for e in expected {
@@ -75,9 +79,16 @@ impl Table {
                 Some((_, cols)) => {
                     if fields.len() != cols.len() {
                         let last = i + 1 == all.len() && !ends_with_newline;
-                        let column = cols.get(fields.len().min(cols.len() - 1)).cloned().unwrap_or_default();
+                        let column = cols
+                            .get(fields.len().min(cols.len() - 1))
+                            .cloned()
+                            .unwrap_or_default();
                         let reason = if last && fields.len() < cols.len() {
-                            format!("truncated last line: {} of {} fields", fields.len(), cols.len())
+                            format!(
+                                "truncated last line: {} of {} fields",
+                                fields.len(),
+                                cols.len()
+                            )
                         } else {
                             format!("{} fields, the header has {}", fields.len(), cols.len())
                         };
@@ -88,16 +99,29 @@ impl Table {
             }
         }
         let Some((_, columns)) = header else {
-            return Err(Error::File { file: file.to_string(), reason: "empty file: no header".into() });
+            return Err(Error::File {
+                file: file.to_string(),
+                reason: "empty file: no header".into(),
+            });
         };
         if lines.is_empty() {
-            return Err(Error::File { file: file.to_string(), reason: "no data rows".into() });
+            return Err(Error::File {
+                file: file.to_string(),
+                reason: "no data rows".into(),
+            });
         }
-        Ok(Table { file: file.to_string(), columns, lines })
+        Ok(Table {
+            file: file.to_string(),
+            columns,
+            lines,
+        })
     }
 
     fn index(&self, column: &str) -> usize {
-        self.columns.iter().position(|c| c == column).expect("checked by parse")
+        self.columns
+            .iter()
+            .position(|c| c == column)
+            .expect("checked by parse")
     }
 
     fn text<'a>(&self, line: &'a Line, column: &str) -> &'a str {
@@ -107,11 +131,22 @@ impl Table {
     /// A finite number, or None for an empty field when `optional`.
     fn number(&self, line: &Line, column: &str, optional: bool) -> Result<Option<f64>> {
         let s = self.text(line, column);
-        let err = |reason: String| Error::Data { file: self.file.clone(), line: line.number, column: column.into(), reason };
+        let err = |reason: String| Error::Data {
+            file: self.file.clone(),
+            line: line.number,
+            column: column.into(),
+            reason,
+        };
         if s.is_empty() {
-            return if optional { Ok(None) } else { Err(err("empty value".into())) };
+            return if optional {
+                Ok(None)
+            } else {
+                Err(err("empty value".into()))
+            };
         }
-        let v: f64 = s.parse().map_err(|_| err(format!("'{s}' is not a number")))?;
+        let v: f64 = s
+            .parse()
+            .map_err(|_| err(format!("'{s}' is not a number")))?;
         if !v.is_finite() {
             return Err(err(format!("'{s}' is not finite")));
         }
@@ -125,7 +160,12 @@ impl Table {
     fn id(&self, line: &Line) -> Result<String> {
         let s = self.text(line, "pose");
         if s.is_empty() {
-            return Err(Error::Data { file: self.file.clone(), line: line.number, column: "pose".into(), reason: "empty pose id".into() });
+            return Err(Error::Data {
+                file: self.file.clone(),
+                line: line.number,
+                column: "pose".into(),
+                reason: "empty pose id".into(),
+            });
         }
         Ok(s.to_string())
     }
@@ -146,15 +186,23 @@ impl Table {
 }
 
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::Io { path: path.display().to_string(), source: e })
+    std::fs::read_to_string(path).map_err(|e| Error::Io {
+        path: path.display().to_string(),
+        source: e,
+    })
 }
 
 /// Writes `content` to `path`, refusing to overwrite an existing file unless `force`.
 pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
     if path.exists() && !force {
-        return Err(Error::Exists { path: path.display().to_string() });
+        return Err(Error::Exists {
+            path: path.display().to_string(),
+        });
     }
-    std::fs::write(path, content).map_err(|e| Error::Io { path: path.display().to_string(), source: e })
+    std::fs::write(path, content).map_err(|e| Error::Io {
+        path: path.display().to_string(),
+        source: e,
+    })
 }
 
 // ---------------------------------------------------------------- poses.csv
@@ -175,7 +223,12 @@ pub fn format_poses(poses: &[TargetPose], reference: &Pose) -> String {
     for p in poses {
         let t = p.pose.translation.vector;
         let r = log_so3(&(rotation_matrix(&p.pose) * rref.transpose())).map(f64::to_degrees);
-        writeln!(s, "{},{:.6},{:.6},{:.6},{:.9},{:.9},{:.9}", p.id, t.x, t.y, t.z, r.x, r.y, r.z).unwrap();
+        writeln!(
+            s,
+            "{},{:.6},{:.6},{:.6},{:.9},{:.9},{:.9}",
+            p.id, t.x, t.y, t.z, r.x, r.y, r.z
+        )
+        .unwrap();
     }
     s
 }
@@ -191,13 +244,24 @@ pub fn parse_poses(text: &str, file: &str, reference: &Pose) -> Result<Vec<Targe
     for line in &t.lines {
         let id = t.id(line)?;
         if !seen.insert(id.clone()) {
-            return Err(Error::Data { file: file.into(), line: line.number, column: "pose".into(), reason: format!("duplicate pose '{id}'") });
+            return Err(Error::Data {
+                file: file.into(),
+                line: line.number,
+                column: "pose".into(),
+                reason: format!("duplicate pose '{id}'"),
+            });
         }
-        let v: Vec<f64> = POSE_COLUMNS[1..].iter().map(|c| t.required(line, c)).collect::<Result<_>>()?;
+        let v: Vec<f64> = POSE_COLUMNS[1..]
+            .iter()
+            .map(|c| t.required(line, c))
+            .collect::<Result<_>>()?;
         coords.extend_from_slice(&v[..3]);
         let rv = Vector3::new(v[3], v[4], v[5]).map(f64::to_radians);
         let r = exp_so3(&rv) * rref;
-        out.push(TargetPose { id, pose: pose_from_parts(&r, &Vector3::new(v[0], v[1], v[2])) });
+        out.push(TargetPose {
+            id,
+            pose: pose_from_parts(&r, &Vector3::new(v[0], v[1], v[2])),
+        });
     }
     t.check_not_metres(&cols[1..4], &coords)?;
     Ok(out)
@@ -221,12 +285,27 @@ pub struct CommandRow {
 pub fn command_columns(model: &Model) -> Vec<String> {
     model
         .actuated_joints()
-        .map(|j| format!("{}_{}", j.name, if j.unit() == Unit::Mm { "mm" } else { "deg" }))
+        .map(|j| {
+            format!(
+                "{}_{}",
+                j.name,
+                if j.unit() == Unit::Mm { "mm" } else { "deg" }
+            )
+        })
         .collect()
 }
 
 fn to_file_units(model: &Model, c: &[f64]) -> Vec<f64> {
-    c.iter().zip(model.actuated_joints()).map(|(v, j)| if j.unit() == Unit::Rad { v.to_degrees() } else { *v }).collect()
+    c.iter()
+        .zip(model.actuated_joints())
+        .map(|(v, j)| {
+            if j.unit() == Unit::Rad {
+                v.to_degrees()
+            } else {
+                *v
+            }
+        })
+        .collect()
 }
 
 fn write_command_values(s: &mut String, model: &Model, c: &[f64]) {
@@ -253,16 +332,37 @@ pub fn format_commands(model: &Model, rows: &[CommandRow]) -> String {
 fn read_command_values(t: &Table, line: &Line, model: &Model, cols: &[String]) -> Result<Vec<f64>> {
     cols.iter()
         .zip(model.actuated_joints())
-        .map(|(c, j)| t.required(line, c).map(|v| if j.unit() == Unit::Rad { v.to_radians() } else { v }))
+        .map(|(c, j)| {
+            t.required(line, c).map(|v| {
+                if j.unit() == Unit::Rad {
+                    v.to_radians()
+                } else {
+                    v
+                }
+            })
+        })
         .collect()
 }
 
-fn check_prismatic_not_metres(t: &Table, model: &Model, cols: &[String], rows: &[Vec<f64>]) -> Result<()> {
-    let mm: Vec<usize> = model.actuated_joints().enumerate().filter(|(_, j)| j.unit() == Unit::Mm).map(|(i, _)| i).collect();
+fn check_prismatic_not_metres(
+    t: &Table,
+    model: &Model,
+    cols: &[String],
+    rows: &[Vec<f64>],
+) -> Result<()> {
+    let mm: Vec<usize> = model
+        .actuated_joints()
+        .enumerate()
+        .filter(|(_, j)| j.unit() == Unit::Mm)
+        .map(|(i, _)| i)
+        .collect();
     if mm.is_empty() {
         return Ok(());
     }
-    let values: Vec<f64> = rows.iter().flat_map(|r| mm.iter().map(move |&i| r[i])).collect();
+    let values: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| mm.iter().map(move |&i| r[i]))
+        .collect();
     let names: Vec<String> = mm.iter().map(|&i| cols[i].clone()).collect();
     t.check_not_metres(&names, &values)
 }
@@ -278,11 +378,22 @@ pub fn parse_commands(model: &Model, text: &str, file: &str) -> Result<Vec<Comma
     for line in &t.lines {
         let id = t.id(line)?;
         if !seen.insert(id.clone()) {
-            return Err(Error::Data { file: file.into(), line: line.number, column: "pose".into(), reason: format!("duplicate pose '{id}'") });
+            return Err(Error::Data {
+                file: file.into(),
+                line: line.number,
+                column: "pose".into(),
+                reason: format!("duplicate pose '{id}'"),
+            });
         }
-        out.push(CommandRow { id, commands: read_command_values(&t, line, model, &cc)? });
+        out.push(CommandRow {
+            id,
+            commands: read_command_values(&t, line, model, &cc)?,
+        });
     }
-    let all: Vec<Vec<f64>> = out.iter().map(|r| to_file_units(model, &r.commands)).collect();
+    let all: Vec<Vec<f64>> = out
+        .iter()
+        .map(|r| to_file_units(model, &r.commands))
+        .collect();
     check_prismatic_not_metres(&t, model, &cc, &all)?;
     Ok(out)
 }
@@ -313,7 +424,9 @@ pub struct Measurements {
 }
 
 fn point_columns(model: &Model) -> Vec<String> {
-    (1..=model.points.len()).flat_map(|k| ["x", "y", "z"].map(|a| format!("m{k}{a}_mm"))).collect()
+    (1..=model.points.len())
+        .flat_map(|k| ["x", "y", "z"].map(|a| format!("m{k}{a}_mm")))
+        .collect()
 }
 
 /// The header of measurements.csv for a model.
@@ -324,8 +437,11 @@ pub fn measurement_columns(model: &Model) -> Vec<String> {
     cols
 }
 
+/// One measurement row to write: pose id, rep, commands sent (mm, rad), points (None = lost).
+pub type RawMeasurement = (String, u32, Vec<f64>, Vec<Option<Vector3<f64>>>);
+
 /// Formats measurements.csv; a lost point (None) is written as empty fields.
-pub fn format_measurements(model: &Model, rows: &[(String, u32, Vec<f64>, Vec<Option<Vector3<f64>>>)]) -> String {
+pub fn format_measurements(model: &Model, rows: &[RawMeasurement]) -> String {
     let mut s = measurement_columns(model).join(",") + "\n";
     for (id, rep, cmd, pts) in rows {
         write!(s, "{id},{rep}").unwrap();
@@ -362,13 +478,20 @@ pub fn parse_measurements(model: &Model, text: &str, file: &str) -> Result<Measu
             reason: format!("'{rep_text}' is not a repeat number"),
         })?;
         if !seen.insert((id.clone(), rep)) {
-            return Err(Error::Data { file: file.into(), line: line.number, column: "rep".into(), reason: format!("duplicate (pose, rep) = ({id}, {rep})") });
+            return Err(Error::Data {
+                file: file.into(),
+                line: line.number,
+                column: "rep".into(),
+                reason: format!("duplicate (pose, rep) = ({id}, {rep})"),
+            });
         }
         let commands = read_command_values(&t, line, model, &cc)?;
         let mut points = Vec::with_capacity(model.points.len());
         let mut missing = None;
         for k in 0..model.points.len() {
-            let xyz: Vec<Option<f64>> = (0..3).map(|a| t.number(line, &pc[3 * k + a], true)).collect::<Result<_>>()?;
+            let xyz: Vec<Option<f64>> = (0..3)
+                .map(|a| t.number(line, &pc[3 * k + a], true))
+                .collect::<Result<_>>()?;
             match (xyz[0], xyz[1], xyz[2]) {
                 (Some(x), Some(y), Some(z)) => {
                     coords.extend([x, y, z]);
@@ -376,27 +499,51 @@ pub fn parse_measurements(model: &Model, text: &str, file: &str) -> Result<Measu
                 }
                 (None, None, None) => missing = Some(k + 1),
                 _ => {
-                    let col = (0..3).find(|&a| xyz[a].is_none()).map(|a| pc[3 * k + a].clone()).unwrap_or_default();
-                    return Err(Error::Data { file: file.into(), line: line.number, column: col, reason: "partly empty point".into() });
+                    let col = (0..3)
+                        .find(|&a| xyz[a].is_none())
+                        .map(|a| pc[3 * k + a].clone())
+                        .unwrap_or_default();
+                    return Err(Error::Data {
+                        file: file.into(),
+                        line: line.number,
+                        column: col,
+                        reason: "partly empty point".into(),
+                    });
                 }
             }
         }
         if let Some(k) = missing {
             lost.push((id.clone(), line.number, format!("m{k}")));
         }
-        rows.push(MeasurementRow { id, rep, commands, points });
+        rows.push(MeasurementRow {
+            id,
+            rep,
+            commands,
+            points,
+        });
     }
     t.check_not_metres(&pc, &coords)?;
-    let all: Vec<Vec<f64>> = rows.iter().map(|r| to_file_units(model, &r.commands)).collect();
+    let all: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| to_file_units(model, &r.commands))
+        .collect();
     check_prismatic_not_metres(&t, model, &cc, &all)?;
     let lost_ids: HashSet<&String> = lost.iter().map(|(id, _, _)| id).collect();
     let warnings = lost
         .iter()
-        .map(|(id, line, point)| format!("{file}:{line}: pose '{id}' left out: reflector {point} lost"))
+        .map(|(id, line, point)| {
+            format!("{file}:{line}: pose '{id}' left out: reflector {point} lost")
+        })
         .collect();
-    let rows: Vec<MeasurementRow> = rows.into_iter().filter(|r| !lost_ids.contains(&r.id)).collect();
+    let rows: Vec<MeasurementRow> = rows
+        .into_iter()
+        .filter(|r| !lost_ids.contains(&r.id))
+        .collect();
     if rows.is_empty() {
-        return Err(Error::File { file: file.into(), reason: "no pose left after dropping lost reflectors".into() });
+        return Err(Error::File {
+            file: file.into(),
+            reason: "no pose left after dropping lost reflectors".into(),
+        });
     }
     Ok(Measurements { rows, warnings })
 }
@@ -436,30 +583,61 @@ pub fn format_parameters(model: &Model, p: &ParameterFile) -> String {
     for line in p.comment.lines() {
         writeln!(s, "# {line}").unwrap();
     }
-    writeln!(s, "robot = \"{}\"\nunits = \"mm and deg\"\n\n[values]", p.robot).unwrap();
+    let names: Vec<String> = p
+        .unidentifiable
+        .iter()
+        .map(|&i| format!("\"{}\"", model.parameters[i].name))
+        .collect();
+    writeln!(
+        s,
+        "robot = \"{}\"\nunits = \"mm and deg\"\nunidentifiable = [{}]\n\n[values]",
+        p.robot,
+        names.join(", ")
+    )
+    .unwrap();
     for (i, par) in model.parameters.iter().enumerate() {
-        writeln!(s, "\"{}\" = {:.12e}", par.name, to_file_unit(model, i, p.values[i])).unwrap();
+        writeln!(
+            s,
+            "\"{}\" = {:.12e}",
+            par.name,
+            to_file_unit(model, i, p.values[i])
+        )
+        .unwrap();
     }
     if p.standard_errors.iter().any(Option::is_some) {
         s.push_str("\n[standard_errors]\n");
         for (i, se) in p.standard_errors.iter().enumerate() {
             if let Some(se) = se {
-                writeln!(s, "\"{}\" = {:.6e}", model.parameters[i].name, to_file_unit(model, i, *se)).unwrap();
+                writeln!(
+                    s,
+                    "\"{}\" = {:.6e}",
+                    model.parameters[i].name,
+                    to_file_unit(model, i, *se)
+                )
+                .unwrap();
             }
         }
     }
-    let names: Vec<String> = p.unidentifiable.iter().map(|&i| format!("\"{}\"", model.parameters[i].name)).collect();
-    writeln!(s, "\nunidentifiable = [{}]", names.join(", ")).unwrap();
     s
 }
 
 /// Parses a parameter file for `model`. Every parameter must be present once.
 pub fn parse_parameters(model: &Model, text: &str, file: &str) -> Result<ParameterFile> {
-    let bad = |reason: String| Error::File { file: file.into(), reason };
+    let bad = |reason: String| Error::File {
+        file: file.into(),
+        reason,
+    };
     let doc: toml::Table = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
-    let robot = doc.get("robot").and_then(|v| v.as_str()).unwrap_or("").to_string();
+    let robot = doc
+        .get("robot")
+        .and_then(|v| v.as_str())
+        .unwrap_or("")
+        .to_string();
     if !robot.is_empty() && robot != model.name {
-        return Err(bad(format!("parameters of robot '{robot}', not of '{}'", model.name)));
+        return Err(bad(format!(
+            "parameters of robot '{robot}', not of '{}'",
+            model.name
+        )));
     }
     if let Some(u) = doc.get("units").and_then(|v| v.as_str()) {
         if u != "mm and deg" {
@@ -469,16 +647,34 @@ pub fn parse_parameters(model: &Model, text: &str, file: &str) -> Result<Paramet
     let read_table = |key: &str, required: bool| -> Result<Vec<Option<f64>>> {
         let mut out = vec![None; model.n_parameters()];
         let Some(t) = doc.get(key) else {
-            return if required { Err(bad(format!("no [{key}] table"))) } else { Ok(out) };
+            return if required {
+                Err(bad(format!("no [{key}] table")))
+            } else {
+                Ok(out)
+            };
         };
-        let t = t.as_table().ok_or_else(|| bad(format!("'{key}' is not a table")))?;
+        let t = t
+            .as_table()
+            .ok_or_else(|| bad(format!("'{key}' is not a table")))?;
         for (name, v) in t {
-            let i = model.parameter_index(name).ok_or_else(|| bad(format!("[{key}] '{name}' is not a parameter of {}", model.name)))?;
-            let x = v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).ok_or_else(|| bad(format!("[{key}] '{name}' is not a number")))?;
+            let i = model.parameter_index(name).ok_or_else(|| {
+                bad(format!(
+                    "[{key}] '{name}' is not a parameter of {}",
+                    model.name
+                ))
+            })?;
+            let x = v
+                .as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .ok_or_else(|| bad(format!("[{key}] '{name}' is not a number")))?;
             if !x.is_finite() {
                 return Err(bad(format!("[{key}] '{name}' is not finite")));
             }
-            out[i] = Some(if model.parameters[i].unit == Unit::Rad { x.to_radians() } else { x });
+            out[i] = Some(if model.parameters[i].unit == Unit::Rad {
+                x.to_radians()
+            } else {
+                x
+            });
         }
         if required {
             if let Some(i) = out.iter().position(Option::is_none) {
@@ -487,16 +683,31 @@ pub fn parse_parameters(model: &Model, text: &str, file: &str) -> Result<Paramet
         }
         Ok(out)
     };
-    let values: Vec<f64> = read_table("values", true)?.into_iter().map(|v| v.expect("required")).collect();
+    let values: Vec<f64> = read_table("values", true)?
+        .into_iter()
+        .map(|v| v.expect("required"))
+        .collect();
     let standard_errors = read_table("standard_errors", false)?;
     let mut unidentifiable = Vec::new();
     if let Some(list) = doc.get("unidentifiable").and_then(|v| v.as_array()) {
         for v in list {
-            let name = v.as_str().ok_or_else(|| bad("unidentifiable: not a name".into()))?;
-            unidentifiable.push(model.parameter_index(name).ok_or_else(|| bad(format!("unidentifiable: '{name}' is not a parameter")))?);
+            let name = v
+                .as_str()
+                .ok_or_else(|| bad("unidentifiable: not a name".into()))?;
+            unidentifiable.push(
+                model
+                    .parameter_index(name)
+                    .ok_or_else(|| bad(format!("unidentifiable: '{name}' is not a parameter")))?,
+            );
         }
     }
-    Ok(ParameterFile { robot: model.name.clone(), values, standard_errors, unidentifiable, comment: String::new() })
+    Ok(ParameterFile {
+        robot: model.name.clone(),
+        values,
+        standard_errors,
+        unidentifiable,
+        comment: String::new(),
+    })
 }
 
 /// Reads a parameter file.

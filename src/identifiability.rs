@@ -50,12 +50,19 @@ pub struct Identifiability {
 pub fn zero_columns(model: &Model, h: &DMatrix<f64>) -> Vec<bool> {
     let norms: Vec<f64> = (0..h.ncols()).map(|j| h.column(j).norm()).collect();
     let unit_max = |u: Unit| {
-        (0..h.ncols()).filter(|&j| model.parameters[j].unit == u).map(|j| norms[j]).fold(0.0, f64::max)
+        (0..h.ncols())
+            .filter(|&j| model.parameters[j].unit == u)
+            .map(|j| norms[j])
+            .fold(0.0, f64::max)
     };
     let (mm, rad) = (unit_max(Unit::Mm), unit_max(Unit::Rad));
     (0..h.ncols())
         .map(|j| {
-            let scale = if model.parameters[j].unit == Unit::Mm { mm } else { rad };
+            let scale = if model.parameters[j].unit == Unit::Mm {
+                mm
+            } else {
+                rad
+            };
             norms[j] <= ZERO_COLUMN_TOL * scale
         })
         .collect()
@@ -96,16 +103,29 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     let (scaled, _) = unit_columns(&hl);
     let sv = singular_values(&scaled);
     let (rank, gap) = rank_by_gap(&sv, h.nrows());
-    let offsets: Vec<usize> = (0..live.len()).filter(|&c| model.parameters[live[c]].is_offset()).collect();
+    let offsets: Vec<usize> = (0..live.len())
+        .filter(|&c| model.parameters[live[c]].is_offset())
+        .collect();
     let qr = col_piv_qr(&scaled, &offsets, Some(rank));
     let irreducible: Vec<usize> = qr.perm[..rank].iter().map(|&c| live[c]).collect();
     let r0 = qr.r_diag.first().copied().unwrap_or(1.0);
     let pivot_strength = qr.r_diag.iter().map(|r| r / r0).collect();
-    Identifiability { live, zero, singular_values: sv, rank, gap, irreducible, pivot_strength }
+    Identifiability {
+        live,
+        zero,
+        singular_values: sv,
+        rank,
+        gap,
+        irreducible,
+        pivot_strength,
+    }
 }
 
 /// Builds `H` about the nominal robot at the given poses and analyses it.
-pub fn analyse_poses(model: &Model, poses: &[PoseCommand]) -> Result<(DMatrix<f64>, Identifiability)> {
+pub fn analyse_poses(
+    model: &Model,
+    poses: &[PoseCommand],
+) -> Result<(DMatrix<f64>, Identifiability)> {
     let geom = Geometry::nominal(model);
     let (h, _) = identification_jacobian(&geom, poses)?;
     let id = analyse(model, &h);
@@ -118,6 +138,14 @@ pub fn per_limb(model: &Model, id: &Identifiability) -> Vec<(String, usize)> {
         .limbs
         .iter()
         .enumerate()
-        .map(|(l, limb)| (limb.name.clone(), id.irreducible.iter().filter(|&&i| model.parameters[i].limb() == l).count()))
+        .map(|(l, limb)| {
+            (
+                limb.name.clone(),
+                id.irreducible
+                    .iter()
+                    .filter(|&&i| model.parameters[i].limb() == l)
+                    .count(),
+            )
+        })
         .collect()
 }

@@ -10,7 +10,9 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};
 use crate::robot::Model;
-use crate::se3::{adjoint, exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist};
+use crate::se3::{
+    adjoint, exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist,
+};
 
 /// A robot with one value of its source errors.
 #[derive(Debug, Clone)]
@@ -27,18 +29,25 @@ pub struct Geometry<'m> {
 impl<'m> Geometry<'m> {
     /// The nominal robot (all source errors zero).
     pub fn nominal(model: &'m Model) -> Self {
-        Self::new(model, &vec![0.0; model.n_parameters()]).expect("zero errors have the right length")
+        Self::new(model, &vec![0.0; model.n_parameters()])
+            .expect("zero errors have the right length")
     }
 
     /// The actual robot with source errors `errors` (canonical order, mm and rad).
     pub fn new(model: &'m Model, errors: &[f64]) -> Result<Self> {
         if errors.len() != model.n_parameters() {
             return Err(Error::Parameters {
-                reason: format!("{} values given, the robot has {} source errors", errors.len(), model.n_parameters()),
+                reason: format!(
+                    "{} values given, the robot has {} source errors",
+                    errors.len(),
+                    model.n_parameters()
+                ),
             });
         }
         if let Some(i) = errors.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Parameters { reason: format!("{} is not finite", model.parameters[i].name) });
+            return Err(Error::Parameters {
+                reason: format!("{} is not finite", model.parameters[i].name),
+            });
         }
         let mut transforms = Vec::with_capacity(model.limbs.len());
         let mut left_jacobians = Vec::with_capacity(model.limbs.len());
@@ -54,12 +63,19 @@ impl<'m> Geometry<'m> {
             transforms.push(ts);
             left_jacobians.push(js);
         }
-        Ok(Geometry { model, errors: errors.to_vec(), transforms, left_jacobians })
+        Ok(Geometry {
+            model,
+            errors: errors.to_vec(),
+            transforms,
+            left_jacobians,
+        })
     }
 
     /// The offset of `joint` of `limb` (0 for a passive joint).
     pub fn offset(&self, limb: usize, joint: usize) -> f64 {
-        self.model.offset_index(limb, joint).map_or(0.0, |i| self.errors[i])
+        self.model
+            .offset_index(limb, joint)
+            .map_or(0.0, |i| self.errors[i])
     }
 }
 
@@ -118,12 +134,21 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
         twists.push(tw);
     }
     let measurement = model.base_in_world * ends[model.main] * model.tool_in_measurement.inverse();
-    State { q, frames, twists, ends, measurement, closure_iterations: 0 }
+    State {
+        q,
+        frames,
+        twists,
+        ends,
+        measurement,
+        closure_iterations: 0,
+    }
 }
 
 /// Closure residual of every closing limb: `log(end · (platform · attach)⁻¹)`, spatial, stacked.
 fn closure_residual(model: &Model, s: &State) -> DVector<f64> {
-    let closing: Vec<usize> = (0..model.limbs.len()).filter(|&l| model.limbs[l].closes_on_platform).collect();
+    let closing: Vec<usize> = (0..model.limbs.len())
+        .filter(|&l| model.limbs[l].closes_on_platform)
+        .collect();
     let mut r = DVector::zeros(6 * closing.len());
     if let Some(platform) = s.platform(model) {
         for (i, &l) in closing.iter().enumerate() {
@@ -149,12 +174,20 @@ const CLOSURE_TOL: f64 = 1e-9;
 /// [`Error::Closure`] when Newton does not converge or the closure Jacobian is
 /// singular (a singular configuration); [`Error::Unreachable`] when a joint
 /// leaves its limits.
-pub fn forward_kinematics(geom: &Geometry, commands: &[f64], warm: Option<&State>) -> Result<State> {
+pub fn forward_kinematics(
+    geom: &Geometry,
+    commands: &[f64],
+    warm: Option<&State>,
+) -> Result<State> {
     let model = geom.model;
     assert_eq!(commands.len(), model.n_commands(), "command vector length");
     let mut q: Vec<Vec<f64>> = match warm {
         Some(w) => w.q.clone(),
-        None => model.limbs.iter().map(|l| l.joints.iter().map(|j| j.home).collect()).collect(),
+        None => model
+            .limbs
+            .iter()
+            .map(|l| l.joints.iter().map(|j| j.home).collect())
+            .collect(),
     };
     for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
         q[l][j] = c + geom.offset(l, j);
@@ -169,7 +202,9 @@ pub fn forward_kinematics(geom: &Geometry, commands: &[f64], warm: Option<&State
 
 fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     let model = geom.model;
-    let closing: Vec<usize> = (0..model.limbs.len()).filter(|&l| model.limbs[l].closes_on_platform).collect();
+    let closing: Vec<usize> = (0..model.limbs.len())
+        .filter(|&l| model.limbs[l].closes_on_platform)
+        .collect();
     let n_eq = 6 * closing.len();
     let n_unk = model.passive.len();
     let mut prev = f64::INFINITY;
@@ -192,7 +227,10 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
                     jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&(-xi));
                 }
             } else {
-                let i = closing.iter().position(|&x| x == l).expect("passive joint on a closing limb");
+                let i = closing
+                    .iter()
+                    .position(|&x| x == l)
+                    .expect("passive joint on a closing limb");
                 jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&xi);
             }
         }
@@ -201,9 +239,13 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
         } else {
             jac.svd(true, true).solve(&(-&r), 1e-12).ok()
         };
-        let step = step.ok_or_else(|| Error::Closure { reason: "singular closure Jacobian (singular configuration)".into() })?;
+        let step = step.ok_or_else(|| Error::Closure {
+            reason: "singular closure Jacobian (singular configuration)".into(),
+        })?;
         if step.amax() > 1e4 || !step.amax().is_finite() {
-            return Err(Error::Closure { reason: format!("Newton diverged at iteration {it}") });
+            return Err(Error::Closure {
+                reason: format!("Newton diverged at iteration {it}"),
+            });
         }
         let mut q = std::mem::take(&mut state.q);
         for (c, &(l, j)) in model.passive.iter().enumerate() {
@@ -211,7 +253,11 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
         }
         *state = compute_state(geom, q);
     }
-    Err(Error::Closure { reason: format!("no convergence in {CLOSURE_MAX_ITER} Newton iterations (residual {prev:.3e})") })
+    Err(Error::Closure {
+        reason: format!(
+            "no convergence in {CLOSURE_MAX_ITER} Newton iterations (residual {prev:.3e})"
+        ),
+    })
 }
 
 fn check_limits(model: &Model, s: &State) -> Result<()> {
@@ -222,7 +268,10 @@ fn check_limits(model: &Model, s: &State) -> Result<()> {
                 if v < lo || v > hi {
                     return Err(Error::Unreachable {
                         pose: String::new(),
-                        reason: format!("joint {}.{} = {v:.4} outside [{lo:.4}, {hi:.4}]", limb.name, joint.name),
+                        reason: format!(
+                            "joint {}.{} = {v:.4} outside [{lo:.4}, {hi:.4}]",
+                            limb.name, joint.name
+                        ),
                     });
                 }
             }
@@ -283,14 +332,25 @@ pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
 /// limb's actuation wrench along the leg), for the main limb those reciprocal
 /// to its passive joints before the platform (the UP limb's constraint wrenches).
 pub fn platform_wrenches(model: &Model, s: &State) -> Result<Vec<(usize, Twist)>> {
-    let Some(p) = model.platform else { return Ok(Vec::new()) };
+    let Some(p) = model.platform else {
+        return Ok(Vec::new());
+    };
     let mut out = Vec::new();
     for (l, limb) in model.limbs.iter().enumerate() {
-        let upto = if l == model.main { p.joint } else { limb.joints.len() };
-        let passive: Vec<Twist> =
-            (0..upto).filter(|&j| !limb.joints[j].actuated).map(|j| s.twists[l][j]).collect();
+        let upto = if l == model.main {
+            p.joint
+        } else {
+            limb.joints.len()
+        };
+        let passive: Vec<Twist> = (0..upto)
+            .filter(|&j| !limb.joints[j].actuated)
+            .map(|j| s.twists[l][j])
+            .collect();
         let ws = reciprocal_wrenches(&passive).ok_or_else(|| {
-            Error::description(format!("limbs ({})", limb.name), "its passive joint axes are linearly dependent")
+            Error::description(
+                format!("limbs ({})", limb.name),
+                "its passive joint axes are linearly dependent",
+            )
         })?;
         out.extend(ws.into_iter().map(|w| (l, w)));
     }
@@ -304,7 +364,11 @@ pub(crate) fn check_platform_is_fixed(model: &Model) -> Result<()> {
         return Ok(());
     }
     let geom = Geometry::nominal(model);
-    let q = model.limbs.iter().map(|l| l.joints.iter().map(|j| j.home).collect()).collect();
+    let q = model
+        .limbs
+        .iter()
+        .map(|l| l.joints.iter().map(|j| j.home).collect())
+        .collect();
     let s = compute_state(&geom, q);
     let ws = platform_wrenches(model, &s)?;
     if ws.len() != 6 {
@@ -347,12 +411,16 @@ pub fn inverse_kinematics(
     pose: &str,
 ) -> Result<(Vec<f64>, State)> {
     let model = geom.model;
-    let unreachable = |reason: String| Error::Unreachable { pose: pose.to_string(), reason };
+    let unreachable = |reason: String| Error::Unreachable {
+        pose: pose.to_string(),
+        reason,
+    };
     let mut cmd = initial.map_or_else(|| model.home_commands(), |c| c.to_vec());
     let mut warm: Option<State> = None;
     let mut best = f64::INFINITY;
     for it in 0..40 {
-        let s = forward_kinematics(geom, &cmd, warm.as_ref()).map_err(|e| unreachable(e.to_string()))?;
+        let s = forward_kinematics(geom, &cmd, warm.as_ref())
+            .map_err(|e| unreachable(e.to_string()))?;
         let e = pose_error(&s.measurement, target);
         let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
         if ep < IK_TOL.0 && er < IK_TOL.1 {
@@ -364,20 +432,32 @@ pub fn inverse_kinematics(
             return Ok((cmd, s));
         }
         best = best.min(size);
-        let j = crate::error_model::command_jacobian(geom, &s, target).map_err(|e| unreachable(e.to_string()))?;
+        let j = crate::error_model::command_jacobian(geom, &s, target)
+            .map_err(|e| unreachable(e.to_string()))?;
         let step = if j.is_square() {
-            j.lu().solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())))
+            j.lu()
+                .solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())))
         } else {
-            j.svd(true, true).solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())), 1e-12).ok()
+            j.svd(true, true)
+                .solve(
+                    &(-nalgebra::DVector::from_column_slice(e.as_slice())),
+                    1e-12,
+                )
+                .ok()
         }
         .ok_or_else(|| unreachable("singular command Jacobian (singular configuration)".into()))?;
         if !step.amax().is_finite() || step.amax() > 1e3 {
-            return Err(unreachable(format!("Newton diverged (step {:.3e})", step.amax())));
+            return Err(unreachable(format!(
+                "Newton diverged (step {:.3e})",
+                step.amax()
+            )));
         }
         for (c, d) in cmd.iter_mut().zip(step.iter()) {
             *c += d;
         }
         warm = Some(s);
     }
-    Err(unreachable(format!("no convergence in 40 Newton iterations (best error {best:.3e})")))
+    Err(unreachable(format!(
+        "no convergence in 40 Newton iterations (best error {best:.3e})"
+    )))
 }

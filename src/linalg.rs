@@ -41,9 +41,7 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
                 best = j;
             }
         }
-        if n_forced > 0 {
-            n_forced -= 1;
-        }
+        n_forced = n_forced.saturating_sub(1);
         r.swap_columns(k, best);
         perm.swap(k, best);
         norms.swap(k, best);
@@ -63,7 +61,13 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
             // downdate, recompute when cancellation is severe
             let rkj = r[(k, j)];
             norms[j] -= rkj * rkj;
-            if norms[j] < 1e-8 * r.view((k + 1, j), (m - k - 1, 1)).norm_squared().max(1e-300) || norms[j] < 0.0 {
+            if norms[j]
+                < 1e-8
+                    * r.view((k + 1, j), (m - k - 1, 1))
+                        .norm_squared()
+                        .max(1e-300)
+                || norms[j] < 0.0
+            {
                 norms[j] = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
             }
         }
@@ -86,10 +90,18 @@ pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
         let qr = a.clone().qr();
         let (q, r) = (qr.q(), qr.r());
         let svd = r.svd(true, true);
-        (q * svd.u.expect("u"), svd.singular_values, svd.v_t.expect("v").transpose())
+        (
+            q * svd.u.expect("u"),
+            svd.singular_values,
+            svd.v_t.expect("v").transpose(),
+        )
     } else {
         let svd = a.clone().svd(true, true);
-        (svd.u.expect("u"), svd.singular_values, svd.v_t.expect("v").transpose())
+        (
+            svd.u.expect("u"),
+            svd.singular_values,
+            svd.v_t.expect("v").transpose(),
+        )
     };
     // sort nonincreasing
     let mut idx: Vec<usize> = (0..s.len()).collect();
@@ -104,7 +116,11 @@ pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
 /// Singular values (nonincreasing) only.
 pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
     let (m, n) = a.shape();
-    let s = if m > 2 * n { a.clone().qr().r().singular_values() } else { a.singular_values() };
+    let s = if m > 2 * n {
+        a.clone().qr().r().singular_values()
+    } else {
+        a.singular_values()
+    };
     let mut v: Vec<f64> = s.iter().copied().collect();
     v.sort_by(|a, b| b.total_cmp(a));
     v
@@ -112,7 +128,10 @@ pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
 
 /// The columns of `a` scaled to unit norm, with the scales (zero columns keep scale 1).
 pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
-    let scales: Vec<f64> = (0..a.ncols()).map(|j| a.column(j).norm()).map(|s| if s > 0.0 { s } else { 1.0 }).collect();
+    let scales: Vec<f64> = (0..a.ncols())
+        .map(|j| a.column(j).norm())
+        .map(|s| if s > 0.0 { s } else { 1.0 })
+        .collect();
     let mut b = a.clone();
     for (j, s) in scales.iter().enumerate() {
         b.column_mut(j).unscale_mut(*s);
@@ -161,7 +180,11 @@ mod tests {
         let svd = thin_svd(&a);
         let back = &svd.u * DMatrix::from_diagonal(&svd.s) * svd.v.transpose();
         assert!((back - &a).amax() < 1e-12);
-        let mut eig: Vec<f64> = (a.transpose() * &a).symmetric_eigenvalues().iter().map(|l| l.sqrt()).collect();
+        let mut eig: Vec<f64> = (a.transpose() * &a)
+            .symmetric_eigenvalues()
+            .iter()
+            .map(|l| l.sqrt())
+            .collect();
         eig.sort_by(|x, y| y.total_cmp(x));
         for (s, e) in svd.s.iter().zip(&eig) {
             assert!((s - e).abs() < 1e-10 * eig[0]);

@@ -17,7 +17,11 @@ use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 #[derive(Parser)]
-#[command(name = "kinecal", version, about = "Kinematic calibration of serial and hybrid robots with a laser tracker")]
+#[command(
+    name = "kinecal",
+    version,
+    about = "Kinematic calibration of serial and hybrid robots with a laser tracker"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -50,7 +54,12 @@ enum Command {
         #[arg(long, default_value = "paper")]
         robot: String,
         /// Layer heights z (mm) in {R_w} relative to the reference pose.
-        #[arg(long, default_value = "60,0,-60", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long,
+            default_value = "60,0,-60",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         layers: Vec<f64>,
         /// Grid points per side.
         #[arg(long, default_value_t = 6)]
@@ -143,12 +152,51 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Model { robot, json } => cmd_model(&robot, json),
-        Command::Jacobian { robot, commands, out, force } => cmd_jacobian(&robot, &commands, &out, force),
-        Command::Plan { robot, layers, grid, size, out, force } => cmd_plan(&robot, &layers, grid, size, &out, force),
-        Command::Ik { robot, poses, out, force } => cmd_ik(&robot, &poses, &out, force),
-        Command::Truth { robot, seed, scale, out, force } => cmd_truth(&robot, seed, scale, &out, force),
-        Command::Simulate { robot, truth, commands, reps, seed, tracker_sigma, joint_noise, lost_rate, out, force } => {
-            let mut s = TrackerSettings { reps, tracker_sigma, lost_rate, ..TrackerSettings::default() };
+        Command::Jacobian {
+            robot,
+            commands,
+            out,
+            force,
+        } => cmd_jacobian(&robot, &commands, &out, force),
+        Command::Plan {
+            robot,
+            layers,
+            grid,
+            size,
+            out,
+            force,
+        } => cmd_plan(&robot, &layers, grid, size, &out, force),
+        Command::Ik {
+            robot,
+            poses,
+            out,
+            force,
+        } => cmd_ik(&robot, &poses, &out, force),
+        Command::Truth {
+            robot,
+            seed,
+            scale,
+            out,
+            force,
+        } => cmd_truth(&robot, seed, scale, &out, force),
+        Command::Simulate {
+            robot,
+            truth,
+            commands,
+            reps,
+            seed,
+            tracker_sigma,
+            joint_noise,
+            lost_rate,
+            out,
+            force,
+        } => {
+            let mut s = TrackerSettings {
+                reps,
+                tracker_sigma,
+                lost_rate,
+                ..TrackerSettings::default()
+            };
             if joint_noise != "default" {
                 let v: Vec<f64> = joint_noise
                     .split(',')
@@ -171,9 +219,21 @@ fn run(cli: Cli) -> Result<()> {
             }
             cmd_simulate(&robot, &truth, &commands, &s, seed, &out, force)
         }
-        Command::Evaluate { robot, measurements, truth, commands, poses, json } => {
-            cmd_evaluate(&robot, measurements.as_deref(), truth.as_deref(), commands.as_deref(), &poses, json)
-        }
+        Command::Evaluate {
+            robot,
+            measurements,
+            truth,
+            commands,
+            poses,
+            json,
+        } => cmd_evaluate(
+            &robot,
+            measurements.as_deref(),
+            truth.as_deref(),
+            commands.as_deref(),
+            &poses,
+            json,
+        ),
     }
 }
 
@@ -194,10 +254,15 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
     let (h, _) = identification_jacobian(&geom, &poses)?;
     let id = analyse(&model, &h);
     let (fd_dev, fd_where) = kinecal::error_model::finite_difference_check(&geom, &poses)?;
-    let names: Vec<&str> = id.irreducible.iter().map(|&i| model.parameters[i].name.as_str()).collect();
+    let names: Vec<&str> = id
+        .irreducible
+        .iter()
+        .map(|&i| model.parameters[i].name.as_str())
+        .collect();
     let limbs = per_limb(&model, &id);
     if json {
-        let per: serde_json::Map<String, serde_json::Value> = limbs.iter().map(|(l, c)| (l.clone(), json!(c))).collect();
+        let per: serde_json::Map<String, serde_json::Value> =
+            limbs.iter().map(|(l, c)| (l.clone(), json!(c))).collect();
         let out = json!({
             "robot": model.name,
             "parameters": model.n_parameters(),
@@ -213,24 +278,61 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("robot {} — {} limbs, {} actuated joints, {} source errors", model.name, model.limbs.len(), model.n_commands(), model.n_parameters());
+    println!(
+        "robot {} — {} limbs, {} actuated joints, {} source errors",
+        model.name,
+        model.limbs.len(),
+        model.n_commands(),
+        model.n_parameters()
+    );
     for (l, limb) in model.limbs.iter().enumerate() {
         let joints: Vec<String> = limb
             .joints
             .iter()
-            .map(|j| format!("{}({}{})", j.name, if j.kind == kinecal::robot::JointKind::Revolute { "R" } else { "P" }, if j.actuated { ", actuated" } else { "" }))
+            .map(|j| {
+                format!(
+                    "{}({}{})",
+                    j.name,
+                    if j.kind == kinecal::robot::JointKind::Revolute {
+                        "R"
+                    } else {
+                        "P"
+                    },
+                    if j.actuated { ", actuated" } else { "" }
+                )
+            })
             .collect();
-        let role = if l == model.main { "main" } else if limb.closes_on_platform { "closes on platform" } else { "" };
+        let role = if l == model.main {
+            "main"
+        } else if limb.closes_on_platform {
+            "closes on platform"
+        } else {
+            ""
+        };
         println!("  {} [{role}]: {}", limb.name, joints.join(" "));
     }
-    println!("\nidentification Jacobian H: {} x {} at {} poses; {} structurally zero columns", h.nrows(), h.ncols(), poses.len(), id.zero.len());
-    println!("irreducible source errors: {} (singular-value gap {:.2e} after the {}th)", id.rank, id.gap, id.rank);
+    println!(
+        "\nidentification Jacobian H: {} x {} at {} poses; {} structurally zero columns",
+        h.nrows(),
+        h.ncols(),
+        poses.len(),
+        id.zero.len()
+    );
+    println!(
+        "irreducible source errors: {} (singular-value gap {:.2e} after the {}th)",
+        id.rank, id.gap, id.rank
+    );
     for (l, (name, count)) in limbs.iter().enumerate() {
         let members: Vec<String> = id
             .irreducible
             .iter()
             .filter(|&&i| model.parameters[i].limb() == l)
-            .map(|&i| format!("{} ({})", model.parameters[i].name, model.parameters[i].paper))
+            .map(|&i| {
+                format!(
+                    "{} ({})",
+                    model.parameters[i].name, model.parameters[i].paper
+                )
+            })
             .collect();
         println!("  {name}: {count}\n    {}", members.join(", "));
     }
@@ -242,7 +344,9 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
         let mark = if k + 1 == id.rank { "  <- rank" } else { "" };
         println!("  σ{:<3} {:.3e}{mark}", k + 1, id.singular_values[k] / s0);
     }
-    println!("\nanalytic B vs finite differences, max relative deviation: {fd_dev:.2e} ({fd_where})");
+    println!(
+        "\nanalytic B vs finite differences, max relative deviation: {fd_dev:.2e} ({fd_where})"
+    );
     Ok(())
 }
 
@@ -274,20 +378,41 @@ fn cmd_jacobian(spec: &str, commands: &Path, out: &Path, force: bool) -> Result<
 fn poses_from_commands(geom: &Geometry, rows: &[CommandRow]) -> Result<Vec<PoseCommand>> {
     rows.iter()
         .map(|r| {
-            let s = forward_kinematics(geom, &r.commands, None).with_context(|| format!("pose '{}'", r.id))?;
-            Ok(PoseCommand { commands: r.commands.clone(), reference: s.measurement })
+            let s = forward_kinematics(geom, &r.commands, None)
+                .with_context(|| format!("pose '{}'", r.id))?;
+            Ok(PoseCommand {
+                commands: r.commands.clone(),
+                reference: s.measurement,
+            })
         })
         .collect()
 }
 
-fn cmd_plan(spec: &str, layers: &[f64], grid: usize, size: f64, out: &Path, force: bool) -> Result<()> {
+fn cmd_plan(
+    spec: &str,
+    layers: &[f64],
+    grid: usize,
+    size: f64,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
     let model = robot(spec)?;
     if grid == 0 || !(size.is_finite() && size >= 0.0) || layers.iter().any(|z| !z.is_finite()) {
         bail!("--grid must be at least 1, --size and --layers finite numbers (mm)");
     }
     let plan = grid_plan(&model, layers, grid, size);
-    let poses: Vec<TargetPose> = plan.into_iter().map(|p| TargetPose { id: p.id, pose: p.pose }).collect();
-    write_out(out, &formats::format_poses(&poses, &reference_pose(&model)), force)?;
+    let poses: Vec<TargetPose> = plan
+        .into_iter()
+        .map(|p| TargetPose {
+            id: p.id,
+            pose: p.pose,
+        })
+        .collect();
+    write_out(
+        out,
+        &formats::format_poses(&poses, &reference_pose(&model)),
+        force,
+    )?;
     eprintln!("{} poses", poses.len());
     Ok(())
 }
@@ -303,7 +428,10 @@ fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
     let mut rows = Vec::with_capacity(targets.len());
     for t in &targets {
         let (c, _) = inverse_kinematics(&geom, &t.pose, None, &t.id)?;
-        rows.push(CommandRow { id: t.id.clone(), commands: c });
+        rows.push(CommandRow {
+            id: t.id.clone(),
+            commands: c,
+        });
     }
     write_out(out, &formats::format_commands(&model, &rows), force)
 }
@@ -321,7 +449,15 @@ fn cmd_truth(spec: &str, seed: u64, scale: f64, out: &Path, force: bool) -> Resu
     write_out(out, &formats::format_parameters(&model, &file), force)
 }
 
-fn cmd_simulate(spec: &str, truth: &Path, commands: &Path, s: &TrackerSettings, seed: u64, out: &Path, force: bool) -> Result<()> {
+fn cmd_simulate(
+    spec: &str,
+    truth: &Path,
+    commands: &Path,
+    s: &TrackerSettings,
+    seed: u64,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
     let model = robot(spec)?;
     let t = formats::read_parameters(&model, truth)?;
     let geom = Geometry::new(&model, &t.values)?;
@@ -331,7 +467,14 @@ fn cmd_simulate(spec: &str, truth: &Path, commands: &Path, s: &TrackerSettings, 
     write_out(out, &formats::format_measurements(&model, &sim), force)
 }
 
-fn cmd_evaluate(spec: &str, meas: Option<&Path>, truth: Option<&Path>, commands: Option<&Path>, poses: &Path, json: bool) -> Result<()> {
+fn cmd_evaluate(
+    spec: &str,
+    meas: Option<&Path>,
+    truth: Option<&Path>,
+    commands: Option<&Path>,
+    poses: &Path,
+    json: bool,
+) -> Result<()> {
     let model = robot(spec)?;
     let targets = read_targets(&model, poses)?;
     let eval = match (meas, truth, commands) {
@@ -346,11 +489,15 @@ fn cmd_evaluate(spec: &str, meas: Option<&Path>, truth: Option<&Path>, commands:
             let t = formats::read_parameters(&model, t)?;
             let geom = Geometry::new(&model, &t.values)?;
             let rows = formats::read_commands(&model, c)?;
-            let by_id: std::collections::HashMap<&str, &TargetPose> = targets.iter().map(|t| (t.id.as_str(), t)).collect();
+            let by_id: std::collections::HashMap<&str, &TargetPose> =
+                targets.iter().map(|t| (t.id.as_str(), t)).collect();
             let mut results = Vec::with_capacity(rows.len());
             for r in &rows {
-                let target = by_id.get(r.id.as_str()).with_context(|| format!("pose '{}' of the commands is not among the targets", r.id))?;
-                let s = forward_kinematics(&geom, &r.commands, None).with_context(|| format!("pose '{}'", r.id))?;
+                let target = by_id.get(r.id.as_str()).with_context(|| {
+                    format!("pose '{}' of the commands is not among the targets", r.id)
+                })?;
+                let s = forward_kinematics(&geom, &r.commands, None)
+                    .with_context(|| format!("pose '{}'", r.id))?;
                 results.push(pose_result(&r.id, &target.pose, &[s.measurement]));
             }
             summarise(results)
@@ -365,8 +512,25 @@ fn print_evaluation(eval: &Evaluation, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(eval)?);
         return Ok(());
     }
-    println!("{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} {:>8}", "layer", "poses", "pos max", "pos mean", "pos rms", "ori max", "ori mean", "ori rms", "RP mm", "RP deg", "l̄ mm", "l̄ deg");
-    println!("{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} |", "z mm", "", "mm", "mm", "mm", "deg", "deg", "deg");
+    println!(
+        "{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} {:>8}",
+        "layer",
+        "poses",
+        "pos max",
+        "pos mean",
+        "pos rms",
+        "ori max",
+        "ori mean",
+        "ori rms",
+        "RP mm",
+        "RP deg",
+        "l̄ mm",
+        "l̄ deg"
+    );
+    println!(
+        "{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} |",
+        "z mm", "", "mm", "mm", "mm", "deg", "deg", "deg"
+    );
     let line = |name: &str, s: &Stats| {
         println!(
             "{name:>8} {:>5} | {:>9.4} {:>9.4} {:>9.4} | {:>9.4} {:>9.4} {:>9.4} | {:>8.4} {:>8.4} {:>8.4} {:>8.4}",

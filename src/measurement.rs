@@ -26,10 +26,21 @@ pub const COLLINEAR_TOL: f64 = 1e-3;
 ///
 /// # Errors
 /// Fewer than three points, or a (near-)collinear measured set.
-pub fn register(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -> Result<Registration> {
-    let bad = |reason: String| Error::Measurement { pose: pose.to_string(), reason };
+pub fn register(
+    model: &[Vector3<f64>],
+    measured: &[Vector3<f64>],
+    pose: &str,
+) -> Result<Registration> {
+    let bad = |reason: String| Error::Measurement {
+        pose: pose.to_string(),
+        reason,
+    };
     if model.len() != measured.len() {
-        return Err(bad(format!("{} points measured, the tool has {}", measured.len(), model.len())));
+        return Err(bad(format!(
+            "{} points measured, the tool has {}",
+            measured.len(),
+            model.len()
+        )));
     }
     if model.len() < 3 {
         return Err(bad("a full pose needs at least three points".into()));
@@ -48,7 +59,10 @@ pub fn register(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -
     let mut e: Vec<f64> = ev.iter().map(|v| v.max(0.0).sqrt()).collect();
     e.sort_by(|a, b| b.total_cmp(a));
     if e[0] == 0.0 || e[1] < COLLINEAR_TOL * e[0] {
-        return Err(bad(format!("measured points are (nearly) collinear (spread ratio {:.1e})", e[1] / e[0].max(1e-300))));
+        return Err(bad(format!(
+            "measured points are (nearly) collinear (spread ratio {:.1e})",
+            e[1] / e[0].max(1e-300)
+        )));
     }
     let svd = h.svd(true, true);
     let (u, vt) = (svd.u.expect("u"), svd.v_t.expect("v"));
@@ -57,7 +71,11 @@ pub fn register(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -
     let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
     let t = cq - r * cm;
     let g = pose_from_parts(&r, &t);
-    let residuals = model.iter().zip(measured).map(|(p, q)| (g * nalgebra::Point3::from(*p) - nalgebra::Point3::from(*q)).norm()).collect();
+    let residuals = model
+        .iter()
+        .zip(measured)
+        .map(|(p, q)| (g * nalgebra::Point3::from(*p) - nalgebra::Point3::from(*q)).norm())
+        .collect();
     Ok(Registration { pose: g, residuals })
 }
 
@@ -70,7 +88,10 @@ pub fn register(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -
 /// A tool of another layout, or a plane through (near) the origin of `{R_w}`,
 /// where eq. 21 is singular (the whole middle layer of the paper's plan).
 pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -> Result<Pose> {
-    let bad = |reason: String| Error::Measurement { pose: pose.to_string(), reason };
+    let bad = |reason: String| Error::Measurement {
+        pose: pose.to_string(),
+        reason,
+    };
     let layout_ok = model.len() == 3
         && (model[1] + model[2]).norm() < 1e-9
         && model[1].x.abs() < 1e-9
@@ -78,12 +99,21 @@ pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &st
         && model[0].y.abs() < 1e-9
         && model[0].z.abs() < 1e-9;
     if !layout_ok || measured.len() != 3 {
-        return Err(bad("the plane method needs the paper's three-point tool (M1 on x_m, M2 M3 on y_m about M)".into()));
+        return Err(bad(
+            "the plane method needs the paper's three-point tool (M1 on x_m, M2 M3 on y_m about M)"
+                .into(),
+        ));
     }
-    let a = Matrix3::from_rows(&[measured[0].transpose(), measured[1].transpose(), measured[2].transpose()]);
+    let a = Matrix3::from_rows(&[
+        measured[0].transpose(),
+        measured[1].transpose(),
+        measured[2].transpose(),
+    ]);
     // distance of the plane from the origin, relative to the size of the tool
     let normal = (measured[1] - measured[0]).cross(&(measured[2] - measured[0]));
-    let size = (measured[1] - measured[0]).norm().max((measured[2] - measured[0]).norm());
+    let size = (measured[1] - measured[0])
+        .norm()
+        .max((measured[2] - measured[0]).norm());
     if normal.norm() < COLLINEAR_TOL * size * size {
         return Err(bad("measured points are (nearly) collinear".into()));
     }
@@ -93,7 +123,10 @@ pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &st
             "the tool plane passes {dist:.2e} mm from the origin of {{R_w}}: eq. 21 (a x + b y + c z = 1) is singular; use registration"
         )));
     }
-    let x = a.lu().solve(&Vector3::new(1.0, 1.0, 1.0)).ok_or_else(|| bad("eq. 21 is singular".into()))?;
+    let x = a
+        .lu()
+        .solve(&Vector3::new(1.0, 1.0, 1.0))
+        .ok_or_else(|| bad("eq. 21 is singular".into()))?;
     let mut n3 = x.normalize();
     // orient z_m as the tool's (M2 - M1) x (M3 - M1) says
     let model_normal = (model[1] - model[0]).cross(&(model[2] - model[0]));
@@ -111,10 +144,17 @@ pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &st
 /// of the positions. Not an average of rotation matrices.
 pub fn average_poses(poses: &[Pose]) -> Pose {
     assert!(!poses.is_empty(), "average of no pose");
-    let t = poses.iter().map(|p| p.translation.vector).sum::<Vector3<f64>>() / poses.len() as f64;
+    let t = poses
+        .iter()
+        .map(|p| p.translation.vector)
+        .sum::<Vector3<f64>>()
+        / poses.len() as f64;
     let mut r = rotation_matrix(&poses[0]);
     for _ in 0..20 {
-        let d = poses.iter().map(|p| log_so3(&(rotation_matrix(p) * r.transpose()))).sum::<Vector3<f64>>()
+        let d = poses
+            .iter()
+            .map(|p| log_so3(&(rotation_matrix(p) * r.transpose())))
+            .sum::<Vector3<f64>>()
             / poses.len() as f64;
         r = exp_so3(&d) * r;
         if d.norm() < 1e-15 {
@@ -130,11 +170,17 @@ mod tests {
     use crate::se3::{exp_se3, Twist};
 
     fn tool() -> Vec<Vector3<f64>> {
-        vec![Vector3::new(80.0, 0.0, 0.0), Vector3::new(0.0, -60.0, 0.0), Vector3::new(0.0, 60.0, 0.0)]
+        vec![
+            Vector3::new(80.0, 0.0, 0.0),
+            Vector3::new(0.0, -60.0, 0.0),
+            Vector3::new(0.0, 60.0, 0.0),
+        ]
     }
 
     fn apply(g: &Pose, pts: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-        pts.iter().map(|p| (g * nalgebra::Point3::from(*p)).coords).collect()
+        pts.iter()
+            .map(|p| (g * nalgebra::Point3::from(*p)).coords)
+            .collect()
     }
 
     #[test]
@@ -147,7 +193,8 @@ mod tests {
 
     #[test]
     fn plane_method_agrees_with_registration_off_the_singular_layer() {
-        let g = exp_se3(&Twist::new(150.0, -50.0, 30.0, 0.01, -0.02, 0.005)) * exp_se3(&Twist::new(0.0, 0.0, 0.0, std::f64::consts::PI, 0.0, 0.0));
+        let g = exp_se3(&Twist::new(150.0, -50.0, 30.0, 0.01, -0.02, 0.005))
+            * exp_se3(&Twist::new(0.0, 0.0, 0.0, std::f64::consts::PI, 0.0, 0.0));
         let m = apply(&g, &tool());
         let a = plane_method(&tool(), &m, "p").unwrap();
         let b = register(&tool(), &m, "p").unwrap().pose;
@@ -157,14 +204,23 @@ mod tests {
     #[test]
     fn plane_method_refuses_the_middle_layer() {
         // tool plane through the origin of {R_w}: z = 0 layer at the reference orientation
-        let g = pose_from_parts(&crate::se3::rot_x(std::f64::consts::PI), &Vector3::new(100.0, 50.0, 0.0));
-        let err = plane_method(&tool(), &apply(&g, &tool()), "z0").unwrap_err().to_string();
+        let g = pose_from_parts(
+            &crate::se3::rot_x(std::f64::consts::PI),
+            &Vector3::new(100.0, 50.0, 0.0),
+        );
+        let err = plane_method(&tool(), &apply(&g, &tool()), "z0")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("singular") && err.contains("z0"), "{err}");
     }
 
     #[test]
     fn collinear_points_are_refused() {
-        let m = vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 1.0, 1.0), Vector3::new(2.0, 2.0, 2.0 + 1e-6)];
+        let m = vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 1.0, 1.0),
+            Vector3::new(2.0, 2.0, 2.0 + 1e-6),
+        ];
         let err = register(&tool(), &m, "bad").unwrap_err().to_string();
         assert!(err.contains("collinear"), "{err}");
     }

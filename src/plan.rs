@@ -29,13 +29,22 @@ pub fn reference_pose(model: &Model) -> Pose {
 pub fn grid_plan(model: &Model, layers: &[f64], grid: usize, size: f64) -> Vec<PlanPose> {
     let reference = reference_pose(model);
     let mut out = Vec::with_capacity(layers.len() * grid * grid);
-    let coord = |i: usize| if grid == 1 { 0.0 } else { -size / 2.0 + size * i as f64 / (grid - 1) as f64 };
+    let coord = |i: usize| {
+        if grid == 1 {
+            0.0
+        } else {
+            -size / 2.0 + size * i as f64 / (grid - 1) as f64
+        }
+    };
     for &z in layers {
         for ix in 0..grid {
             for iy in 0..grid {
                 let (x, y) = (coord(ix), coord(iy));
                 let pose = reference.translated(&Vector3::new(x, y, z));
-                out.push(PlanPose { id: format!("z{z:+}_x{x:+}_y{y:+}"), pose });
+                out.push(PlanPose {
+                    id: format!("z{z:+}_x{x:+}_y{y:+}"),
+                    pose,
+                });
             }
         }
     }
@@ -65,8 +74,10 @@ pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::
         identification_plan(model)
             .iter()
             .map(|p| {
-                inverse_kinematics(&geom, &p.pose, None, &p.id)
-                    .map(|(commands, _)| PoseCommand { commands, reference: p.pose })
+                inverse_kinematics(&geom, &p.pose, None, &p.id).map(|(commands, _)| PoseCommand {
+                    commands,
+                    reference: p.pose,
+                })
             })
             .collect()
     } else {
@@ -76,12 +87,19 @@ pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::
                 let commands: Vec<f64> = model
                     .actuated_joints()
                     .map(|j| {
-                        let span = if j.kind == crate::robot::JointKind::Revolute { 0.7 } else { 40.0 };
+                        let span = if j.kind == crate::robot::JointKind::Revolute {
+                            0.7
+                        } else {
+                            40.0
+                        };
                         j.home + span * (2.0 * rng.uniform() - 1.0)
                     })
                     .collect();
                 let reference = forward_kinematics(&geom, &commands, None)?.measurement;
-                Ok(PoseCommand { commands, reference })
+                Ok(PoseCommand {
+                    commands,
+                    reference,
+                })
             })
             .collect()
     }

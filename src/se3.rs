@@ -11,7 +11,9 @@
 //!   to the fixed frame: `Ad_g = [[R, [p×]R], [0, R]]` (paper eq. 4).
 //! - Poses are [`Pose`] (`nalgebra::Isometry3<f64>`); lengths in mm, angles in rad.
 
-use nalgebra::{Isometry3, Matrix3, Matrix4, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix4, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 
 /// A rigid transform (element of SE(3)).
 pub type Pose = Isometry3<f64>;
@@ -38,7 +40,8 @@ pub fn hat6(xi: &Twist) -> Matrix4<f64> {
     let w = hat3(&xi.fixed_rows::<3>(3).into_owned());
     let mut m = Matrix4::zeros();
     m.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
-    m.fixed_view_mut::<3, 1>(0, 3).copy_from(&xi.fixed_rows::<3>(0));
+    m.fixed_view_mut::<3, 1>(0, 3)
+        .copy_from(&xi.fixed_rows::<3>(0));
     m
 }
 
@@ -60,7 +63,11 @@ pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
 /// Accurate near zero (series) and near π (read from the symmetric part).
 pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
     let cos = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
-    let skew = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let skew = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     let sin = 0.5 * skew.norm();
     let theta = sin.atan2(cos);
     if theta < SMALL_ANGLE {
@@ -95,7 +102,11 @@ fn so3_coefficients(theta: f64) -> (f64, f64, f64) {
         (1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
         let (s, c) = theta.sin_cos();
-        (s / theta, (1.0 - c) / (theta * theta), (theta - s) / (theta * theta * theta))
+        (
+            s / theta,
+            (1.0 - c) / (theta * theta),
+            (theta - s) / (theta * theta * theta),
+        )
     }
 }
 
@@ -181,7 +192,8 @@ pub fn left_jacobian_se3(zeta: &Twist) -> Matrix6<f64> {
 ///
 /// Zero when the screws are reciprocal (a wrench along ξ₁ does no work on ξ₂).
 pub fn reciprocal_product(a: &Twist, b: &Twist) -> f64 {
-    a.fixed_rows::<3>(0).dot(&b.fixed_rows::<3>(3)) + a.fixed_rows::<3>(3).dot(&b.fixed_rows::<3>(0))
+    a.fixed_rows::<3>(0).dot(&b.fixed_rows::<3>(3))
+        + a.fixed_rows::<3>(3).dot(&b.fixed_rows::<3>(0))
 }
 
 /// The power `w · ξ = f·v + m·ω` of a wrench `(f; m)` on a twist `(v; ω)`.
@@ -234,7 +246,10 @@ pub trait Translation3Ext {
 
 impl Translation3Ext for Pose {
     fn translated(&self, d: &Vector3<f64>) -> Pose {
-        Isometry3::from_parts(Translation3::from(self.translation.vector + d), self.rotation)
+        Isometry3::from_parts(
+            Translation3::from(self.translation.vector + d),
+            self.rotation,
+        )
     }
 }
 
@@ -251,7 +266,11 @@ mod tests {
         )
             .prop_map(|(v, w, a)| {
                 let w = Vector3::from(w);
-                let w = if w.norm() < 1e-9 { Vector3::x() } else { w.normalize() } * a;
+                let w = if w.norm() < 1e-9 {
+                    Vector3::x()
+                } else {
+                    w.normalize()
+                } * a;
                 Twist::new(v[0], v[1], v[2], w.x, w.y, w.z)
             })
     }
@@ -331,7 +350,14 @@ mod tests {
 
     #[test]
     fn log_near_zero_and_pi() {
-        for angle in [0.0, 1e-12, 1e-7, 1e-3, std::f64::consts::PI - 1e-9, std::f64::consts::PI] {
+        for angle in [
+            0.0,
+            1e-12,
+            1e-7,
+            1e-3,
+            std::f64::consts::PI - 1e-9,
+            std::f64::consts::PI,
+        ] {
             let w = Vector3::new(0.3, -0.5, 0.8).normalize() * angle;
             let back = log_so3(&exp_so3(&w));
             let same = (back - w).norm() < 1e-8 || (angle > 3.0 && (back + w).norm() < 1e-8);
@@ -347,10 +373,24 @@ mod tests {
         let joint = revolute_twist(&axis, &point);
         let force_dir = Vector3::new(1.0, 0.0, 0.0);
         let moment = point.cross(&force_dir);
-        let w = Wrench::new(force_dir.x, force_dir.y, force_dir.z, moment.x, moment.y, moment.z);
+        let w = Wrench::new(
+            force_dir.x,
+            force_dir.y,
+            force_dir.z,
+            moment.x,
+            moment.y,
+            moment.z,
+        );
         assert!(power(&w, &joint).abs() < 1e-12);
         // reciprocal product of the screw of that force line with the joint
-        let line = Twist::new(moment.x, moment.y, moment.z, force_dir.x, force_dir.y, force_dir.z);
+        let line = Twist::new(
+            moment.x,
+            moment.y,
+            moment.z,
+            force_dir.x,
+            force_dir.y,
+            force_dir.z,
+        );
         assert!(reciprocal_product(&line, &joint).abs() < 1e-12);
         let off = revolute_twist(&Vector3::y(), &Vector3::new(0.0, 0.0, 10.0));
         assert!(power(&w, &off).abs() > 1.0);

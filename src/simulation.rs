@@ -20,7 +20,12 @@ pub struct TruthSigmas {
 impl Default for TruthSigmas {
     /// `paper-robot.md`: legs 0.5 mm, wrist 2 mrad, 0.15 mm, 1.8 mrad.
     fn default() -> Self {
-        TruthSigmas { prismatic_offset: 0.5, revolute_offset: 2e-3, translation: 0.15, rotation: 1.8e-3 }
+        TruthSigmas {
+            prismatic_offset: 0.5,
+            revolute_offset: 2e-3,
+            translation: 0.15,
+            rotation: 1.8e-3,
+        }
     }
 }
 
@@ -44,7 +49,8 @@ pub fn draw_truth(model: &Model, sigmas: &TruthSigmas, seed: u64) -> Vec<f64> {
         .iter()
         .map(|p| {
             let sigma = match p.kind {
-                ParameterKind::Offset { limb, joint } => match model.limbs[limb].joints[joint].kind {
+                ParameterKind::Offset { limb, joint } => match model.limbs[limb].joints[joint].kind
+                {
                     JointKind::Prismatic => sigmas.prismatic_offset,
                     JointKind::Revolute => sigmas.revolute_offset,
                 },
@@ -76,12 +82,17 @@ pub struct TrackerSettings {
 impl Default for TrackerSettings {
     /// `paper-robot.md`: 3 reps, 0.010 mm tracker, 1.4e-3 mm legs, 1.4e-5 rad wrist.
     fn default() -> Self {
-        TrackerSettings { reps: 3, tracker_sigma: 0.010, prismatic_noise: 1.4e-3, revolute_noise: 1.4e-5, lost_rate: 0.0 }
+        TrackerSettings {
+            reps: 3,
+            tracker_sigma: 0.010,
+            prismatic_noise: 1.4e-3,
+            revolute_noise: 1.4e-5,
+            lost_rate: 0.0,
+        }
     }
 }
 
-/// One simulated measurement row: id, rep, commands sent, points (None = lost).
-pub type SimulatedRow = (String, u32, Vec<f64>, Vec<Option<nalgebra::Vector3<f64>>>);
+pub use crate::formats::RawMeasurement as SimulatedRow;
 
 /// Sends `commands` to the actual robot `truth` and returns what the tracker
 /// sees, `reps` visits each with joint noise, point noise and lost reflectors.
@@ -103,20 +114,27 @@ pub fn simulate_measurements(
                 .iter()
                 .zip(model.actuated_joints())
                 .map(|(c, j)| {
-                    let s = if j.kind == JointKind::Prismatic { settings.prismatic_noise } else { settings.revolute_noise };
+                    let s = if j.kind == JointKind::Prismatic {
+                        settings.prismatic_noise
+                    } else {
+                        settings.revolute_noise
+                    };
                     c + s * rng.normal()
                 })
                 .collect();
-            let s = forward_kinematics(truth, &noisy, warm.as_ref()).map_err(|e| crate::Error::Unreachable {
-                pose: id.clone(),
-                reason: format!("the virtual robot cannot go there: {e}"),
+            let s = forward_kinematics(truth, &noisy, warm.as_ref()).map_err(|e| {
+                crate::Error::Unreachable {
+                    pose: id.clone(),
+                    reason: format!("the virtual robot cannot go there: {e}"),
+                }
             })?;
             let pts = model
                 .points
                 .iter()
                 .map(|p| {
                     let q = (s.measurement * nalgebra::Point3::from(*p)).coords;
-                    let noise = nalgebra::Vector3::new(rng.normal(), rng.normal(), rng.normal()) * settings.tracker_sigma;
+                    let noise = nalgebra::Vector3::new(rng.normal(), rng.normal(), rng.normal())
+                        * settings.tracker_sigma;
                     let lost = settings.lost_rate > 0.0 && rng.uniform() < settings.lost_rate;
                     (!lost).then_some(q + noise)
                 })

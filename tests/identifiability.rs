@@ -9,7 +9,8 @@ fn six_r_arm_with_full_pose_has_4r_2p_6_identifiable_parameters() {
     // a serial arm's excitation: 108 random configurations around home
     let m = load_robot("6r").unwrap();
     let (_, id) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
-    assert_eq!(id.rank, 4 * 6 + 2 * 0 + 6);
+    let (revolute, prismatic) = (6, 0);
+    assert_eq!(id.rank, 4 * revolute + 2 * prismatic + 6);
     assert!(id.gap > 1e6, "gap {:.2e}", id.gap);
 }
 
@@ -17,7 +18,13 @@ fn six_r_arm_with_full_pose_has_4r_2p_6_identifiable_parameters() {
 fn paper_robot_rank_and_irreducible_set() {
     let m = load_robot("paper").unwrap();
     let (_, id) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
-    eprintln!("zero {} rank {} gap {:.2e} {:?}", id.zero.len(), id.rank, id.gap, per_limb(&m, &id));
+    eprintln!(
+        "zero {} rank {} gap {:.2e} {:?}",
+        id.zero.len(),
+        id.rank,
+        id.gap,
+        per_limb(&m, &id)
+    );
     assert_eq!(id.zero.len(), 84);
     assert_eq!(id.rank, 49);
     // the six offsets are irreducible and come first
@@ -41,7 +48,9 @@ fn ideal_u_and_s_joints_leave_rank_43() {
         .collect();
     let hk = nalgebra::DMatrix::from_fn(h.nrows(), keep.len(), |i, c| h[(i, keep[c])]);
     let (scaled, _) = kinecal::linalg::unit_columns(&hk);
-    let live: Vec<usize> = (0..hk.ncols()).filter(|&c| hk.column(c).norm() > 1e-9).collect();
+    let live: Vec<usize> = (0..hk.ncols())
+        .filter(|&c| hk.column(c).norm() > 1e-9)
+        .collect();
     let hl = nalgebra::DMatrix::from_fn(h.nrows(), live.len(), |i, c| scaled[(i, live[c])]);
     let sv = kinecal::linalg::singular_values(&hl);
     let (rank, _) = kinecal::identifiability::rank_by_gap(&sv, h.nrows());

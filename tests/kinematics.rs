@@ -13,7 +13,17 @@ fn paper_robot_has_174_source_errors_in_canonical_order() {
     let m = load_robot("paper").unwrap();
     assert_eq!(m.n_parameters(), 174);
     let names: Vec<&str> = m.parameters.iter().map(|p| p.name.as_str()).collect();
-    assert_eq!(&names[..6], ["L1.off_l1", "L2.off_l2", "L3.off_l3", "L4.off_th4", "L4.off_th5", "L4.off_th6"]);
+    assert_eq!(
+        &names[..6],
+        [
+            "L1.off_l1",
+            "L2.off_l2",
+            "L3.off_l3",
+            "L4.off_th4",
+            "L4.off_th5",
+            "L4.off_th6"
+        ]
+    );
     assert_eq!(names[6], "L1.T01.dx");
     assert_eq!(names[173], "L4.T67.dg");
     assert_eq!(m.parameters[6].paper, "^0δx_{1,1}");
@@ -26,7 +36,11 @@ fn reference_pose_is_the_design_notes() {
     let m = load_robot("paper").unwrap();
     let g = Geometry::nominal(&m);
     let s = forward_kinematics(&g, &m.home_commands(), None).unwrap();
-    assert!(s.measurement.translation.vector.norm() < 1e-9, "{}", s.measurement.translation.vector);
+    assert!(
+        s.measurement.translation.vector.norm() < 1e-9,
+        "{}",
+        s.measurement.translation.vector
+    );
     let r = rotation_matrix(&s.measurement);
     let expect = Matrix3::from_columns(&[-Vector3::x(), Vector3::y(), -Vector3::z()]);
     assert!((r - expect).amax() < 1e-12);
@@ -67,10 +81,18 @@ fn actual_robot_closes_and_reaches_its_own_inverse() {
     let s1 = forward_kinematics(&g, &m.home_commands(), None).unwrap();
     let e = pose_error(&s1.measurement, &s0.measurement);
     // errors of the design note's size move M by millimetres
-    assert!(e.fixed_rows::<3>(0).norm() > 0.1 && e.fixed_rows::<3>(0).norm() < 50.0, "{e}");
+    assert!(
+        e.fixed_rows::<3>(0).norm() > 0.1 && e.fixed_rows::<3>(0).norm() < 50.0,
+        "{e}"
+    );
     // every closing limb ends on the platform
     let p = s1.platform(&m).unwrap();
-    for (l, limb) in m.limbs.iter().enumerate().filter(|(_, l)| l.closes_on_platform) {
+    for (l, limb) in m
+        .limbs
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.closes_on_platform)
+    {
         let d = (s1.ends[l].translation.vector - (p * limb.attach).translation.vector).norm();
         assert!(d < 1e-9, "limb {l}: {d}");
     }
@@ -84,7 +106,9 @@ fn unreachable_pose_is_an_error_naming_it() {
     let m = load_robot("paper").unwrap();
     let g = Geometry::nominal(&m);
     let far = reference_pose(&m) * nalgebra::Translation3::new(0.0, 0.0, 5000.0);
-    let err = inverse_kinematics(&g, &far, None, "far-away").unwrap_err().to_string();
+    let err = inverse_kinematics(&g, &far, None, "far-away")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("far-away"), "{err}");
 }
 
@@ -96,6 +120,10 @@ fn six_r_round_trip() {
     for p in grid_plan(&m, &[100.0, 0.0, -100.0], 4, 300.0) {
         let (cmd, _) = inverse_kinematics(&g, &p.pose, None, &p.id).unwrap();
         let s = forward_kinematics(&g, &cmd, None).unwrap();
-        assert!(pose_error(&s.measurement, &p.pose).norm() < 1e-9, "{}", p.id);
+        assert!(
+            pose_error(&s.measurement, &p.pose).norm() < 1e-9,
+            "{}",
+            p.id
+        );
     }
 }

@@ -5,8 +5,10 @@ use super::{Description, Model};
 use crate::error::{Error, Result};
 
 /// `(name, TOML)` of every built-in robot.
-pub const BUILTINS: [(&str, &str); 2] =
-    [("paper", include_str!("../../robots/paper.toml")), ("6r", include_str!("../../robots/6r.toml"))];
+pub const BUILTINS: [(&str, &str); 2] = [
+    ("paper", include_str!("../../robots/paper.toml")),
+    ("6r", include_str!("../../robots/6r.toml")),
+];
 
 /// The description of a built-in robot by name.
 pub fn builtin_description(name: &str) -> Option<Description> {
@@ -25,9 +27,15 @@ pub fn load_robot(spec: &str) -> Result<Model> {
         let names: Vec<&str> = BUILTINS.iter().map(|(n, _)| *n).collect();
         return Err(Error::Option {
             option: "--robot".into(),
-            reason: format!("'{spec}' is neither a built-in robot ({}) nor a .toml file", names.join(", ")),
+            reason: format!(
+                "'{spec}' is neither a built-in robot ({}) nor a .toml file",
+                names.join(", ")
+            ),
         });
     }
-    let text = std::fs::read_to_string(spec).map_err(|e| Error::Io { path: spec.to_string(), source: e })?;
+    let text = std::fs::read_to_string(spec).map_err(|e| Error::Io {
+        path: spec.to_string(),
+        source: e,
+    })?;
     Description::from_toml(&text, spec)?.build()
 }

@@ -100,7 +100,12 @@ const ORTHO_TOL: f64 = 1e-9;
 impl FrameDesc {
     /// The frame as a pose, refusing axes that are not orthonormal.
     pub fn to_pose(&self, field: &str) -> Result<Pose> {
-        let finite = self.origin.iter().chain(&self.x).chain(&self.z).all(|v| v.is_finite());
+        let finite = self
+            .origin
+            .iter()
+            .chain(&self.x)
+            .chain(&self.z)
+            .all(|v| v.is_finite());
         if !finite {
             return Err(Error::description(field, "non-finite number"));
         }
@@ -117,7 +122,10 @@ impl FrameDesc {
         if x.dot(&z).abs() > ORTHO_TOL {
             return Err(Error::description(
                 field,
-                format!("x and z are not orthogonal (x·z = {:.3e}): not a rotation", x.dot(&z)),
+                format!(
+                    "x and z are not orthogonal (x·z = {:.3e}): not a rotation",
+                    x.dot(&z)
+                ),
             ));
         }
         let y = z.cross(&x);
@@ -140,7 +148,10 @@ impl FrameDesc {
 impl Description {
     /// Parses a TOML description; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Self> {
-        toml::from_str(text).map_err(|e| Error::Toml { file: file.to_string(), reason: e.to_string() })
+        toml::from_str(text).map_err(|e| Error::Toml {
+            file: file.to_string(),
+            reason: e.to_string(),
+        })
     }
 
     /// The description as TOML.
@@ -151,30 +162,54 @@ impl Description {
     /// Validates the description and builds the constant [`Model`].
     pub fn build(&self) -> Result<Model> {
         if self.limbs.is_empty() {
-            return Err(Error::description("limbs", "a robot needs at least one limb"));
+            return Err(Error::description(
+                "limbs",
+                "a robot needs at least one limb",
+            ));
         }
         let mut names = HashSet::new();
         let mut limbs = Vec::with_capacity(self.limbs.len());
         for (li, ld) in self.limbs.iter().enumerate() {
             let field = format!("limbs[{li}] ({})", ld.name);
             if ld.name.is_empty() || ld.name.contains(['.', ',']) {
-                return Err(Error::description(format!("{field}.name"), "must be non-empty, without '.' or ','"));
+                return Err(Error::description(
+                    format!("{field}.name"),
+                    "must be non-empty, without '.' or ','",
+                ));
             }
             if !names.insert(ld.name.clone()) {
-                return Err(Error::description(format!("{field}.name"), "duplicate limb name"));
+                return Err(Error::description(
+                    format!("{field}.name"),
+                    "duplicate limb name",
+                ));
             }
             limbs.push(build_limb(ld, &field)?);
         }
         let base_in_world = self.base_in_world.to_pose("base_in_world")?;
-        let tool_in_measurement = self.measurement.in_tool.to_pose("measurement.in_tool")?.inverse();
-        let points: Vec<Vector3<f64>> = self.measurement.points.iter().map(|p| Vector3::from(*p)).collect();
+        let tool_in_measurement = self
+            .measurement
+            .in_tool
+            .to_pose("measurement.in_tool")?
+            .inverse();
+        let points: Vec<Vector3<f64>> = self
+            .measurement
+            .points
+            .iter()
+            .map(|p| Vector3::from(*p))
+            .collect();
         if points.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
-            return Err(Error::description("measurement.points", "non-finite coordinate"));
+            return Err(Error::description(
+                "measurement.points",
+                "non-finite coordinate",
+            ));
         }
         let (main, platform) = match &self.platform {
             None => {
                 if limbs.len() != 1 {
-                    return Err(Error::description("platform", "a robot with several limbs needs a [platform]"));
+                    return Err(Error::description(
+                        "platform",
+                        "a robot with several limbs needs a [platform]",
+                    ));
                 }
                 (0, None)
             }
@@ -183,13 +218,18 @@ impl Description {
                     .limbs
                     .iter()
                     .position(|l| l.name == p.limb)
-                    .ok_or_else(|| Error::description("platform.limb", format!("no limb named '{}'", p.limb)))?;
+                    .ok_or_else(|| {
+                        Error::description("platform.limb", format!("no limb named '{}'", p.limb))
+                    })?;
                 let joint = limbs[main]
                     .joints
                     .iter()
                     .position(|j| j.name == p.after_joint)
                     .ok_or_else(|| {
-                        Error::description("platform.after_joint", format!("limb '{}' has no joint '{}'", p.limb, p.after_joint))
+                        Error::description(
+                            "platform.after_joint",
+                            format!("limb '{}' has no joint '{}'", p.limb, p.after_joint),
+                        )
                     })?;
                 (main, Some(Platform { joint: joint + 1 }))
             }
@@ -208,13 +248,24 @@ impl Description {
                 ));
             }
         }
-        Model::assemble(self.name.clone(), base_in_world, tool_in_measurement, points, limbs, main, platform)
+        Model::assemble(
+            self.name.clone(),
+            base_in_world,
+            tool_in_measurement,
+            points,
+            limbs,
+            main,
+            platform,
+        )
     }
 }
 
 fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
     if ld.joints.is_empty() {
-        return Err(Error::description(format!("{field}.joints"), "a limb needs at least one joint"));
+        return Err(Error::description(
+            format!("{field}.joints"),
+            "a limb needs at least one joint",
+        ));
     }
     let mut joints = Vec::with_capacity(ld.joints.len());
     let mut transforms = Vec::with_capacity(ld.joints.len() + 1);
@@ -224,7 +275,10 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
     for (ji, jd) in ld.joints.iter().enumerate() {
         let jf = format!("{field}.joints[{ji}] ({})", jd.name);
         if jd.name.is_empty() || jd.name.contains(['.', ',']) || !names.insert(jd.name.clone()) {
-            return Err(Error::description(format!("{jf}.name"), "must be unique, non-empty, without '.' or ','"));
+            return Err(Error::description(
+                format!("{jf}.name"),
+                "must be unique, non-empty, without '.' or ','",
+            ));
         }
         let kind = match jd.kind.as_str() {
             "revolute" => JointKind::Revolute,
@@ -237,7 +291,13 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
             }
         };
         let frame = jd.frame.to_pose(&format!("{jf}.frame"))?;
-        let to_internal = |v: f64| if kind == JointKind::Revolute { v.to_radians() } else { v };
+        let to_internal = |v: f64| {
+            if kind == JointKind::Revolute {
+                v.to_radians()
+            } else {
+                v
+            }
+        };
         if !jd.home.is_finite() {
             return Err(Error::description(format!("{jf}.home"), "non-finite"));
         }
@@ -246,20 +306,38 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
             None => None,
             Some([lo, hi]) => {
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(Error::description(format!("{jf}.limits"), "need finite min < max"));
+                    return Err(Error::description(
+                        format!("{jf}.limits"),
+                        "need finite min < max",
+                    ));
                 }
                 if jd.home < lo || jd.home > hi {
-                    return Err(Error::description(format!("{jf}.limits"), "home lies outside the limits"));
+                    return Err(Error::description(
+                        format!("{jf}.limits"),
+                        "home lies outside the limits",
+                    ));
                 }
                 Some((to_internal(lo), to_internal(hi)))
             }
         };
         transforms.push(prev.inverse() * frame);
-        let joint = Joint { name: jd.name.clone(), kind, actuated: jd.actuated, home, limits };
+        let joint = Joint {
+            name: jd.name.clone(),
+            kind,
+            actuated: jd.actuated,
+            home,
+            limits,
+        };
         prev = frame * joint.displacement(home);
         joints.push(joint);
     }
     let end = ld.end.to_pose(&format!("{field}.end"))?;
     transforms.push(prev.inverse() * end);
-    Ok(Limb { name: ld.name.clone(), joints, transforms, closes_on_platform: ld.closes_on_platform, attach: Pose::identity() })
+    Ok(Limb {
+        name: ld.name.clone(),
+        joints,
+        transforms,
+        closes_on_platform: ld.closes_on_platform,
+        attach: Pose::identity(),
+    })
 }

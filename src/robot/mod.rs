@@ -96,7 +96,11 @@ pub enum ParameterKind {
     /// Offset of actuated joint `joint` (0-based) of `limb`.
     Offset { limb: usize, joint: usize },
     /// Component `component` (0..6: dx dy dz dα dβ dγ) of transform `T_{k,k+1}` of `limb`.
-    Structural { limb: usize, transform: usize, component: usize },
+    Structural {
+        limb: usize,
+        transform: usize,
+        component: usize,
+    },
 }
 
 /// One source-error parameter.
@@ -180,18 +184,25 @@ impl Model {
             }
         }
         if actuated.is_empty() {
-            return Err(Error::description("limbs", "the robot has no actuated joint"));
+            return Err(Error::description(
+                "limbs",
+                "the robot has no actuated joint",
+            ));
         }
         // Parameters: offsets first, then per limb the six components of every transform.
         let mut parameters = Vec::new();
-        let mut offset_index: Vec<Vec<Option<usize>>> = limbs.iter().map(|l| vec![None; l.joints.len()]).collect();
+        let mut offset_index: Vec<Vec<Option<usize>>> =
+            limbs.iter().map(|l| vec![None; l.joints.len()]).collect();
         for &(li, ji) in &actuated {
             let j = &limbs[li].joints[ji];
             offset_index[li][ji] = Some(parameters.len());
             parameters.push(Parameter {
                 name: format!("{}.off_{}", limbs[li].name, j.name),
                 paper: format!("δς_{{{},{}}}", ji + 1, li + 1),
-                kind: ParameterKind::Offset { limb: li, joint: ji },
+                kind: ParameterKind::Offset {
+                    limb: li,
+                    joint: ji,
+                },
                 unit: j.unit(),
             });
         }
@@ -204,7 +215,11 @@ impl Model {
                     parameters.push(Parameter {
                         name: format!("{}.T{}{}.{}", l.name, k, k + 1, comp),
                         paper: format!("^{}{}_{{{},{}}}", k, PAPER_COMPONENTS[c], k + 1, li + 1),
-                        kind: ParameterKind::Structural { limb: li, transform: k, component: c },
+                        kind: ParameterKind::Structural {
+                            limb: li,
+                            transform: k,
+                            component: c,
+                        },
                         unit: if c < 3 { Unit::Mm } else { Unit::Rad },
                     });
                 }
@@ -265,7 +280,10 @@ impl Model {
 
     /// The commands of the reference configuration.
     pub fn home_commands(&self) -> Vec<f64> {
-        self.actuated.iter().map(|&(l, j)| self.limbs[l].joints[j].home).collect()
+        self.actuated
+            .iter()
+            .map(|&(l, j)| self.limbs[l].joints[j].home)
+            .collect()
     }
 
     /// The actuated joints, in command order.
@@ -284,8 +302,8 @@ pub(crate) fn home_values(l: &Limb) -> Vec<f64> {
 pub(crate) fn chain_pose(l: &Limb, q: &[f64], upto: usize) -> Pose {
     let n = l.joints.len();
     let mut g = Pose::identity();
-    for k in 0..upto.min(n) {
-        g = g * l.transforms[k] * l.joints[k].displacement(q[k]);
+    for ((t, j), qk) in l.transforms.iter().zip(&l.joints).zip(q).take(upto.min(n)) {
+        g = g * t * j.displacement(*qk);
     }
     if upto > n {
         g *= l.transforms[n];
