@@ -41,16 +41,32 @@ fn benches(c: &mut Criterion) {
     c.bench_function("actual FK (closure warm-started)", |b| {
         b.iter(|| forward_kinematics(&actual, black_box(&cmd), Some(&warm)).unwrap())
     });
-    c.bench_function("B one pose", |b| b.iter(|| pose_error_jacobian(&actual, black_box(&warm), &target).unwrap()));
-    c.bench_function("H 108 poses", |b| b.iter(|| identification_jacobian(&actual, black_box(&poses)).unwrap()));
+    c.bench_function("B one pose", |b| {
+        b.iter(|| pose_error_jacobian(&actual, black_box(&warm), &target).unwrap())
+    });
+    c.bench_function("H 108 poses", |b| {
+        b.iter(|| identification_jacobian(&actual, black_box(&poses)).unwrap())
+    });
     let (h, _) = identification_jacobian(&nominal, &poses).unwrap();
-    c.bench_function("rank analysis (648 x 174)", |b| b.iter(|| analyse(&m, black_box(&h))));
+    c.bench_function("rank analysis (648 x 174)", |b| {
+        b.iter(|| analyse(&m, black_box(&h)))
+    });
 
     let s = forward_kinematics(&actual, &cmd, None).unwrap();
-    let pts: Vec<_> = m.points.iter().map(|p| (s.measurement * nalgebra::Point3::from(*p)).coords).collect();
-    c.bench_function("registration one pose", |b| b.iter(|| register(&m.points, black_box(&pts), "p").unwrap()));
+    let pts: Vec<_> = m
+        .points
+        .iter()
+        .map(|p| (s.measurement * nalgebra::Point3::from(*p)).coords)
+        .collect();
+    c.bench_function("registration one pose", |b| {
+        b.iter(|| register(&m.points, black_box(&pts), "p").unwrap())
+    });
 
-    let cmds: Vec<(String, Vec<f64>)> = plan.iter().zip(&poses).map(|(p, c)| (p.id.clone(), c.commands.clone())).collect();
+    let cmds: Vec<(String, Vec<f64>)> = plan
+        .iter()
+        .zip(&poses)
+        .map(|(p, c)| (p.id.clone(), c.commands.clone()))
+        .collect();
     let settings = TrackerSettings::default();
     c.bench_function("simulate 108 poses x 3 reps", |b| {
         b.iter(|| simulate_measurements(&actual, black_box(&cmds), &settings, 1).unwrap())
