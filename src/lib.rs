@@ -23,6 +23,7 @@ pub mod error_model;
 pub mod evaluation;
 pub mod formats;
 pub mod identifiability;
+pub mod identification;
 pub mod kinematics;
 pub mod linalg;
 pub mod measurement;

@@ -123,6 +123,28 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Identifies the irreducible source errors from measurements (least squares).
+    Identify {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        measurements: PathBuf,
+        /// Current estimate (default: nominal); the result is initial + increment.
+        #[arg(long)]
+        initial: Option<PathBuf>,
+        /// Estimator: ls (least squares on the irreducible set).
+        #[arg(long, default_value = "ls")]
+        method: String,
+        /// Gauss-Newton steps (1 = the paper's linear estimator).
+        #[arg(long, default_value_t = 1)]
+        iterations: usize,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+        #[arg(long)]
+        json: bool,
+    },
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate {
         #[arg(long, default_value = "paper")]
@@ -218,6 +240,29 @@ fn run(cli: Cli) -> Result<()> {
                 bail!("--reps 0: at least one measurement per pose");
             }
             cmd_simulate(&robot, &truth, &commands, &s, seed, &out, force)
+        }
+        Command::Identify {
+            robot,
+            measurements,
+            initial,
+            method,
+            iterations,
+            out,
+            force,
+            json,
+        } => {
+            if method != "ls" {
+                bail!("--method '{method}': only 'ls' is implemented so far");
+            }
+            cmd_identify(
+                &robot,
+                &measurements,
+                initial.as_deref(),
+                iterations,
+                &out,
+                force,
+                json,
+            )
         }
         Command::Evaluate {
             robot,
@@ -465,6 +510,69 @@ fn cmd_simulate(
     let cmds: Vec<(String, Vec<f64>)> = rows.into_iter().map(|r| (r.id, r.commands)).collect();
     let sim = simulate_measurements(&geom, &cmds, s, seed)?;
     write_out(out, &formats::format_measurements(&model, &sim), force)
+}
+
+fn cmd_identify(
+    spec: &str,
+    meas: &Path,
+    initial: Option<&Path>,
+    iterations: usize,
+    out: &Path,
+    force: bool,
+    json: bool,
+) -> Result<()> {
+    let model = robot(spec)?;
+    if out.exists() && !force {
+        bail!("{} exists; pass --force to overwrite it", out.display());
+    }
+    let data = formats::read_measurements(&model, meas)?;
+    for w in &data.warnings {
+        eprintln!("warning: {w}");
+    }
+    let init = match initial {
+        Some(p) => formats::read_parameters(&model, p)?.values,
+        None => vec![0.0; model.n_parameters()],
+    };
+    let poses = kinecal::identification::measured_poses(&model, &data.rows)?;
+    let est = kinecal::identification::identify_ls(&model, &poses, &init, iterations)?;
+    for w in &est.warnings {
+        eprintln!("warning: {w}");
+    }
+    let irreducible: std::collections::HashSet<usize> =
+        est.identifiability.irreducible.iter().copied().collect();
+    let file = ParameterFile {
+        robot: model.name.clone(),
+        values: est.values.iter().enumerate().map(|(i, v)| if irreducible.contains(&i) { *v } else { init[i] }).collect(),
+        standard_errors: est.standard_errors.clone(),
+        unidentifiable: (0..model.n_parameters()).filter(|i| !irreducible.contains(i)).collect(),
+        comment: format!(
+            "kinecal identify --robot {spec} --measurements {} --method ls --iterations {iterations}\n{} poses; {} irreducible source errors; residual RMS {:.4} mm / {:.5} deg\nunidentifiable parameters keep their initial value (0 from nominal)",
+            meas.display(),
+            poses.len(),
+            est.identifiability.rank,
+            est.residual_rms.0,
+            est.residual_rms.1.to_degrees()
+        ),
+    };
+    write_out(out, &formats::format_parameters(&model, &file), force)?;
+    if json {
+        let out = json!({
+            "poses": poses.len(),
+            "irreducible": est.identifiability.rank,
+            "residual_rms_mm": est.residual_rms.0,
+            "residual_rms_deg": est.residual_rms.1.to_degrees(),
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "{} poses, {} irreducible source errors identified, residual RMS {:.4} mm / {:.5} deg",
+            poses.len(),
+            est.identifiability.rank,
+            est.residual_rms.0,
+            est.residual_rms.1.to_degrees()
+        );
+    }
+    Ok(())
 }
 
 fn cmd_evaluate(

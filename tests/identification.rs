@@ -1,0 +1,117 @@
+//! Identification recovers the truth that generated noise-free data, and
+//! refuses data that cannot support it.
+
+use kinecal::identification::{identify_ls, MeasuredPose};
+use kinecal::kinematics::{forward_kinematics, Geometry};
+use kinecal::plan::excitation_poses;
+use kinecal::robot::builtin::load_robot;
+use kinecal::simulation::{draw_truth, TruthSigmas};
+
+/// Noise-free "measurements": the truth robot's poses at the excitation commands.
+fn noise_free(truth: &Geometry, commands: &[Vec<f64>]) -> Vec<MeasuredPose> {
+    commands
+        .iter()
+        .enumerate()
+        .map(|(k, c)| MeasuredPose {
+            id: format!("p{k}"),
+            commands: c.clone(),
+            attained: forward_kinematics(truth, c, None).unwrap().measurement,
+            repeat_spread: Vec::new(),
+        })
+        .collect()
+}
+
+#[test]
+fn ls_recovers_the_irreducible_truth_from_noise_free_data() {
+    let m = load_robot("paper").unwrap();
+    let commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.commands)
+        .collect();
+    // a truth that lives on the irreducible set only (the others are not identifiable)
+    let first = identify_ls(
+        &m,
+        &noise_free(&Geometry::nominal(&m), &commands),
+        &vec![0.0; m.n_parameters()],
+        1,
+    )
+    .unwrap();
+    let irreducible = first.identifiability.irreducible.clone();
+    let full = draw_truth(&m, &TruthSigmas::default().scaled(1e-3), 4);
+    let mut truth = vec![0.0; m.n_parameters()];
+    for &i in &irreducible {
+        truth[i] = full[i];
+    }
+    let g = Geometry::new(&m, &truth).unwrap();
+    let est = identify_ls(
+        &m,
+        &noise_free(&g, &commands),
+        &vec![0.0; m.n_parameters()],
+        1,
+    )
+    .unwrap();
+    let worst = irreducible
+        .iter()
+        .map(|&i| (est.values[i] - truth[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-6,
+        "one linear step, small errors: worst {worst:.3e}"
+    );
+    // full-size errors: a few Gauss-Newton steps converge to the truth
+    let mut truth = vec![0.0; m.n_parameters()];
+    let full = draw_truth(&m, &TruthSigmas::default(), 4);
+    for &i in &irreducible {
+        truth[i] = full[i];
+    }
+    let g = Geometry::new(&m, &truth).unwrap();
+    let est = identify_ls(
+        &m,
+        &noise_free(&g, &commands),
+        &vec![0.0; m.n_parameters()],
+        4,
+    )
+    .unwrap();
+    let worst = irreducible
+        .iter()
+        .map(|&i| (est.values[i] - truth[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-8,
+        "Gauss-Newton, full-size errors: worst {worst:.3e}"
+    );
+}
+
+#[test]
+fn all_poses_at_one_point_is_refused_naming_parameters() {
+    let m = load_robot("paper").unwrap();
+    let c = excitation_poses(&m).unwrap()[0].commands.clone();
+    let poses = noise_free(&Geometry::nominal(&m), &vec![c; 20]);
+    let e = identify_ls(&m, &poses, &vec![0.0; m.n_parameters()], 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("refused") && e.contains("not identifiable from this data") && e.contains("L"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_joint_that_never_moves_is_refused() {
+    let m = load_robot("paper").unwrap();
+    let mut commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.commands)
+        .collect();
+    let home = m.home_commands();
+    for c in &mut commands {
+        c[5] = home[5]; // th6 never moves
+    }
+    let poses = noise_free(&Geometry::nominal(&m), &commands);
+    let e = identify_ls(&m, &poses, &vec![0.0; m.n_parameters()], 1)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not identifiable from this data"), "{e}");
+}
