@@ -31,6 +31,10 @@ fn benches(c: &mut Criterion) {
         let xi = Twist::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
         b.iter(|| exp_se3(black_box(&xi)))
     });
+    let cf = kinecal::closed_form_ik::TriceptWristIk::from_model(&m).unwrap();
+    c.bench_function("nominal IK (closed form)", |b| {
+        b.iter(|| cf.solve(black_box(&target), "p").unwrap())
+    });
     c.bench_function("nominal IK (Newton, from home)", |b| {
         b.iter(|| inverse_kinematics(&nominal, black_box(&target), None, "p").unwrap())
     });

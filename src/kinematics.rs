@@ -10,9 +10,7 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};
 use crate::robot::Model;
-use crate::se3::{
-    adjoint, exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist,
-};
+use crate::se3::{exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist};
 
 /// A robot with one value of its source errors.
 #[derive(Debug, Clone)]
@@ -125,7 +123,7 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
         fr.push(g);
         for (j, joint) in limb.joints.iter().enumerate() {
             let a = g * ts[j];
-            tw.push(adjoint(&a) * joint.local_twist());
+            tw.push(spatial_joint_twist(joint.kind, &a));
             g = a * joint.displacement(q[li][j]);
             fr.push(g);
         }
@@ -141,6 +139,20 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
         ends,
         measurement,
         closure_iterations: 0,
+    }
+}
+
+/// `Ad_a ξ_local` of a joint whose frame is at `a`, without forming the
+/// 6x6 adjoint: a revolute about `z_a` through `p_a` has `(p × z; z)`, a
+/// prismatic `(z; 0)`.
+fn spatial_joint_twist(kind: crate::robot::JointKind, a: &Pose) -> Twist {
+    let z = a.rotation * nalgebra::Vector3::z();
+    match kind {
+        crate::robot::JointKind::Revolute => {
+            let v = a.translation.vector.cross(&z);
+            Twist::new(v.x, v.y, v.z, z.x, z.y, z.z)
+        }
+        crate::robot::JointKind::Prismatic => Twist::new(z.x, z.y, z.z, 0.0, 0.0, 0.0),
     }
 }
 

@@ -18,6 +18,7 @@
 //! inverse kinematics with loop closure), [`error_model`] (`B` and `H`),
 //! [`identifiability`] (the irreducible source errors).
 
+pub mod closed_form_ik;
 pub mod error;
 pub mod error_model;
 pub mod evaluation;

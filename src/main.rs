@@ -11,7 +11,7 @@ use kinecal::error_model::{identification_jacobian, PoseCommand};
 use kinecal::evaluation::{evaluate_measurements, pose_result, summarise, Evaluation, Stats};
 use kinecal::formats::{self, CommandRow, ParameterFile, TargetPose};
 use kinecal::identifiability::{analyse, per_limb};
-use kinecal::kinematics::{forward_kinematics, inverse_kinematics, Geometry};
+use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::plan::{excitation_poses, grid_plan, reference_pose};
 use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
@@ -469,10 +469,10 @@ fn read_targets(model: &Model, path: &Path) -> Result<Vec<TargetPose>> {
 fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
     let model = robot(spec)?;
     let targets = read_targets(&model, poses)?;
-    let geom = Geometry::nominal(&model);
+    let ik = kinecal::closed_form_ik::NominalIk::for_model(&model);
     let mut rows = Vec::with_capacity(targets.len());
     for t in &targets {
-        let (c, _) = inverse_kinematics(&geom, &t.pose, None, &t.id)?;
+        let c = ik.solve(&model, &t.pose, &t.id)?;
         rows.push(CommandRow {
             id: t.id.clone(),
             commands: c,

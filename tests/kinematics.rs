@@ -127,3 +127,34 @@ fn six_r_round_trip() {
         );
     }
 }
+
+#[test]
+fn closed_form_ik_agrees_with_newton_at_180_poses_and_is_only_for_its_structure() {
+    use kinecal::closed_form_ik::TriceptWristIk;
+    let m = load_robot("paper").unwrap();
+    let cf = TriceptWristIk::from_model(&m).expect("the paper robot has the structure");
+    let g = Geometry::nominal(&m);
+    for p in grid_plan(&m, &[60.0, 30.0, 0.0, -30.0, -60.0], 6, 500.0) {
+        let a = cf.solve(&p.pose, &p.id).unwrap();
+        let s = forward_kinematics(&g, &a, None).unwrap();
+        let e = pose_error(&s.measurement, &p.pose);
+        assert!(
+            e.fixed_rows::<3>(0).norm() < 1e-9 && e.fixed_rows::<3>(3).norm() < 1e-12,
+            "{}: {e}",
+            p.id
+        );
+        let (b, _) = inverse_kinematics(&g, &p.pose, None, &p.id).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-9, "{}: {a:?} vs {b:?}", p.id);
+        }
+    }
+    // a tilted orientation too
+    let t = reference_pose(&m)
+        * kinecal::se3::exp_se3(&kinecal::se3::Twist::new(
+            30.0, -20.0, 10.0, 0.1, -0.05, 0.2,
+        ));
+    let a = cf.solve(&t, "tilted").unwrap();
+    let s = forward_kinematics(&g, &a, None).unwrap();
+    assert!(pose_error(&s.measurement, &t).norm() < 1e-9);
+    assert!(TriceptWristIk::from_model(&load_robot("6r").unwrap()).is_none());
+}

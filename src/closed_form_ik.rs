@@ -1,0 +1,304 @@
+//! Closed-form nominal inverse kinematics of a "Tricept + spherical wrist"
+//! hybrid robot (the paper's 3UPS&UP + RRR; `paper-robot.md`, *Nominal
+//! inverse kinematics*).
+//!
+//! The solver is not keyed on a robot's name: [`TriceptWristIk::from_model`]
+//! recognises the structure in any description (three closing U-P-S limbs
+//! with the actuated slider, a main U-P limb carrying the platform, three
+//! actuated wrist revolutes whose axes meet in one point) and reads every
+//! dimension from the model; it returns None for any other robot, which then
+//! uses Newton ([`crate::kinematics::inverse_kinematics`]).
+//!
+//! # Equations
+//! `W = M + R_m p_W` (the wrist centre, fixed in the tool); in `{R_0}`,
+//! `q4 = |W - O| - d_CW`, `w = (W - O)/|W - O|`; in the triad of the U axes
+//! `(a1, a2, z_P)`: `θ2 = asin(w·a1)`, `θ1 = atan2(-w·a2, w·z_P)`;
+//! `C = O + q4 w`, `l_i = |C + R_P b_i - a_i|`; the wrist angles solve
+//! `R_P exp(θ4 e4) exp(θ5 e5) exp(θ6 e6) R_t,ref = R_t` on the branch nearest zero.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{Error, Result};
+use crate::kinematics::{compute_state, Geometry};
+use crate::robot::{home_values, JointKind, Model};
+use crate::se3::{exp_so3, rotation_matrix, Pose};
+
+const TOL: f64 = 1e-9;
+
+/// The dimensions the closed form needs, read from a model.
+#[derive(Debug, Clone)]
+pub struct TriceptWristIk {
+    /// U centre of the main limb, in `{R_0}`.
+    o: Vector3<f64>,
+    /// First and second U axes and the slider axis at home (an orthonormal triad).
+    triad: Matrix3<f64>,
+    /// Platform orientation at home.
+    rp_home: Matrix3<f64>,
+    /// Distance from the platform origin C to the wrist centre W along the slider.
+    d_cw: f64,
+    /// Offset of the platform origin from O along the slider at q4 = 0 (zero for the paper).
+    c0: f64,
+    /// U centres `a_i` and platform attachment points `b_i` of the closing limbs.
+    legs: Vec<(Vector3<f64>, Vector3<f64>)>,
+    /// Wrist axes at home in the wrist basis F = [e5, e4 × e5, e4]: e6 there, and F.
+    u6: Vector3<f64>,
+    f: Matrix3<f64>,
+    /// Tool orientation relative to the platform at home (platform coordinates).
+    rt_ref: Matrix3<f64>,
+    /// Wrist centre in the measurement frame.
+    w_in_m: Vector3<f64>,
+    /// The tool frame's rotation in the measurement frame.
+    r_tm: Matrix3<f64>,
+    /// Command order: indices (into the 6 commands) of l1, l2, l3, θ4, θ5, θ6.
+    order: [usize; 6],
+    base_in_world: Pose,
+}
+
+fn axis(s: &crate::kinematics::State, l: usize, j: usize) -> Vector3<f64> {
+    s.twists[l][j].fixed_rows::<3>(3).into_owned()
+}
+
+impl TriceptWristIk {
+    /// Recognises the structure in `model`; None when it is another robot.
+    pub fn from_model(model: &Model) -> Option<Self> {
+        let p = model.platform?;
+        let main = &model.limbs[model.main];
+        let kinds = |l: &crate::robot::Limb| {
+            l.joints
+                .iter()
+                .map(|j| (j.kind, j.actuated))
+                .collect::<Vec<_>>()
+        };
+        use JointKind::{Prismatic as P, Revolute as R};
+        let main_ok = p.joint == 3
+            && kinds(main)
+                == vec![
+                    (R, false),
+                    (R, false),
+                    (P, false),
+                    (R, true),
+                    (R, true),
+                    (R, true),
+                ];
+        let closing: Vec<usize> = (0..model.limbs.len())
+            .filter(|&l| model.limbs[l].closes_on_platform)
+            .collect();
+        let ups = vec![
+            (R, false),
+            (R, false),
+            (P, true),
+            (R, false),
+            (R, false),
+            (R, false),
+        ];
+        if !main_ok || closing.len() != 3 || closing.iter().any(|&l| kinds(&model.limbs[l]) != ups)
+        {
+            return None;
+        }
+        let geom = Geometry::nominal(model);
+        let q: Vec<Vec<f64>> = model.limbs.iter().map(home_values).collect();
+        let s = compute_state(&geom, q);
+        let m = model.main;
+        let origin =
+            |l: usize, j: usize| (s.frames[l][j] * geom.transforms[l][j]).translation.vector;
+        // U joint of the main limb: two axes through one point O, slider through O
+        let o = origin(m, 0);
+        let (a1, a2, a3) = (
+            axis(&s, m, 0),
+            axis(&s, m, 1),
+            s.twists[m][2].fixed_rows::<3>(0).into_owned(),
+        );
+        let triad = Matrix3::from_columns(&[a1, a2, a3]);
+        if (origin(m, 1) - o).norm() > TOL
+            || (triad.transpose() * triad - Matrix3::identity()).amax() > TOL
+            || triad.determinant() < 0.0
+        {
+            return None;
+        }
+        let platform = s.frames[m][3];
+        let rp_home = rotation_matrix(&platform);
+        let c_home = platform.translation.vector;
+        // slider passes through O, along a3
+        let rel = c_home - o;
+        if (rel - a3 * rel.dot(&a3)).norm() > TOL {
+            return None;
+        }
+        let c0 = rel.dot(&a3) - q_home(model, m, 2);
+        // wrist: the three axes meet at W, on the slider axis
+        let w = origin(m, 4);
+        for j in [3, 4, 5] {
+            let (pt, ax) = (origin(m, j), axis(&s, m, j));
+            let d = (w - pt) - ax * (w - pt).dot(&ax);
+            if d.norm() > TOL {
+                return None;
+            }
+        }
+        let d_cw = (w - c_home).dot(&a3);
+        if ((w - c_home) - a3 * d_cw).norm() > TOL {
+            return None;
+        }
+        let to_p = |v: Vector3<f64>| rp_home.transpose() * v;
+        let (e4, e5, e6) = (
+            to_p(axis(&s, m, 3)),
+            to_p(axis(&s, m, 4)),
+            to_p(axis(&s, m, 5)),
+        );
+        if e4.dot(&e5).abs() > TOL || e6.dot(&e5).abs() > TOL {
+            return None;
+        }
+        let f = Matrix3::from_columns(&[e5, e4.cross(&e5), e4]);
+        let u6 = f.transpose() * e6;
+        // legs: U centre at joint 1 (both U axes and the slider start there)
+        let mut legs = Vec::new();
+        for &l in &closing {
+            let a = origin(l, 0);
+            if (origin(l, 1) - a).norm() > TOL || (origin(l, 2) - a).norm() > TOL {
+                return None;
+            }
+            let b = model.limbs[l].attach.translation.vector;
+            // the S centre (joint 4 origin) is the attachment point
+            if (origin(l, 3) - (platform * nalgebra::Point3::from(b)).coords).norm() > TOL {
+                return None;
+            }
+            legs.push((a, b));
+        }
+        let tool = s.ends[m];
+        let rt_ref = rp_home.transpose() * rotation_matrix(&tool);
+        let meas_in_base = tool * model.tool_in_measurement.inverse();
+        let w_in_m = (meas_in_base.inverse() * nalgebra::Point3::from(w)).coords;
+        // command order
+        let pos = |l: usize, j: usize| model.actuated.iter().position(|&x| x == (l, j));
+        let mut order = [0; 6];
+        for (k, &l) in closing.iter().enumerate() {
+            order[k] = pos(l, 2)?;
+        }
+        for (k, j) in [3, 4, 5].iter().enumerate() {
+            order[3 + k] = pos(m, *j)?;
+        }
+        Some(TriceptWristIk {
+            o,
+            triad,
+            rp_home,
+            d_cw,
+            c0,
+            legs,
+            u6,
+            f,
+            rt_ref,
+            w_in_m,
+            r_tm: rotation_matrix(&model.tool_in_measurement),
+            order,
+            base_in_world: model.base_in_world,
+        })
+    }
+
+    /// The nominal commands (mm, rad; command order of the model) that bring
+    /// the measurement frame to `target` (`{R_w}`).
+    ///
+    /// # Errors
+    /// [`Error::Unreachable`] naming `pose` outside the wrist's or the UP limb's range.
+    pub fn solve(&self, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        let bad = |reason: &str| Error::Unreachable {
+            pose: pose.to_string(),
+            reason: reason.to_string(),
+        };
+        let m_base = self.base_in_world.inverse() * target;
+        let r_m = rotation_matrix(&m_base);
+        let w = m_base.translation.vector + r_m * self.w_in_m;
+        let d = w - self.o;
+        let dist = d.norm();
+        let q4 = dist - self.d_cw - self.c0;
+        let wt = self.triad.transpose() * (d / dist);
+        if wt.x.is_nan() || wt.x.abs() > 1.0 || q4 <= 0.0 {
+            return Err(bad("the platform cannot point there"));
+        }
+        let th2 = wt.x.asin();
+        let th1 = (-wt.y).atan2(wt.z);
+        let (a1, a2) = (
+            self.triad.column(0).into_owned(),
+            self.triad.column(1).into_owned(),
+        );
+        let rp = exp_so3(&(a1 * th1)) * exp_so3(&(a2 * th2)) * self.rp_home;
+        let c = self.o + d / dist * (q4 + self.c0);
+        let mut cmd = [0.0; 6];
+        for (k, (a, b)) in self.legs.iter().enumerate() {
+            cmd[k] = (c + rp * b - a).norm();
+        }
+        // wrist: A = Rz(θ4) Rx(θ5) Rot(u6, θ6) in the basis F
+        let a = self.f.transpose()
+            * rp.transpose()
+            * r_m
+            * self.r_tm
+            * self.rt_ref.transpose()
+            * self.f;
+        let v = a * self.u6;
+        let g = self.u6.z.atan2(self.u6.y);
+        if v.z.abs() > 1.0 + 1e-12 {
+            return Err(bad("the wrist cannot reach this orientation"));
+        }
+        let th5 = v.z.clamp(-1.0, 1.0).asin() - g;
+        let rho = (th5 + g).cos();
+        if rho.abs() < 1e-9 {
+            return Err(bad("wrist singularity (axes 4 and 6 aligned)"));
+        }
+        let th4 = (-v.x).atan2(v.y);
+        let b = exp_so3(&(Vector3::x() * -th5)) * exp_so3(&(Vector3::z() * -th4)) * a;
+        let bx = b.column(0);
+        let perp = self.u6.cross(&Vector3::x());
+        let th6 = bx.dot(&perp).atan2(bx.x);
+        cmd[3] = th4;
+        cmd[4] = th5;
+        cmd[5] = th6;
+        let mut out = vec![0.0; 6];
+        for (k, &i) in self.order.iter().enumerate() {
+            out[i] = cmd[k];
+        }
+        Ok(out)
+    }
+}
+
+fn q_home(model: &Model, l: usize, j: usize) -> f64 {
+    model.limbs[l].joints[j].home
+}
+
+/// The nominal inverse kinematics of a model: the closed form where the
+/// structure has one, else Newton on the nominal robot.
+#[derive(Debug, Clone)]
+pub enum NominalIk {
+    ClosedForm(Box<TriceptWristIk>),
+    Newton,
+}
+
+impl NominalIk {
+    /// The solver for `model`.
+    pub fn for_model(model: &Model) -> Self {
+        TriceptWristIk::from_model(model)
+            .map_or(NominalIk::Newton, |c| NominalIk::ClosedForm(Box::new(c)))
+    }
+
+    /// Nominal commands for `target` (`{R_w}`), checked against the joint
+    /// limits by forward kinematics when the description gives limits.
+    pub fn solve(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        match self {
+            NominalIk::ClosedForm(c) => {
+                let cmd = c.solve(target, pose)?;
+                let limited = model
+                    .limbs
+                    .iter()
+                    .any(|l| l.joints.iter().any(|j| j.limits.is_some()));
+                if limited {
+                    crate::kinematics::forward_kinematics(&Geometry::nominal(model), &cmd, None)
+                        .map_err(|e| Error::Unreachable {
+                            pose: pose.to_string(),
+                            reason: e.to_string(),
+                        })?;
+                }
+                Ok(cmd)
+            }
+            NominalIk::Newton => {
+                crate::kinematics::inverse_kinematics(&Geometry::nominal(model), target, None, pose)
+                    .map(|(c, _)| c)
+            }
+        }
+    }
+}
