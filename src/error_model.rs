@@ -154,24 +154,77 @@ pub struct PoseCommand {
     pub reference: Pose,
 }
 
+/// Poses per parallel chunk of [`pose_rows`]; each chunk warm-starts its
+/// closure from the previous pose of the chunk. Fixed (not derived from the
+/// thread count) so that results are bit-identical on any machine.
+const CHUNK: usize = 12;
+
+/// One evaluated pose of [`pose_rows`]: its state, `B` about it, and the
+/// pose error against its reference.
+pub struct PoseRow {
+    pub state: State,
+    pub b: PoseJacobian,
+    pub error: Twist,
+}
+
+/// Forward kinematics, `B` and the pose error at each of `commands` (in
+/// parallel over deterministic chunks), against `references[k]`, or against
+/// the pose itself when `references` is None (then `J_l⁻¹ = I` and the error is zero).
+pub fn pose_rows(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    references: Option<&[Pose]>,
+) -> Result<Vec<PoseRow>> {
+    use rayon::prelude::*;
+    let idx: Vec<usize> = (0..commands.len()).collect();
+    let chunks: Vec<Result<Vec<PoseRow>>> = idx
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            let mut out = Vec::with_capacity(chunk.len());
+            let mut warm: Option<State> = None;
+            for &k in chunk {
+                let s = forward_kinematics(geom, commands[k], warm.as_ref()).map_err(|e| {
+                    Error::Unreachable {
+                        pose: format!("#{} of the set", k + 1),
+                        reason: e.to_string(),
+                    }
+                })?;
+                let reference = references.map_or(s.measurement, |r| r[k]);
+                let b = pose_error_jacobian(geom, &s, &reference)?;
+                let error = pose_error(&s.measurement, &reference);
+                warm = Some(s.clone());
+                out.push(PoseRow { state: s, b, error });
+            }
+            Ok(out)
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(commands.len());
+    for c in chunks {
+        rows.extend(c?);
+    }
+    Ok(rows)
+}
+
+/// Stacks the rows of [`pose_rows`] into `H` (6N x n, eq. 27).
+pub fn stack(rows: &[PoseRow], n: usize) -> DMatrix<f64> {
+    let mut h = DMatrix::zeros(6 * rows.len(), n);
+    for (k, r) in rows.iter().enumerate() {
+        h.view_mut((6 * k, 0), (6, n)).copy_from(&r.b);
+    }
+    h
+}
+
 /// The identification Jacobian `H` (6N x n, eq. 27) about `geom`, with the
 /// model's predicted pose errors `δρ_model` (6N) of the same poses.
 pub fn identification_jacobian(
     geom: &Geometry,
     poses: &[PoseCommand],
 ) -> Result<(DMatrix<f64>, Vec<f64>)> {
-    let n = geom.model.n_parameters();
-    let mut h = DMatrix::zeros(6 * poses.len(), n);
-    let mut pred = Vec::with_capacity(6 * poses.len());
-    let mut warm: Option<State> = None;
-    for (k, p) in poses.iter().enumerate() {
-        let s = forward_kinematics(geom, &p.commands, warm.as_ref())?;
-        let b = pose_error_jacobian(geom, &s, &p.reference)?;
-        h.view_mut((6 * k, 0), (6, n)).copy_from(&b);
-        pred.extend(pose_error(&s.measurement, &p.reference).iter());
-        warm = Some(s);
-    }
-    Ok((h, pred))
+    let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+    let references: Vec<Pose> = poses.iter().map(|p| p.reference).collect();
+    let rows = pose_rows(geom, &commands, Some(&references))?;
+    let pred = rows.iter().flat_map(|r| r.error.iter().copied()).collect();
+    Ok((stack(&rows, geom.model.n_parameters()), pred))
 }
 
 /// Central finite differences of the nonlinear pose error with respect to

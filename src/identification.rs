@@ -14,10 +14,10 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
-use crate::error_model::pose_error_jacobian;
+use crate::error_model::{pose_rows, stack};
 use crate::formats::MeasurementRow;
 use crate::identifiability::{analyse, Identifiability};
-use crate::kinematics::{forward_kinematics, pose_error, Geometry, State};
+use crate::kinematics::{pose_error, Geometry};
 use crate::linalg::{col_piv_qr, thin_svd, unit_columns};
 use crate::measurement::{average_poses, register};
 use crate::plan::excitation_poses;
@@ -79,29 +79,20 @@ pub fn measured_poses(model: &Model, rows: &[MeasurementRow]) -> Result<Vec<Meas
         .collect())
 }
 
-/// `H` and `δP` about `geom` at the measured poses.
+/// `H` and `δP` about `geom` at the measured poses: `δP_k` is the measured
+/// pose's error against the model's pose at the same commands.
 pub fn jacobian_and_residual(
     geom: &Geometry,
     poses: &[MeasuredPose],
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-    let n = geom.model.n_parameters();
-    let mut h = DMatrix::zeros(6 * poses.len(), n);
+    let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+    let rows = pose_rows(geom, &commands, None)?;
     let mut dp = DVector::zeros(6 * poses.len());
-    let mut warm: Option<State> = None;
-    for (k, p) in poses.iter().enumerate() {
-        let s = forward_kinematics(geom, &p.commands, warm.as_ref()).map_err(|e| {
-            Error::Measurement {
-                pose: p.id.clone(),
-                reason: e.to_string(),
-            }
-        })?;
-        let b = pose_error_jacobian(geom, &s, &s.measurement)?;
-        h.view_mut((6 * k, 0), (6, n)).copy_from(&b);
+    for (k, (p, r)) in poses.iter().zip(&rows).enumerate() {
         dp.fixed_rows_mut::<6>(6 * k)
-            .copy_from(&pose_error(&p.attained, &s.measurement));
-        warm = Some(s);
+            .copy_from(&pose_error(&p.attained, &r.state.measurement));
     }
-    Ok((h, dp))
+    Ok((stack(&rows, geom.model.n_parameters()), dp))
 }
 
 /// The result of an identification.
