@@ -11,18 +11,19 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
+use crate::diagnosis::{diagnose, Scaling};
 use crate::error::{Error, Result};
 use crate::error_model::{pose_rows, stack};
 use crate::formats::MeasurementRow;
 use crate::identifiability::{analyse, Identifiability};
 use crate::kinematics::{pose_error, Geometry};
-use crate::linalg::{col_piv_qr, thin_svd, unit_columns};
+use crate::linalg::{col_piv_qr, thin_svd, unit_columns, ThinSvd};
 use crate::measurement::{average_poses, register};
 use crate::plan::excitation_poses;
 use crate::robot::Model;
-use crate::se3::Pose;
+use crate::se3::{hat3, rotation_matrix, Pose};
 
 /// One measured pose: the commands sent and the attained pose (mean of repeats).
 #[derive(Debug, Clone)]
@@ -30,6 +31,8 @@ pub struct MeasuredPose {
     pub id: String,
     pub commands: Vec<f64>,
     pub attained: Pose,
+    /// Number of repeats averaged.
+    pub reps: usize,
     /// Repeats' pose errors from their mean (mm, rad), for the noise estimate.
     pub repeat_spread: Vec<(f64, f64)>,
 }
@@ -69,6 +72,7 @@ pub fn measured_poses(model: &Model, rows: &[MeasurementRow]) -> Result<Vec<Meas
                 id: id.to_string(),
                 commands: commands.clone(),
                 attained: mean,
+                reps: poses.len(),
                 repeat_spread: if poses.len() > 1 {
                     spread.collect()
                 } else {
@@ -95,14 +99,109 @@ pub fn jacobian_and_residual(
     Ok((stack(&rows, geom.model.n_parameters()), dp))
 }
 
+/// An estimator of the source errors (`--method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Method {
+    /// Least squares on the irreducible set (eq. 32).
+    Ls,
+    /// Generalised least squares: each pose's six rows whitened by the
+    /// covariance of its pose error, propagated from the tracker's point noise
+    /// through the registration (mm and rad rows made commensurable).
+    Wls,
+    /// The paper's two-step estimator (eqs. 31-36): LS for the parameters free
+    /// of multicollinearity, principal-component regression for those the
+    /// diagnosis flags.
+    StepwisePca,
+    /// Ridge regression on the irreducible set, λ by generalised cross-validation.
+    Ridge,
+    /// Truncated SVD of all live columns at the rank cut (minimum-norm solution).
+    Tsvd,
+    /// Levenberg-Marquardt on the nonlinear actual-robot model (weighted as `wls`).
+    Lm,
+}
+
+impl Method {
+    /// All methods, in the order reports list them.
+    pub const ALL: [Method; 6] = [
+        Method::Ls,
+        Method::Wls,
+        Method::StepwisePca,
+        Method::Ridge,
+        Method::Tsvd,
+        Method::Lm,
+    ];
+
+    /// The `--method` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Ls => "ls",
+            Method::Wls => "wls",
+            Method::StepwisePca => "stepwise-pca",
+            Method::Ridge => "ridge",
+            Method::Tsvd => "tsvd",
+            Method::Lm => "lm",
+        }
+    }
+
+    /// Parses a `--method` name.
+    pub fn parse(s: &str) -> Result<Method> {
+        Method::ALL
+            .iter()
+            .copied()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| Error::Option {
+                option: "--method".into(),
+                reason: format!(
+                    "'{s}' is not one of {}",
+                    Method::ALL.map(|m| m.name()).join(", ")
+                ),
+            })
+    }
+
+    fn weighted(self) -> bool {
+        matches!(self, Method::Wls | Method::Lm)
+    }
+}
+
+/// Options of [`identify`]. Defaults are documented on each field.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub method: Method,
+    /// Gauss-Newton relinearisations of the linear methods (default 1: the
+    /// paper's linear estimator; `lm` iterates on its own).
+    pub iterations: usize,
+    /// Tracker noise per point and axis (mm) for the `wls`/`lm` weights (default 0.010).
+    pub tracker_sigma: f64,
+    /// Column scaling of the stepwise-PCA diagnosis and regression (default unit).
+    pub pca_scaling: Scaling,
+    /// Principal components dropped in the PCA step (default: one per
+    /// relationship the diagnosis counts, i.e. per condition index above 30 κ_J).
+    pub pca_drop: Option<usize>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            method: Method::Ls,
+            iterations: 1,
+            tracker_sigma: 0.010,
+            pca_scaling: Scaling::Unit,
+            pca_drop: None,
+        }
+    }
+}
+
 /// The result of an identification.
 #[derive(Debug, Clone)]
 pub struct Identification {
     /// All source errors: initial + increment (mm, rad).
     pub values: Vec<f64>,
-    /// Standard error of each irreducible parameter.
+    /// Standard error of each irreducible parameter (of the unbiased LS/GLS
+    /// estimate on the irreducible set; biased estimators trade some for bias).
     pub standard_errors: Vec<Option<f64>>,
     pub identifiability: Identifiability,
+    /// Canonical indices of the parameters the method estimated.
+    pub estimated: Vec<usize>,
     /// RMS of the position (mm) and orientation (rad) residuals after the fit.
     pub residual_rms: (f64, f64),
     /// Warnings (residual far above the repeat noise, naming the worst poses).
@@ -111,17 +210,199 @@ pub struct Identification {
 
 /// Least squares on the irreducible set, `iterations` Gauss-Newton steps
 /// (1 = the paper's linear estimator), about `initial`.
-///
-/// # Errors
-/// [`Error::Identification`] when this data identifies fewer parameters than
-/// the robot's excitation plan does, naming those it cannot.
 pub fn identify_ls(
     model: &Model,
     poses: &[MeasuredPose],
     initial: &[f64],
     iterations: usize,
 ) -> Result<Identification> {
-    let mut values = initial.to_vec();
+    identify(
+        model,
+        poses,
+        initial,
+        &Options {
+            iterations,
+            ..Options::default()
+        },
+    )
+}
+
+/// Covariance (6x6, mm and rad, `{R_w}`) of the registered pose error of
+/// `pose` from isotropic point noise `sigma` (mm), averaged over `reps`.
+pub fn registration_covariance(
+    model: &Model,
+    pose: &Pose,
+    sigma: f64,
+    reps: usize,
+) -> Matrix6<f64> {
+    let r = rotation_matrix(pose);
+    let n = model.points.len() as f64;
+    let c = model.points.iter().sum::<Vector3<f64>>() / n;
+    let mut info = Matrix3::zeros();
+    for p in &model.points {
+        let a = hat3(&(r * (p - c)));
+        info += a.transpose() * a;
+    }
+    let cov_th = info.try_inverse().unwrap_or_else(Matrix3::identity);
+    let m = hat3(&(r * (-c)));
+    let cov_p = Matrix3::identity() / n + m * cov_th * m.transpose();
+    let cross = -m * cov_th;
+    let mut cov = Matrix6::zeros();
+    cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&cov_p);
+    cov.fixed_view_mut::<3, 3>(0, 3).copy_from(&cross);
+    cov.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&cross.transpose());
+    cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&cov_th);
+    cov * (sigma * sigma / reps.max(1) as f64)
+}
+
+/// `Σ^{-1/2}` of a covariance (symmetric).
+fn whitening(cov: &Matrix6<f64>) -> Matrix6<f64> {
+    let e = cov.symmetric_eigen();
+    let d = e.eigenvalues.map(|l| 1.0 / l.max(1e-300).sqrt());
+    e.eigenvectors * Matrix6::from_diagonal(&d) * e.eigenvectors.transpose()
+}
+
+/// Multiplies each pose's six rows of `h` and `dp` by its whitening matrix.
+fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
+    for (k, wk) in w.iter().enumerate() {
+        let hk = wk * h.rows(6 * k, 6);
+        h.rows_mut(6 * k, 6).copy_from(&hk);
+        let dk = wk * dp.fixed_rows::<6>(6 * k);
+        dp.fixed_rows_mut::<6>(6 * k).copy_from(&dk);
+    }
+}
+
+/// Columns `cols` of `h`.
+fn columns(h: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(h.nrows(), cols.len(), |i, c| h[(i, cols[c])])
+}
+
+/// `V f(Σ) Uᵀ y` for an SVD filter.
+fn svd_filter(svd: &ThinSvd, y: &DVector<f64>, f: impl Fn(usize, f64) -> f64) -> DVector<f64> {
+    let uty = svd.u.transpose() * y;
+    let z = DVector::from_fn(svd.s.len(), |i, _| f(i, svd.s[i]) * uty[i]);
+    &svd.v * z
+}
+
+/// λ minimising the generalised cross-validation score of ridge regression.
+pub fn gcv_lambda(svd: &ThinSvd, y: &DVector<f64>) -> f64 {
+    let uty = svd.u.transpose() * y;
+    let out_of_span = (y.norm_squared() - uty.norm_squared()).max(0.0);
+    let m = y.len() as f64;
+    let (smax, smin) = (svd.s[0], svd.s[svd.s.len() - 1].max(1e-300));
+    let (lo, hi) = ((smin * smin * 1e-4).ln(), (smax * smax).ln());
+    let mut best = (f64::INFINITY, 0.0);
+    for i in 0..=200 {
+        let lambda = (lo + (hi - lo) * i as f64 / 200.0).exp();
+        let mut rss = out_of_span;
+        let mut dof = 0.0;
+        for (j, s) in svd.s.iter().enumerate() {
+            let f = s * s / (s * s + lambda);
+            rss += ((1.0 - f) * uty[j]).powi(2);
+            dof += f;
+        }
+        let g = m * rss / (m - dof).powi(2);
+        if g < best.0 {
+            best = (g, lambda);
+        }
+    }
+    best.1
+}
+
+/// One linear increment of `method` (scaled space in, parameter space out).
+fn linear_step(
+    model: &Model,
+    h: &DMatrix<f64>,
+    dp: &DVector<f64>,
+    id: &Identifiability,
+    opts: &Options,
+) -> (Vec<usize>, DVector<f64>) {
+    let irr = &id.irreducible;
+    let (scaled, scales) = unit_columns(&columns(h, irr));
+    let unscale = |x: DVector<f64>, sc: &[f64]| DVector::from_fn(x.len(), |i, _| x[i] / sc[i]);
+    match opts.method {
+        Method::Ls | Method::Wls | Method::Lm => {
+            let svd = thin_svd(&scaled);
+            (
+                irr.clone(),
+                unscale(svd_filter(&svd, dp, |_, s| 1.0 / s), &scales),
+            )
+        }
+        Method::Ridge => {
+            let svd = thin_svd(&scaled);
+            let lambda = gcv_lambda(&svd, dp);
+            (
+                irr.clone(),
+                unscale(svd_filter(&svd, dp, |_, s| s / (s * s + lambda)), &scales),
+            )
+        }
+        Method::Tsvd => {
+            let (live_scaled, live_scales) = unit_columns(&columns(h, &id.live));
+            let svd = thin_svd(&live_scaled);
+            let k = id.rank;
+            (
+                id.live.clone(),
+                unscale(
+                    svd_filter(&svd, dp, |i, s| if i < k { 1.0 / s } else { 0.0 }),
+                    &live_scales,
+                ),
+            )
+        }
+        Method::StepwisePca => {
+            // diagnosis on the irreducible set; χ2 = the parameters it flags
+            let diag = diagnose(model, h, irr, opts.pca_scaling);
+            let flagged = diag.collinear_parameters();
+            let drop = opts
+                .pca_drop
+                .unwrap_or_else(|| diag.limbs.iter().map(|l| l.relationships).sum());
+            // step 1 (eq. 32): LS on everything, keep χ̂1
+            let svd = thin_svd(&scaled);
+            let x_ls = unscale(svd_filter(&svd, dp, |_, s| 1.0 / s), &scales);
+            let c2: Vec<usize> = (0..irr.len())
+                .filter(|&c| flagged.contains(&irr[c]))
+                .collect();
+            let c1: Vec<usize> = (0..irr.len())
+                .filter(|&c| !flagged.contains(&irr[c]))
+                .collect();
+            let mut x = x_ls.clone();
+            if !c2.is_empty() {
+                // step 2 (eqs. 33-35): PCR of the rest on H'2
+                let p1: Vec<usize> = c1.iter().map(|&c| irr[c]).collect();
+                let p2: Vec<usize> = c2.iter().map(|&c| irr[c]).collect();
+                let x1 = DVector::from_fn(c1.len(), |i, _| x_ls[c1[i]]);
+                let r2 = dp - columns(h, &p1) * x1;
+                let h2 = columns(h, &p2);
+                let (h2s, sc2) = match opts.pca_scaling {
+                    Scaling::Unit => unit_columns(&h2),
+                    Scaling::Paper => (h2.clone(), vec![1.0; p2.len()]),
+                };
+                let svd2 = thin_svd(&h2s);
+                let keep = svd2.s.len().saturating_sub(drop.min(svd2.s.len()));
+                let x2 = unscale(
+                    svd_filter(&svd2, &r2, |i, s| if i < keep { 1.0 / s } else { 0.0 }),
+                    &sc2,
+                );
+                for (i, &c) in c2.iter().enumerate() {
+                    x[c] = x2[i];
+                }
+            }
+            (irr.clone(), x)
+        }
+    }
+}
+
+/// Identifies the source errors from measured poses about `initial`.
+///
+/// # Errors
+/// [`Error::Identification`] when this data identifies fewer parameters than
+/// the robot's excitation plan does, naming those it cannot.
+pub fn identify(
+    model: &Model,
+    poses: &[MeasuredPose],
+    initial: &[f64],
+    opts: &Options,
+) -> Result<Identification> {
     let (reference_rank, n_excitation) = {
         let exc = excitation_poses(model)?;
         let (h, _) = crate::error_model::identification_jacobian(&Geometry::nominal(model), &exc)?;
@@ -144,26 +425,61 @@ pub fn identify_ls(
         }
         id
     };
-    let mut last = None;
-    for _ in 0..iterations.max(1) {
-        let geom = Geometry::new(model, &values)?;
-        let (h, dp) = jacobian_and_residual(&geom, poses)?;
-        let hi = DMatrix::from_fn(h.nrows(), id.rank, |i, c| h[(i, id.irreducible[c])]);
-        let (scaled, scales) = unit_columns(&hi);
-        let svd = thin_svd(&scaled);
-        let uty = svd.u.transpose() * &dp;
-        let y = DVector::from_fn(id.rank, |i, _| uty[i] / svd.s[i]);
-        let x_scaled = &svd.v * y;
-        for (c, &i) in id.irreducible.iter().enumerate() {
-            values[i] += x_scaled[c] / scales[c];
+    let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
+        poses
+            .iter()
+            .map(|p| {
+                whitening(&registration_covariance(
+                    model,
+                    &p.attained,
+                    opts.tracker_sigma,
+                    p.reps,
+                ))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let (mut h, mut dp) = jacobian_and_residual(&Geometry::new(model, values)?, poses)?;
+        if !weights.is_empty() {
+            whiten(&mut h, &mut dp, &weights);
         }
-        let resid = &dp - &scaled * &x_scaled;
-        last = Some((resid, svd, scales));
+        Ok((h, dp))
+    };
+    let mut values = initial.to_vec();
+    let mut estimated = Vec::new();
+    if opts.method == Method::Lm {
+        estimated = id.irreducible.clone();
+        lm(&mut values, &id.irreducible, &linearise)?;
+    } else {
+        for _ in 0..opts.iterations.max(1) {
+            let (h, dp) = linearise(&values)?;
+            let (cols, x) = linear_step(model, &h, &dp, &id, opts);
+            for (c, &i) in cols.iter().enumerate() {
+                values[i] += x[c];
+            }
+            estimated = cols;
+        }
     }
-    let (resid, svd, scales) = last.expect("at least one iteration");
-    let m = resid.len();
-    let dof = (m - id.rank).max(1) as f64;
-    let sigma2 = resid.norm_squared() / dof;
+    // residuals and standard errors at the final estimate (unweighted rows for the RMS)
+    let (h, dp) = jacobian_and_residual(&Geometry::new(model, &values)?, poses)?;
+    let (hw, dpw) = {
+        let (mut hw, mut dw) = (h.clone(), dp.clone());
+        if !weights.is_empty() {
+            whiten(&mut hw, &mut dw, &weights);
+        }
+        (hw, dw)
+    };
+    let (scaled, scales) = unit_columns(&columns(&hw, &id.irreducible));
+    let svd = thin_svd(&scaled);
+    let resid_w = &dpw - &scaled * svd_filter(&svd, &dpw, |_, s| 1.0 / s);
+    let dof = (resid_w.len() - id.rank).max(1) as f64;
+    let sigma2 = if weights.is_empty() {
+        resid_w.norm_squared() / dof
+    } else {
+        (resid_w.norm_squared() / dof).max(1.0)
+    };
     let mut standard_errors = vec![None; model.n_parameters()];
     for (c, &i) in id.irreducible.iter().enumerate() {
         let var: f64 = (0..id.rank)
@@ -172,6 +488,65 @@ pub fn identify_ls(
             * sigma2;
         standard_errors[i] = Some(var.sqrt() / scales[c]);
     }
+    let (residual_rms, warnings) = residual_report(poses, &dp);
+    Ok(Identification {
+        values,
+        standard_errors,
+        identifiability: id,
+        estimated,
+        residual_rms,
+        warnings,
+    })
+}
+
+/// Levenberg-Marquardt over the parameters `cols` (Marquardt's diagonal scaling).
+fn lm(
+    values: &mut [f64],
+    cols: &[usize],
+    linearise: &dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)>,
+) -> Result<()> {
+    let (mut h, mut dp) = linearise(values)?;
+    let mut cost = dp.norm_squared();
+    let mut mu = 1e-3;
+    for _ in 0..50 {
+        let j = columns(&h, cols);
+        let jtj = j.transpose() * &j;
+        let jtr = j.transpose() * &dp;
+        let mut a = jtj.clone();
+        for i in 0..a.nrows() {
+            a[(i, i)] += mu * jtj[(i, i)].max(1e-300);
+        }
+        let Some(step) = a.cholesky().map(|c| c.solve(&jtr)) else {
+            mu *= 10.0;
+            continue;
+        };
+        let mut trial = values.to_vec();
+        for (c, &i) in cols.iter().enumerate() {
+            trial[i] += step[c];
+        }
+        let (ht, dt) = linearise(&trial)?;
+        let tc = dt.norm_squared();
+        if tc < cost {
+            let converged = (cost - tc) < 1e-12 * cost.max(1e-300);
+            values.copy_from_slice(&trial);
+            (h, dp, cost) = (ht, dt, tc);
+            mu = (mu / 3.0).max(1e-12);
+            if converged {
+                break;
+            }
+        } else {
+            mu *= 4.0;
+            if mu > 1e8 {
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// RMS of the position and orientation residuals, and a warning when the
+/// position RMS is far above the noise the repeats show.
+fn residual_report(poses: &[MeasuredPose], resid: &DVector<f64>) -> ((f64, f64), Vec<String>) {
     let n = poses.len() as f64;
     let (mut sp, mut sr) = (0.0, 0.0);
     let mut per_pose = Vec::with_capacity(poses.len());
@@ -182,7 +557,7 @@ pub fn identify_ls(
         sr += r * r;
         per_pose.push((p, k));
     }
-    let residual_rms = ((sp / n).sqrt(), (sr / n).sqrt());
+    let rms = ((sp / n).sqrt(), (sr / n).sqrt());
     let mut warnings = Vec::new();
     let spreads: Vec<f64> = poses
         .iter()
@@ -192,7 +567,7 @@ pub fn identify_ls(
         let noise = (spreads.iter().map(|s| s * s).sum::<f64>() / spreads.len() as f64)
             .sqrt()
             .max(1e-6);
-        if residual_rms.0 > 10.0 * noise {
+        if rms.0 > 10.0 * noise {
             per_pose.sort_by(|a, b| b.0.total_cmp(&a.0));
             let worst: Vec<String> = per_pose
                 .iter()
@@ -201,19 +576,13 @@ pub fn identify_ls(
                 .collect();
             warnings.push(format!(
                 "position residual RMS {:.4} mm is {:.0}x the repeat noise {noise:.4} mm: unmodelled errors or bad data; worst poses: {}",
-                residual_rms.0,
-                residual_rms.0 / noise,
+                rms.0,
+                rms.0 / noise,
                 worst.join(", ")
             ));
         }
     }
-    Ok(Identification {
-        values,
-        standard_errors,
-        identifiability: id,
-        residual_rms,
-        warnings,
-    })
+    (rms, warnings)
 }
 
 /// The refusal of data that cannot support the identification, naming the

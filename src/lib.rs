@@ -19,9 +19,11 @@
 //! [`identifiability`] (the irreducible source errors).
 
 pub mod closed_form_ik;
+pub mod diagnosis;
 pub mod error;
 pub mod error_model;
 pub mod evaluation;
+pub mod experiment;
 pub mod formats;
 pub mod identifiability;
 pub mod identification;

@@ -145,6 +145,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Compares the estimators on the virtual robot: one 108-pose data set per
+    /// truth seed, held-out prediction error on the 72 verification poses.
+    CompareMethods {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        /// Truth seeds: "1-8" or "1,2,5".
+        #[arg(long, default_value = "1-8")]
+        seeds: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate {
         #[arg(long, default_value = "paper")]
@@ -263,6 +274,9 @@ fn run(cli: Cli) -> Result<()> {
                 force,
                 json,
             )
+        }
+        Command::CompareMethods { robot, seeds, json } => {
+            cmd_compare(&robot, &parse_seeds(&seeds)?, json)
         }
         Command::Evaluate {
             robot,
@@ -570,6 +584,81 @@ fn cmd_identify(
             est.identifiability.rank,
             est.residual_rms.0,
             est.residual_rms.1.to_degrees()
+        );
+    }
+    Ok(())
+}
+
+fn parse_seeds(s: &str) -> Result<Vec<u64>> {
+    let bad = || anyhow::anyhow!("--seeds '{s}': expected a range 'A-B' or a list 'A,B,C'");
+    if let Some((a, b)) = s.split_once('-') {
+        let (a, b): (u64, u64) = (
+            a.trim().parse().map_err(|_| bad())?,
+            b.trim().parse().map_err(|_| bad())?,
+        );
+        if a > b {
+            return Err(bad());
+        }
+        return Ok((a..=b).collect());
+    }
+    s.split(',')
+        .map(|x| x.trim().parse().map_err(|_| bad()))
+        .collect()
+}
+
+fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(len);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+fn cmd_compare(spec: &str, seeds: &[u64], json: bool) -> Result<()> {
+    use kinecal::experiment::{compare_methods, median};
+    use kinecal::identification::Method;
+    let model = robot(spec)?;
+    let pb = progress_bar(seeds.len() as u64, "seeds");
+    let runs = compare_methods(
+        &model,
+        seeds,
+        &Method::ALL,
+        &TrackerSettings::default(),
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&runs)?);
+        return Ok(());
+    }
+    println!("median over truth seeds {seeds:?} (108 identification poses x 3 reps; prediction on the 72 verification poses, noise-free)");
+    println!(
+        "{:>13} | {:>11} {:>12} | {:>12} {:>13} {:>12} {:>13}",
+        "method",
+        "|dx| mm max",
+        "|dx| deg max",
+        "pos max mm",
+        "pos mean mm",
+        "ori max deg",
+        "ori mean deg"
+    );
+    for m in Method::ALL {
+        let r: Vec<_> = runs.iter().filter(|r| r.method == m.name()).collect();
+        let med = |f: fn(&kinecal::experiment::MethodRun) -> f64| {
+            median(&r.iter().map(|x| f(x)).collect::<Vec<_>>())
+        };
+        println!(
+            "{:>13} | {:>11.4} {:>12.4} | {:>12.4} {:>13.4} {:>12.4} {:>13.4}",
+            m.name(),
+            med(|x| x.param_err_mm),
+            med(|x| x.param_err_deg),
+            med(|x| x.pred_pos_max_mm),
+            med(|x| x.pred_pos_mean_mm),
+            med(|x| x.pred_ori_max_deg),
+            med(|x| x.pred_ori_mean_deg)
         );
     }
     Ok(())

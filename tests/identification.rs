@@ -16,6 +16,7 @@ fn noise_free(truth: &Geometry, commands: &[Vec<f64>]) -> Vec<MeasuredPose> {
             id: format!("p{k}"),
             commands: c.clone(),
             attained: forward_kinematics(truth, c, None).unwrap().measurement,
+            reps: 1,
             repeat_spread: Vec::new(),
         })
         .collect()

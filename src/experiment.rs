@@ -1,0 +1,169 @@
+//! Calibration studies on the virtual robot: simulated identification sets,
+//! the held-out prediction error of an identified model, and the comparison
+//! of estimators over truth seeds.
+
+use serde::Serialize;
+
+use crate::closed_form_ik::NominalIk;
+use crate::error::Result;
+use crate::evaluation::{pose_result, summarise, Evaluation};
+use crate::formats::MeasurementRow;
+use crate::identification::{identify, measured_poses, MeasuredPose, Method, Options};
+use crate::kinematics::{forward_kinematics, Geometry};
+use crate::plan::{identification_plan, verification_plan, PlanPose};
+use crate::robot::{Model, Unit};
+use crate::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+
+/// Nominal commands for every pose of a plan.
+pub fn plan_commands(model: &Model, plan: &[PlanPose]) -> Result<Vec<(String, Vec<f64>)>> {
+    let ik = NominalIk::for_model(model);
+    plan.iter()
+        .map(|p| Ok((p.id.clone(), ik.solve(model, &p.pose, &p.id)?)))
+        .collect()
+}
+
+/// What the virtual tracker measures at `commands` on the robot `truth`,
+/// registered and averaged.
+pub fn simulate_measured(
+    truth: &Geometry,
+    commands: &[(String, Vec<f64>)],
+    settings: &TrackerSettings,
+    seed: u64,
+) -> Result<Vec<MeasuredPose>> {
+    let sim = simulate_measurements(truth, commands, settings, seed)?;
+    let rows: Vec<MeasurementRow> = sim
+        .into_iter()
+        .filter(|r| r.3.iter().all(Option::is_some))
+        .map(|(id, rep, commands, pts)| MeasurementRow {
+            id,
+            rep,
+            commands,
+            points: pts.into_iter().flatten().collect(),
+        })
+        .collect();
+    measured_poses(truth.model, &rows)
+}
+
+/// The pose errors an identified model `estimate` makes in predicting the
+/// robot `truth` at the same commands (noise-free, like a perfect tracker).
+pub fn prediction_error(
+    truth: &Geometry,
+    estimate: &Geometry,
+    commands: &[(String, Vec<f64>)],
+) -> Result<Evaluation> {
+    let mut out = Vec::with_capacity(commands.len());
+    for (id, c) in commands {
+        let t = forward_kinematics(truth, c, None)?;
+        let e = forward_kinematics(estimate, c, None)?;
+        out.push(pose_result(id, &t.measurement, &[e.measurement]));
+    }
+    Ok(summarise(out))
+}
+
+/// The noise-free accuracy of the robot `truth` at `commands` against the
+/// targets of `plan` (what a perfect tracker would report).
+pub fn accuracy(
+    truth: &Geometry,
+    plan: &[PlanPose],
+    commands: &[(String, Vec<f64>)],
+) -> Result<Evaluation> {
+    let mut out = Vec::with_capacity(plan.len());
+    for (p, (id, c)) in plan.iter().zip(commands) {
+        let s = forward_kinematics(truth, c, None)?;
+        out.push(pose_result(id, &p.pose, &[s.measurement]));
+    }
+    Ok(summarise(out))
+}
+
+/// One estimator on one truth seed.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodRun {
+    pub method: &'static str,
+    pub seed: u64,
+    /// max |x - x_true| over the estimated parameters, mm and deg.
+    pub param_err_mm: f64,
+    pub param_err_deg: f64,
+    /// Prediction error on the 72 verification poses (noise-free).
+    pub pred_pos_max_mm: f64,
+    pub pred_pos_mean_mm: f64,
+    pub pred_ori_max_deg: f64,
+    pub pred_ori_mean_deg: f64,
+}
+
+/// Identifies with every method from one simulated 108-pose data set per
+/// truth seed and measures the held-out prediction error on the 72
+/// verification poses. `progress` is called after each seed.
+pub fn compare_methods(
+    model: &Model,
+    seeds: &[u64],
+    methods: &[Method],
+    settings: &TrackerSettings,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<MethodRun>> {
+    use rayon::prelude::*;
+    let id_cmds = plan_commands(model, &identification_plan(model))?;
+    let ver_cmds = plan_commands(model, &verification_plan(model))?;
+    let runs: Vec<Result<Vec<MethodRun>>> = seeds
+        .par_iter()
+        .map(|&seed| {
+            let truth_values = draw_truth(model, &TruthSigmas::default(), seed);
+            let truth = Geometry::new(model, &truth_values)?;
+            let measured = simulate_measured(&truth, &id_cmds, settings, seed)?;
+            let zero = vec![0.0; model.n_parameters()];
+            let mut out = Vec::new();
+            for &m in methods {
+                let est = identify(
+                    model,
+                    &measured,
+                    &zero,
+                    &Options {
+                        method: m,
+                        ..Options::default()
+                    },
+                )?;
+                let g = Geometry::new(model, &est.values)?;
+                let pred = prediction_error(&truth, &g, &ver_cmds)?;
+                let (mut pm, mut pd) = (0.0f64, 0.0f64);
+                for &i in &est.estimated {
+                    let d = (est.values[i] - truth_values[i]).abs();
+                    match model.parameters[i].unit {
+                        Unit::Mm => pm = pm.max(d),
+                        Unit::Rad => pd = pd.max(d.to_degrees()),
+                    }
+                }
+                out.push(MethodRun {
+                    method: m.name(),
+                    seed,
+                    param_err_mm: pm,
+                    param_err_deg: pd,
+                    pred_pos_max_mm: pred.all.pos_max_mm,
+                    pred_pos_mean_mm: pred.all.pos_mean_mm,
+                    pred_ori_max_deg: pred.all.ori_max_deg,
+                    pred_ori_mean_deg: pred.all.ori_mean_deg,
+                });
+            }
+            progress();
+            Ok(out)
+        })
+        .collect();
+    let mut all = Vec::new();
+    for r in runs {
+        all.extend(r?);
+    }
+    Ok(all)
+}
+
+/// The median of a slice (NaN-free).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
