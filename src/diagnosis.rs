@@ -51,13 +51,14 @@ pub fn civdp(h: &DMatrix<f64>, cols: &[usize], scaling: Scaling) -> Civdp {
     let svd = thin_svd(&x);
     let mu: Vec<f64> = svd.s.iter().copied().collect();
     let p = cols.len();
-    let mut phi = vec![vec![0.0; p]; mu.len()];
-    for k in 0..p {
-        let total: f64 = (0..mu.len()).map(|j| (svd.v[(k, j)] / mu[j]).powi(2)).sum();
-        for j in 0..mu.len() {
-            phi[j][k] = (svd.v[(k, j)] / mu[j]).powi(2) / total;
-        }
-    }
+    // φ_kj = v_kj² / μ_j², normalised over j for each parameter k
+    let phi_kj = |k: usize, j: usize| (svd.v[(k, j)] / mu[j]).powi(2);
+    let totals: Vec<f64> = (0..p)
+        .map(|k| (0..mu.len()).map(|j| phi_kj(k, j)).sum())
+        .collect();
+    let phi: Vec<Vec<f64>> = (0..mu.len())
+        .map(|j| (0..p).map(|k| phi_kj(k, j) / totals[k]).collect())
+        .collect();
     let max = mu.first().copied().unwrap_or(1.0);
     Civdp {
         columns: cols.to_vec(),

@@ -499,12 +499,11 @@ pub fn identify(
     })
 }
 
+/// `H` and `δP` (weighted) about a parameter vector.
+type Linearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+
 /// Levenberg-Marquardt over the parameters `cols` (Marquardt's diagonal scaling).
-fn lm(
-    values: &mut [f64],
-    cols: &[usize],
-    linearise: &dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)>,
-) -> Result<()> {
+fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<()> {
     let (mut h, mut dp) = linearise(values)?;
     let mut cost = dp.norm_squared();
     let mut mu = 1e-3;

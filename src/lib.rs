@@ -31,6 +31,7 @@ pub mod kinematics;
 pub mod linalg;
 pub mod measurement;
 pub mod plan;
+pub mod report;
 pub mod rng;
 pub mod robot;
 pub mod se3;

@@ -27,6 +27,39 @@ struct Cli {
     command: Command,
 }
 
+/// Arguments of `kinecal identify`.
+#[derive(clap::Args)]
+struct IdentifyArgs {
+    #[arg(long, default_value = "paper")]
+    robot: String,
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Current estimate (default: nominal); the result is initial + increment.
+    #[arg(long)]
+    initial: Option<PathBuf>,
+    /// Estimator: lm (default: best held-out prediction, see README), ls, wls, stepwise-pca, ridge, tsvd.
+    #[arg(long, default_value = "lm")]
+    method: String,
+    /// Gauss-Newton relinearisations of the linear methods (1 = the paper's linear estimator).
+    #[arg(long, default_value_t = 1)]
+    iterations: usize,
+    /// Tracker noise per point and axis (mm) for the wls/lm weights.
+    #[arg(long, default_value_t = 0.010)]
+    tracker_sigma: f64,
+    /// stepwise-pca: column scaling, unit or paper.
+    #[arg(long, default_value = "unit")]
+    pca_scaling: String,
+    /// stepwise-pca: principal components to drop (default: one per relationship diagnosed).
+    #[arg(long)]
+    pca_drop: Option<usize>,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    force: bool,
+    #[arg(long)]
+    json: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// The robot, its source errors, the irreducible set and the error-model check.
@@ -123,25 +156,20 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Identifies the irreducible source errors from measurements (least squares).
-    Identify {
+    /// Identifies the irreducible source errors from measurements.
+    Identify(IdentifyArgs),
+    /// The multicollinearity diagnosis: condition indices and variance-decomposition proportions.
+    Diagnose {
         #[arg(long, default_value = "paper")]
         robot: String,
+        /// Measurements (their commands) or target poses (nominal IK) to diagnose.
         #[arg(long)]
-        measurements: PathBuf,
-        /// Current estimate (default: nominal); the result is initial + increment.
+        measurements: Option<PathBuf>,
         #[arg(long)]
-        initial: Option<PathBuf>,
-        /// Estimator: ls (least squares on the irreducible set).
-        #[arg(long, default_value = "ls")]
-        method: String,
-        /// Gauss-Newton steps (1 = the paper's linear estimator).
-        #[arg(long, default_value_t = 1)]
-        iterations: usize,
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long)]
-        force: bool,
+        poses: Option<PathBuf>,
+        /// paper (raw mm/rad columns) or unit (columns scaled to unit length).
+        #[arg(long, default_value = "paper")]
+        scaling: String,
         #[arg(long)]
         json: bool,
     },
@@ -252,29 +280,20 @@ fn run(cli: Cli) -> Result<()> {
             }
             cmd_simulate(&robot, &truth, &commands, &s, seed, &out, force)
         }
-        Command::Identify {
+        Command::Identify(args) => cmd_identify(&args),
+        Command::Diagnose {
             robot,
             measurements,
-            initial,
-            method,
-            iterations,
-            out,
-            force,
+            poses,
+            scaling,
             json,
-        } => {
-            if method != "ls" {
-                bail!("--method '{method}': only 'ls' is implemented so far");
-            }
-            cmd_identify(
-                &robot,
-                &measurements,
-                initial.as_deref(),
-                iterations,
-                &out,
-                force,
-                json,
-            )
-        }
+        } => cmd_diagnose(
+            &robot,
+            measurements.as_deref(),
+            poses.as_deref(),
+            &scaling,
+            json,
+        ),
         Command::CompareMethods { robot, seeds, json } => {
             cmd_compare(&robot, &parse_seeds(&seeds)?, json)
         }
@@ -526,60 +545,80 @@ fn cmd_simulate(
     write_out(out, &formats::format_measurements(&model, &sim), force)
 }
 
-fn cmd_identify(
-    spec: &str,
-    meas: &Path,
-    initial: Option<&Path>,
-    iterations: usize,
-    out: &Path,
-    force: bool,
-    json: bool,
-) -> Result<()> {
-    let model = robot(spec)?;
-    if out.exists() && !force {
-        bail!("{} exists; pass --force to overwrite it", out.display());
+fn parse_scaling(s: &str) -> Result<kinecal::diagnosis::Scaling> {
+    match s {
+        "paper" => Ok(kinecal::diagnosis::Scaling::Paper),
+        "unit" => Ok(kinecal::diagnosis::Scaling::Unit),
+        _ => bail!("scaling '{s}': expected 'paper' or 'unit'"),
     }
-    let data = formats::read_measurements(&model, meas)?;
+}
+
+fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
+    use kinecal::identification::{identify, measured_poses, Method, Options};
+    let model = robot(&a.robot)?;
+    if a.out.exists() && !a.force {
+        bail!("{} exists; pass --force to overwrite it", a.out.display());
+    }
+    let method = Method::parse(&a.method)?;
+    if !(a.tracker_sigma.is_finite() && a.tracker_sigma > 0.0) {
+        bail!(
+            "--tracker-sigma {}: must be a positive number (mm)",
+            a.tracker_sigma
+        );
+    }
+    let opts = Options {
+        method,
+        iterations: a.iterations,
+        tracker_sigma: a.tracker_sigma,
+        pca_scaling: parse_scaling(&a.pca_scaling).context("--pca-scaling")?,
+        pca_drop: a.pca_drop,
+    };
+    let data = formats::read_measurements(&model, &a.measurements)?;
     for w in &data.warnings {
         eprintln!("warning: {w}");
     }
-    let init = match initial {
+    let init = match &a.initial {
         Some(p) => formats::read_parameters(&model, p)?.values,
         None => vec![0.0; model.n_parameters()],
     };
-    let poses = kinecal::identification::measured_poses(&model, &data.rows)?;
-    let est = kinecal::identification::identify_ls(&model, &poses, &init, iterations)?;
+    let poses = measured_poses(&model, &data.rows)?;
+    let est = identify(&model, &poses, &init, &opts)?;
     for w in &est.warnings {
         eprintln!("warning: {w}");
     }
-    let irreducible: std::collections::HashSet<usize> =
-        est.identifiability.irreducible.iter().copied().collect();
+    let estimated: std::collections::HashSet<usize> = est.estimated.iter().copied().collect();
     let file = ParameterFile {
         robot: model.name.clone(),
-        values: est.values.iter().enumerate().map(|(i, v)| if irreducible.contains(&i) { *v } else { init[i] }).collect(),
+        values: est.values.clone(),
         standard_errors: est.standard_errors.clone(),
-        unidentifiable: (0..model.n_parameters()).filter(|i| !irreducible.contains(i)).collect(),
+        unidentifiable: (0..model.n_parameters()).filter(|i| !estimated.contains(i)).collect(),
         comment: format!(
-            "kinecal identify --robot {spec} --measurements {} --method ls --iterations {iterations}\n{} poses; {} irreducible source errors; residual RMS {:.4} mm / {:.5} deg\nunidentifiable parameters keep their initial value (0 from nominal)",
-            meas.display(),
+            "kinecal identify --robot {} --measurements {} --method {} --iterations {}\n{} poses; {} irreducible source errors; residual RMS {:.4} mm / {:.5} deg\nunidentifiable parameters keep their initial value (0 from nominal)",
+            a.robot,
+            a.measurements.display(),
+            method.name(),
+            a.iterations,
             poses.len(),
             est.identifiability.rank,
             est.residual_rms.0,
             est.residual_rms.1.to_degrees()
         ),
     };
-    write_out(out, &formats::format_parameters(&model, &file), force)?;
-    if json {
-        let out = json!({
-            "poses": poses.len(),
-            "irreducible": est.identifiability.rank,
-            "residual_rms_mm": est.residual_rms.0,
-            "residual_rms_deg": est.residual_rms.1.to_degrees(),
-        });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+    write_out(&a.out, &formats::format_parameters(&model, &file), a.force)?;
+    let summary = json!({
+        "method": method.name(),
+        "poses": poses.len(),
+        "irreducible": est.identifiability.rank,
+        "estimated": est.estimated.len(),
+        "residual_rms_mm": est.residual_rms.0,
+        "residual_rms_deg": est.residual_rms.1.to_degrees(),
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "{} poses, {} irreducible source errors identified, residual RMS {:.4} mm / {:.5} deg",
+            "{}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg",
+            method.name(),
             poses.len(),
             est.identifiability.rank,
             est.residual_rms.0,
@@ -587,6 +626,66 @@ fn cmd_identify(
         );
     }
     Ok(())
+}
+
+fn cmd_diagnose(
+    spec: &str,
+    meas: Option<&Path>,
+    poses: Option<&Path>,
+    scaling: &str,
+    json: bool,
+) -> Result<()> {
+    use kinecal::diagnosis::diagnose;
+    let model = robot(spec)?;
+    let scaling = parse_scaling(scaling).context("--scaling")?;
+    let commands: Vec<Vec<f64>> = match (meas, poses) {
+        (Some(m), None) => {
+            let data = formats::read_measurements(&model, m)?;
+            let mp = kinecal::identification::measured_poses(&model, &data.rows)?;
+            mp.into_iter().map(|p| p.commands).collect()
+        }
+        (None, Some(p)) => {
+            let ik = kinecal::closed_form_ik::NominalIk::for_model(&model);
+            let targets = read_targets(&model, p)?;
+            targets
+                .iter()
+                .map(|t| ik.solve(&model, &t.pose, &t.id))
+                .collect::<kinecal::Result<_>>()?
+        }
+        _ => bail!("give one of --measurements or --poses"),
+    };
+    let geom = Geometry::nominal(&model);
+    let refs: Vec<&[f64]> = commands.iter().map(|c| c.as_slice()).collect();
+    let rows = kinecal::error_model::pose_rows(&geom, &refs, None)?;
+    let h = kinecal::error_model::stack(&rows, model.n_parameters());
+    let id = analyse(&model, &h);
+    let d = diagnose(&model, &h, &id.irreducible, scaling);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&diagnosis_json(&model, &d))?
+        );
+        return Ok(());
+    }
+    print!("{}", kinecal::report::diagnosis_text(&model, &d));
+    Ok(())
+}
+
+fn diagnosis_json(model: &Model, d: &kinecal::diagnosis::Diagnosis) -> serde_json::Value {
+    let limbs: Vec<serde_json::Value> = d
+        .limbs
+        .iter()
+        .map(|l| {
+            let names: Vec<&str> = l.civdp.columns.iter().map(|&i| model.parameters[i].name.as_str()).collect();
+            let groups: Vec<serde_json::Value> = l
+                .groups
+                .iter()
+                .map(|g| json!({"condition_index": g.condition_index, "parameters": g.parameters.iter().map(|&i| model.parameters[i].name.as_str()).collect::<Vec<_>>()}))
+                .collect();
+            json!({"limb": l.limb, "parameters": names, "condition_indices": l.civdp.condition_indices, "relationships": l.relationships, "groups": groups, "proportions": l.civdp.proportions})
+        })
+        .collect();
+    json!({"scaling": d.scaling, "kappa_j": d.kappa_j, "threshold": d.threshold, "limbs": limbs})
 }
 
 fn parse_seeds(s: &str) -> Result<Vec<u64>> {
