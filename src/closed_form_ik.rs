@@ -209,7 +209,7 @@ impl TriceptWristIk {
         let dist = d.norm();
         let q4 = dist - self.d_cw - self.c0;
         let wt = self.triad.transpose() * (d / dist);
-        if wt.x.is_nan() || wt.x.abs() > 1.0 || q4 <= 0.0 {
+        if wt.x.is_nan() || wt.x.abs() > 1.0 || wt.z <= 0.0 || q4 <= 0.0 {
             return Err(bad("the platform cannot point there"));
         }
         let th2 = wt.x.asin();

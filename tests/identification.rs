@@ -116,3 +116,46 @@ fn a_joint_that_never_moves_is_refused() {
         .to_string();
     assert!(e.contains("not identifiable from this data"), "{e}");
 }
+
+#[test]
+fn every_estimator_predicts_noise_free_in_model_data() {
+    use kinecal::experiment::{plan_commands, prediction_error};
+    use kinecal::identification::{identify, Method, Options};
+    use kinecal::plan::verification_plan;
+    let m = load_robot("paper").unwrap();
+    let commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.commands)
+        .collect();
+    let truth =
+        Geometry::new(&m, &draw_truth(&m, &TruthSigmas::default().scaled(1e-3), 9)).unwrap();
+    let data = noise_free(&truth, &commands);
+    let ver = plan_commands(&m, &verification_plan(&m)).unwrap();
+    for method in Method::ALL {
+        let est = identify(
+            &m,
+            &data,
+            &vec![0.0; m.n_parameters()],
+            &Options {
+                method,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        let g = Geometry::new(&m, &est.values).unwrap();
+        let e = prediction_error(&truth, &g, &ver).unwrap();
+        // truth errors 1/1000 of the defaults: a few µm before, sub-nm after (ridge and PCA are biased)
+        let tol = if matches!(method, Method::Ridge | Method::StepwisePca) {
+            1e-4
+        } else {
+            1e-6
+        };
+        assert!(
+            e.all.pos_max_mm < tol,
+            "{}: {:.3e} mm",
+            method.name(),
+            e.all.pos_max_mm
+        );
+    }
+}

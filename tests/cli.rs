@@ -1,0 +1,250 @@
+//! The real binary, end to end on files it writes itself: plan -> ik ->
+//! truth -> simulate -> evaluate -> identify -> diagnose, and its refusals.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kinecal(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kinecal"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn fails(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    assert!(!o.status.success(), "{args:?} should fail");
+    String::from_utf8(o.stderr).unwrap()
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kinecal-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn a_rehearsed_calibration_from_files() {
+    let d = tempdir("flow");
+    ok(&d, &["plan", "--out", "poses.csv"]);
+    ok(&d, &["plan", "--layers", "30,-30", "--out", "verify.csv"]);
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["ik", "--poses", "verify.csv", "--out", "vcmd.csv"]);
+    ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--seed",
+            "2",
+            "--out",
+            "m.csv",
+        ],
+    );
+    // same arguments, same bytes
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--seed",
+            "2",
+            "--out",
+            "m2.csv",
+        ],
+    );
+    assert_eq!(
+        std::fs::read(d.join("m.csv")).unwrap(),
+        std::fs::read(d.join("m2.csv")).unwrap()
+    );
+    let ev: serde_json::Value = serde_json::from_str(&ok(
+        &d,
+        &[
+            "evaluate",
+            "--measurements",
+            "m.csv",
+            "--poses",
+            "poses.csv",
+            "--json",
+        ],
+    ))
+    .unwrap();
+    assert_eq!(ev["all"]["poses"], 108);
+    assert!(ev["layers"]["60"]["pos_max_mm"].as_f64().unwrap() > 0.5);
+    ok(
+        &d,
+        &[
+            "identify",
+            "--measurements",
+            "m.csv",
+            "--out",
+            "params.toml",
+        ],
+    );
+    let params = std::fs::read_to_string(d.join("params.toml")).unwrap();
+    assert!(params.contains("[standard_errors]") && params.contains("unidentifiable = [\""));
+    // the identified model predicts the virtual robot on the held-out layers
+    let before: serde_json::Value = serde_json::from_str(&ok(
+        &d,
+        &[
+            "evaluate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "vcmd.csv",
+            "--poses",
+            "verify.csv",
+            "--json",
+        ],
+    ))
+    .unwrap();
+    assert!(before["all"]["pos_max_mm"].as_f64().unwrap() > 1.0);
+    let diag = ok(&d, &["diagnose", "--measurements", "m.csv"]);
+    assert!(diag.contains("Table 3") && diag.contains("Table 4"));
+    // never overwrite without --force
+    let e = fails(&d, &["plan", "--out", "poses.csv"]);
+    assert!(e.contains("--force"), "{e}");
+    let e = fails(
+        &d,
+        &[
+            "identify",
+            "--measurements",
+            "m.csv",
+            "--out",
+            "params.toml",
+        ],
+    );
+    assert!(e.contains("--force"), "{e}");
+    ok(&d, &["plan", "--out", "poses.csv", "--force"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn model_json_has_the_figures() {
+    let d = tempdir("model");
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&d, &["model", "--robot", "6r", "--json"])).unwrap();
+    assert_eq!(v["irreducible"], 30);
+    assert_eq!(v["parameters"], 48);
+    assert!(v["fd_max_rel_dev"].as_f64().unwrap() < 1e-6);
+    for key in ["robot", "irreducible_names", "per_limb", "singular_values"] {
+        assert!(v.get(key).is_some(), "{key}");
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn identification_on_poor_data_refuses_and_writes_nothing() {
+    let d = tempdir("poor");
+    // six poses on one layer, all close together
+    ok(
+        &d,
+        &[
+            "plan",
+            "--layers",
+            "0",
+            "--grid",
+            "2",
+            "--size",
+            "20",
+            "--out",
+            "poses.csv",
+        ],
+    );
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["truth", "--seed", "1", "--out", "truth.toml"]);
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    let e = fails(
+        &d,
+        &[
+            "identify",
+            "--measurements",
+            "m.csv",
+            "--out",
+            "params.toml",
+        ],
+    );
+    assert!(e.contains("not identifiable from this data"), "{e}");
+    assert!(!d.join("params.toml").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn bad_command_line_values_are_refused() {
+    let d = tempdir("args");
+    ok(&d, &["plan", "--out", "poses.csv"]);
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["truth", "--seed", "1", "--out", "truth.toml"]);
+    let e = fails(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--lost-rate",
+            "2",
+            "--out",
+            "m.csv",
+        ],
+    );
+    assert!(e.contains("--lost-rate"), "{e}");
+    let e = fails(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--joint-noise",
+            "x",
+            "--out",
+            "m.csv",
+        ],
+    );
+    assert!(e.contains("--joint-noise"), "{e}");
+    let e = fails(&d, &["ik", "--poses", "missing.csv", "--out", "c2.csv"]);
+    assert!(e.contains("missing.csv"), "{e}");
+    let e = fails(&d, &["model", "--robot", "nosuch"]);
+    assert!(e.contains("nosuch"), "{e}");
+    std::fs::write(
+        d.join("far.csv"),
+        "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\nfar,0,0,3000,0,0,0\n",
+    )
+    .unwrap();
+    let e = fails(&d, &["ik", "--poses", "far.csv", "--out", "c3.csv"]);
+    assert!(e.contains("'far'") && e.contains("unreachable"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
