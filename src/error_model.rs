@@ -35,9 +35,11 @@ fn limb_error_twists(
     l: usize,
     transforms: std::ops::Range<usize>,
     joints: std::ops::Range<usize>,
+    offsets_only: bool,
     mut sink: impl FnMut(usize, &Twist),
 ) {
     let model = geom.model;
+    let transforms = if offsets_only { 0..0 } else { transforms };
     for k in transforms {
         let block: Matrix6<f64> = adjoint(&s.frames[l][k]) * geom.left_jacobians[l][k];
         let start = model.structural_index(l, k);
@@ -54,7 +56,8 @@ fn limb_error_twists(
 
 /// The spatial error twist of the tool frame (`{R_0}`, 6 x n) per unit of
 /// each source error, at state `s` (paper eq. 14 before eq. 16).
-pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
+/// With `offsets_only`, only the offset columns are filled (the rest stay zero).
+pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Result<PoseJacobian> {
     let model = geom.model;
     let n = model.n_parameters();
     let main = model.main;
@@ -74,7 +77,9 @@ pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
                 } else {
                     (0..len + 1, 0..len)
                 };
-                limb_error_twists(geom, s, *l, tr, jr, |i, t| rhs[(row, i)] += wr.dot(t));
+                limb_error_twists(geom, s, *l, tr, jr, offsets_only, |i, t| {
+                    rhs[(row, i)] += wr.dot(t)
+                });
             }
             let inv = w.try_inverse().ok_or_else(|| Error::Closure {
                 reason: "the platform is not fixed here (singular wrench matrix)".into(),
@@ -89,6 +94,7 @@ pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
         main,
         after..main_len + 1,
         after..main_len,
+        offsets_only,
         |i, t| {
             let mut c = out.column_mut(i);
             c += t;
@@ -102,7 +108,7 @@ pub fn tool_error_twists(geom: &Geometry, s: &State) -> Result<PoseJacobian> {
 /// error, about the actual robot `geom` at state `s` (paper eqs. 14–17).
 /// Rows: dr_x, dr_y, dr_z (mm), dθ_x, dθ_y, dθ_z (rad); columns canonical.
 pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<PoseJacobian> {
-    let spatial = tool_error_twists(geom, s)?;
+    let spatial = tool_error_twists(geom, s, false)?;
     Ok(measurement_rows(geom.model, s, reference, &spatial))
 }
 
@@ -136,7 +142,8 @@ pub fn command_jacobian(
     s: &State,
     reference: &Pose,
 ) -> Result<nalgebra::DMatrix<f64>> {
-    let b = pose_error_jacobian(geom, s, reference)?;
+    // only the offset columns are needed: skip the structural blocks
+    let b = measurement_rows(geom.model, s, reference, &tool_error_twists(geom, s, true)?);
     let model = geom.model;
     let cols: Vec<usize> = model
         .actuated

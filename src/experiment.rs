@@ -167,3 +167,149 @@ pub fn median(v: &[f64]) -> f64 {
         0.5 * (s[n / 2 - 1] + s[n / 2])
     }
 }
+
+/// Settings of the paper's experiment on the virtual robot.
+#[derive(Debug, Clone)]
+pub struct ExperimentSettings {
+    pub truth_seed: u64,
+    /// Seed of the measurement noise (loop k uses seed + k).
+    pub seed: u64,
+    pub loops: usize,
+    pub method: Method,
+    pub tracker: TrackerSettings,
+}
+
+impl Default for ExperimentSettings {
+    fn default() -> Self {
+        ExperimentSettings {
+            truth_seed: 5,
+            seed: 1,
+            loops: 3,
+            method: Method::Lm,
+            tracker: TrackerSettings::default(),
+        }
+    }
+}
+
+/// One measure-identify-compensate loop.
+#[derive(Debug, Clone)]
+pub struct LoopResult {
+    /// The loop's measured identification poses against their targets (what the tracker saw).
+    pub measured: Evaluation,
+    /// Residual RMS of the identification (mm, rad).
+    pub residual_rms: (f64, f64),
+    /// The estimate after the loop (all source errors, mm and rad).
+    pub estimate: Vec<f64>,
+    /// Verification (72 poses, noise-free) with commands compensated by this estimate.
+    pub verification: Evaluation,
+}
+
+/// The whole experiment (paper Section 5.2, Tables 2-6, Figures 6-7).
+#[derive(Debug, Clone)]
+pub struct ExperimentResult {
+    pub settings: ExperimentSettings,
+    pub truth: Vec<f64>,
+    /// Identifiability at the 108 poses (Table 2).
+    pub identifiability: crate::identifiability::Identifiability,
+    /// The diagnosis (Tables 3-4), paper scaling.
+    pub diagnosis: crate::diagnosis::Diagnosis,
+    /// Uncalibrated accuracy on the identification poses (noise-free).
+    pub identification_before: Evaluation,
+    /// Verification before calibration (nominal commands, noise-free).
+    pub before: Evaluation,
+    pub loops: Vec<LoopResult>,
+}
+
+impl ExperimentResult {
+    /// Verification after the last loop.
+    pub fn after(&self) -> &Evaluation {
+        self.loops.last().map_or(&self.before, |l| &l.verification)
+    }
+}
+
+/// Compensated commands for a plan, failing on the first pose that cannot be reached.
+pub fn compensated_commands(
+    model: &Model,
+    estimate: &[f64],
+    plan: &[PlanPose],
+) -> Result<Vec<(String, Vec<f64>)>> {
+    let comp = crate::compensation::Compensator::new(
+        model,
+        estimate,
+        crate::compensation::CompensationMethod::Iterated,
+    )?;
+    plan.iter()
+        .map(|p| Ok((p.id.clone(), comp.compensate(&p.pose, &p.id)?)))
+        .collect()
+}
+
+/// Runs the experiment: 108-pose plan, nominal commands, simulated tracker,
+/// identify, compensate, measure again with the compensated commands and
+/// identify relative to the last estimate, `loops` times; verification on the
+/// 72 poses of layers z = +30 / -30 after each loop.
+pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
+    let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
+    let truth = Geometry::new(model, &truth_values)?;
+    let id_plan = identification_plan(model);
+    let ver_plan = verification_plan(model);
+    let nominal_id = plan_commands(model, &id_plan)?;
+    let nominal_ver = plan_commands(model, &ver_plan)?;
+    let identification_before = accuracy(&truth, &id_plan, &nominal_id)?;
+    let before = accuracy(&truth, &ver_plan, &nominal_ver)?;
+    // Tables 2-4 on the nominal robot at the plan's commands
+    let nominal = Geometry::nominal(model);
+    let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
+    let rows = crate::error_model::pose_rows(&nominal, &refs, None)?;
+    let h = crate::error_model::stack(&rows, model.n_parameters());
+    let identifiability = crate::identifiability::analyse(model, &h);
+    let diagnosis = crate::diagnosis::diagnose(
+        model,
+        &h,
+        &identifiability.irreducible,
+        crate::diagnosis::Scaling::Paper,
+    );
+
+    let mut estimate = vec![0.0; model.n_parameters()];
+    let mut commands = nominal_id.clone();
+    let mut loops = Vec::with_capacity(settings.loops);
+    for k in 0..settings.loops {
+        let measured = simulate_measured(
+            &truth,
+            &commands,
+            &settings.tracker,
+            settings.seed + k as u64,
+        )?;
+        let targets: std::collections::HashMap<&str, &PlanPose> =
+            id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
+        let seen = summarise(
+            measured
+                .iter()
+                .map(|m| pose_result(&m.id, &targets[m.id.as_str()].pose, &[m.attained]))
+                .collect(),
+        );
+        let opts = Options {
+            method: settings.method,
+            ..Options::default()
+        };
+        let est = identify(model, &measured, &estimate, &opts)?;
+        estimate = est.values;
+        commands = compensated_commands(model, &estimate, &id_plan)?;
+        let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;
+        let verification = accuracy(&truth, &ver_plan, &ver_cmds)?;
+        loops.push(LoopResult {
+            measured: seen,
+            residual_rms: est.residual_rms,
+            estimate: estimate.clone(),
+            verification,
+        });
+    }
+    Ok(ExperimentResult {
+        settings: settings.clone(),
+        truth: truth_values,
+        identifiability,
+        diagnosis,
+        identification_before,
+        before,
+        loops,
+    })
+}

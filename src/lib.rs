@@ -19,6 +19,7 @@
 //! [`identifiability`] (the irreducible source errors).
 
 pub mod closed_form_ik;
+pub mod compensation;
 pub mod diagnosis;
 pub mod error;
 pub mod error_model;

@@ -173,6 +173,47 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Compensated commands: what makes the identified model reach each target.
+    Compensate {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long)]
+        params: PathBuf,
+        #[arg(long)]
+        poses: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// linear (paper eq. 38, one step) or iterated (Gauss-Newton to 1e-6 mm / 1e-9 rad).
+        #[arg(long, default_value = "iterated")]
+        method: String,
+        #[arg(long)]
+        force: bool,
+    },
+    /// The paper's experiment on the virtual robot: measure-identify-compensate loops,
+    /// verification on two held-out layers, tables and an HTML report.
+    Experiment {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        #[arg(long, default_value_t = 5)]
+        truth_seed: u64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 3)]
+        loops: usize,
+        /// Estimator: default (lm), ls, wls, stepwise-pca, ridge, tsvd, lm.
+        #[arg(long, default_value = "default")]
+        method: String,
+        /// Folder for report.html (created; an existing report is kept unless --force).
+        #[arg(long, default_value = "kinecal-experiment")]
+        out: PathBuf,
+        /// Repeat over N truth seeds (from --truth-seed) and report median / min / max.
+        #[arg(long)]
+        monte_carlo: Option<u64>,
+        #[arg(long)]
+        force: bool,
+        #[arg(long)]
+        json: bool,
+    },
     /// Compares the estimators on the virtual robot: one 108-pose data set per
     /// truth seed, held-out prediction error on the 72 verification poses.
     CompareMethods {
@@ -294,6 +335,45 @@ fn run(cli: Cli) -> Result<()> {
             &scaling,
             json,
         ),
+        Command::Compensate {
+            robot,
+            params,
+            poses,
+            out,
+            method,
+            force,
+        } => cmd_compensate(&robot, &params, &poses, &out, &method, force),
+        Command::Experiment {
+            robot,
+            truth_seed,
+            seed,
+            loops,
+            method,
+            out,
+            monte_carlo,
+            force,
+            json,
+        } => {
+            let method = if method == "default" {
+                kinecal::identification::Method::Lm
+            } else {
+                kinecal::identification::Method::parse(&method)?
+            };
+            if loops == 0 {
+                bail!("--loops 0: at least one measure-identify-compensate loop");
+            }
+            let settings = kinecal::experiment::ExperimentSettings {
+                truth_seed,
+                seed,
+                loops,
+                method,
+                ..Default::default()
+            };
+            match monte_carlo {
+                Some(n) => cmd_monte_carlo(&robot, &settings, n, json),
+                None => cmd_experiment(&robot, &settings, &out, force, json),
+            }
+        }
         Command::CompareMethods { robot, seeds, json } => {
             cmd_compare(&robot, &parse_seeds(&seeds)?, json)
         }
@@ -686,6 +766,189 @@ fn diagnosis_json(model: &Model, d: &kinecal::diagnosis::Diagnosis) -> serde_jso
         })
         .collect();
     json!({"scaling": d.scaling, "kappa_j": d.kappa_j, "threshold": d.threshold, "limbs": limbs})
+}
+
+fn cmd_compensate(
+    spec: &str,
+    params: &Path,
+    poses: &Path,
+    out: &Path,
+    method: &str,
+    force: bool,
+) -> Result<()> {
+    use kinecal::compensation::{CompensationMethod, Compensator};
+    let model = robot(spec)?;
+    let method = match method {
+        "linear" => CompensationMethod::Linear,
+        "iterated" => CompensationMethod::Iterated,
+        _ => bail!("--method '{method}': expected 'linear' or 'iterated'"),
+    };
+    if out.exists() && !force {
+        bail!("{} exists; pass --force to overwrite it", out.display());
+    }
+    let p = formats::read_parameters(&model, params)?;
+    let targets = read_targets(&model, poses)?;
+    let comp = Compensator::new(&model, &p.values, method)?;
+    let pb = progress_bar(targets.len() as u64, "compensating");
+    pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    let start = std::time::Instant::now();
+    let shown = std::sync::atomic::AtomicBool::new(false);
+    let results = comp.compensate_batch(&targets, &|n| {
+        pb.inc(n);
+        if start.elapsed().as_secs_f64() > 1.0
+            && !shown.swap(true, std::sync::atomic::Ordering::Relaxed)
+        {
+            pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+    });
+    pb.finish_and_clear();
+    let mut rows = Vec::with_capacity(results.len());
+    let mut failures = Vec::new();
+    for r in results {
+        match r {
+            Ok(row) => rows.push(row),
+            Err(e) => failures.push(e.to_string()),
+        }
+    }
+    if !failures.is_empty() {
+        for f in failures.iter().take(20) {
+            eprintln!("  {f}");
+        }
+        bail!(
+            "{} of {} poses could not be compensated; nothing written",
+            failures.len(),
+            targets.len()
+        );
+    }
+    write_out(out, &formats::format_commands(&model, &rows), force)
+}
+
+fn cmd_experiment(
+    spec: &str,
+    settings: &kinecal::experiment::ExperimentSettings,
+    out: &Path,
+    force: bool,
+    json: bool,
+) -> Result<()> {
+    let model = robot(spec)?;
+    let report = out.join("report.html");
+    if report.exists() && !force {
+        bail!("{} exists; pass --force to overwrite it", report.display());
+    }
+    let r = kinecal::experiment::run_experiment(&model, settings)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let html = kinecal::report::html::experiment_html(
+        &model,
+        &r,
+        &format!(
+            "kinecal experiment --robot {spec} --truth-seed {} --seed {} --loops {} --method {}",
+            settings.truth_seed,
+            settings.seed,
+            settings.loops,
+            settings.method.name()
+        ),
+    );
+    formats::write_new(&report, &html, true)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&kinecal::report::experiment_json(&model, &r))?
+        );
+    } else {
+        print!("{}", kinecal::report::experiment_text(&model, &r));
+        println!(
+            "
+report: {}",
+            report.display()
+        );
+    }
+    Ok(())
+}
+
+fn cmd_monte_carlo(
+    spec: &str,
+    settings: &kinecal::experiment::ExperimentSettings,
+    n: u64,
+    json: bool,
+) -> Result<()> {
+    use kinecal::experiment::{median, run_experiment};
+    use rayon::prelude::*;
+    let model = robot(spec)?;
+    if n == 0 {
+        bail!("--monte-carlo 0: at least one run");
+    }
+    let pb = progress_bar(n, "experiments");
+    let runs: Vec<kinecal::Result<(f64, f64, f64, f64, f64, f64, f64, f64)>> = (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let s = kinecal::experiment::ExperimentSettings {
+                truth_seed: settings.truth_seed + k,
+                ..settings.clone()
+            };
+            let r = run_experiment(&model, &s)?;
+            pb.inc(1);
+            let (b, a) = (&r.before.all, &r.after().all);
+            Ok((
+                b.pos_max_mm,
+                b.pos_mean_mm,
+                b.ori_max_deg,
+                b.ori_mean_deg,
+                a.pos_max_mm,
+                a.pos_mean_mm,
+                a.ori_max_deg,
+                a.ori_mean_deg,
+            ))
+        })
+        .collect();
+    pb.finish_and_clear();
+    let runs: Vec<_> = runs.into_iter().collect::<kinecal::Result<_>>()?;
+    let col = |f: fn(&(f64, f64, f64, f64, f64, f64, f64, f64)) -> f64| {
+        let v: Vec<f64> = runs.iter().map(f).collect();
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(*x), b.max(*x))
+            });
+        (median(&v), lo, hi)
+    };
+    let figures = [
+        ("before", "pos_max_mm", col(|r| r.0)),
+        ("before", "pos_mean_mm", col(|r| r.1)),
+        ("before", "ori_max_deg", col(|r| r.2)),
+        ("before", "ori_mean_deg", col(|r| r.3)),
+        ("after", "pos_max_mm", col(|r| r.4)),
+        ("after", "pos_mean_mm", col(|r| r.5)),
+        ("after", "ori_max_deg", col(|r| r.6)),
+        ("after", "ori_mean_deg", col(|r| r.7)),
+    ];
+    if json {
+        let mut before = serde_json::Map::new();
+        let mut after = serde_json::Map::new();
+        for (when, key, (m, lo, hi)) in figures {
+            let v = json!({"median": m, "min": lo, "max": hi});
+            if when == "before" {
+                before.insert(key.into(), v)
+            } else {
+                after.insert(key.into(), v)
+            };
+        }
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"runs": n, "method": settings.method.name(), "loops": settings.loops, "before": before, "after": after})
+            )?
+        );
+    } else {
+        println!("{n} experiments (truth seeds {}..{}), method {}, {} loops; verification poses, noise-free", settings.truth_seed, settings.truth_seed + n - 1, settings.method.name(), settings.loops);
+        println!(
+            "{:>7} {:>13} | {:>10} {:>10} {:>10}",
+            "", "", "median", "min", "max"
+        );
+        for (when, key, (m, lo, hi)) in figures {
+            println!("{when:>7} {key:>13} | {m:>10.4} {lo:>10.4} {hi:>10.4}");
+        }
+    }
+    Ok(())
 }
 
 fn parse_seeds(s: &str) -> Result<Vec<u64>> {
