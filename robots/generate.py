@@ -4,7 +4,7 @@ paper.toml: exactly the geometry of shared/design/paper-robot.md (frames of
 every joint at the reference pose, in {R_0}). 6r.toml: a UR5-like 6R arm
 (UR5 Denavit-Hartenberg dimensions) drawn at a non-singular home pose.
 Joint limits of the paper robot are not in the paper: legs and the UP slider
-500-1200 mm, U joints +-45 deg, S joints +-60 deg, wrist +-120 deg (kinecal's choice,
+450-1300 mm, U joints +-45 deg, S joints +-60 deg, wrist +-120 deg (kinecal's choice,
 generous around the 500 x 500 x 120 mm task workspace). Run once: `python3 robots/generate.py`; the Rust tests check the result
 against the design note independently.
 """
@@ -60,7 +60,7 @@ def paper():
                 f"end = {frame(s, eye(3))}", ""]
         out.append(joint(f"u{i}a", "revolute", False, 0.0, a, axes(u, n, t), (-45.0, 45.0)))
         out.append(joint(f"u{i}b", "revolute", False, 0.0, a, axes(t, u, n), (-45.0, 45.0)))
-        out.append(joint(f"l{i}", "prismatic", True, L, a, axes(n, t, u), (500.0, 1200.0)))
+        out.append(joint(f"l{i}", "prismatic", True, L, a, axes(n, t, u), (450.0, 1300.0)))
         out.append(joint(f"s{i}a", "revolute", False, 0.0, s, axes(n, t, u), (-60.0, 60.0)))
         out.append(joint(f"s{i}b", "revolute", False, 0.0, s, axes(t, u, n), (-60.0, 60.0)))
         out.append(joint(f"s{i}c", "revolute", False, 0.0, s, axes(u, n, t), (-60.0, 60.0)))
@@ -71,7 +71,7 @@ def paper():
     out += ["[[limbs]]", 'name = "L4"', f"end = {frame(Q, axes(u6 * -1.0, x0, zt))}", ""]
     out.append(joint("th1", "revolute", False, 0.0, O, axes(y0, z0, x0), (-45.0, 45.0)))
     out.append(joint("th2", "revolute", False, 0.0, O, axes(z0, x0, y0), (-45.0, 45.0)))
-    out.append(joint("q4", "prismatic", False, h, O, eye(3), (500.0, 1200.0)))
+    out.append(joint("q4", "prismatic", False, h, O, eye(3), (450.0, 1300.0)))
     out.append(joint("th4", "revolute", True, 0.0, C, eye(3), (-120.0, 120.0)))
     out.append(joint("th5", "revolute", True, 0.0, W, axes(y0, z0, x0), (-120.0, 120.0)))
     out.append(joint("th6", "revolute", True, 0.0, W, axes(x0, zt * -1.0, u6), (-120.0, 120.0)))

@@ -27,6 +27,9 @@ pub enum Error {
     /// A target pose the robot cannot reach.
     #[error("pose '{pose}' is unreachable: {reason}")]
     Unreachable { pose: String, reason: String },
+    /// A joint outside its limits.
+    #[error("outside the workspace: {reason}")]
+    Workspace { reason: String },
     /// The loop-closure equations did not converge or were singular.
     #[error("loop closure failed: {reason}")]
     Closure { reason: String },

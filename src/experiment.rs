@@ -313,3 +313,27 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         loops,
     })
 }
+
+/// Runs the experiment over `n` truth seeds from `settings.truth_seed`, in
+/// parallel; returns (before, after) verification statistics per run, in
+/// seed order. `progress` is called after each run.
+pub fn monte_carlo(
+    model: &Model,
+    settings: &ExperimentSettings,
+    n: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<(crate::evaluation::Stats, crate::evaluation::Stats)>> {
+    use rayon::prelude::*;
+    (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let s = ExperimentSettings {
+                truth_seed: settings.truth_seed + k,
+                ..settings.clone()
+            };
+            let r = run_experiment(model, &s)?;
+            progress();
+            Ok((r.before.all.clone(), r.after().all.clone()))
+        })
+        .collect()
+}

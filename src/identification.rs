@@ -502,40 +502,48 @@ pub fn identify(
 /// `H` and `δP` (weighted) about a parameter vector.
 type Linearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
 
-/// Levenberg-Marquardt over the parameters `cols` (Marquardt's diagonal scaling).
+/// Levenberg-Marquardt over the parameters `cols`, damped in the space of
+/// unit-scaled columns (Marquardt's diagonal scaling). Stops when a step
+/// gains less than 1e-6 of the cost, or when the damping needed for any gain
+/// exceeds 1e4 (no progress left at the noise floor).
 fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<()> {
     let (mut h, mut dp) = linearise(values)?;
     let mut cost = dp.norm_squared();
-    let mut mu = 1e-3;
+    let mut mu = 1e-6;
     for _ in 0..50 {
-        let j = columns(&h, cols);
+        let (j, scales) = unit_columns(&columns(&h, cols));
         let jtj = j.transpose() * &j;
         let jtr = j.transpose() * &dp;
-        let mut a = jtj.clone();
+        let mut a = jtj;
         for i in 0..a.nrows() {
-            a[(i, i)] += mu * jtj[(i, i)].max(1e-300);
+            a[(i, i)] += mu;
         }
         let Some(step) = a.cholesky().map(|c| c.solve(&jtr)) else {
-            mu *= 10.0;
+            mu = (mu * 10.0).max(1e-9);
             continue;
         };
         let mut trial = values.to_vec();
         for (c, &i) in cols.iter().enumerate() {
-            trial[i] += step[c];
+            trial[i] += step[c] / scales[c];
         }
-        let (ht, dt) = linearise(&trial)?;
-        let tc = dt.norm_squared();
-        if tc < cost {
-            let converged = (cost - tc) < 1e-12 * cost.max(1e-300);
-            values.copy_from_slice(&trial);
-            (h, dp, cost) = (ht, dt, tc);
-            mu = (mu / 3.0).max(1e-12);
-            if converged {
-                break;
+        // a trial outside the workspace or where the closure fails is a rejected step
+        let accepted = match linearise(&trial) {
+            Ok((ht, dt)) if dt.norm_squared() < cost => {
+                let tc = dt.norm_squared();
+                let converged = (cost - tc) < 1e-6 * cost.max(1e-300);
+                values.copy_from_slice(&trial);
+                (h, dp, cost) = (ht, dt, tc);
+                mu = (mu / 3.0).max(1e-12);
+                if converged {
+                    break;
+                }
+                true
             }
-        } else {
-            mu *= 4.0;
-            if mu > 1e8 {
+            _ => false,
+        };
+        if !accepted {
+            mu = (mu * 10.0).max(1e-9);
+            if mu > 1e4 {
                 break;
             }
         }

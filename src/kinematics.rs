@@ -208,7 +208,7 @@ pub fn forward_kinematics(
     if !model.passive.is_empty() {
         solve_closure(geom, &mut state)?;
     }
-    check_limits(model, &state)?;
+    check_limits(model, &state, commands)?;
     Ok(state)
 }
 
@@ -272,14 +272,25 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     })
 }
 
-fn check_limits(model: &Model, s: &State) -> Result<()> {
+/// Joint limits: an actuated joint's limits bound its *command* (the
+/// controller's range; an identified offset is a model quantity and may
+/// absorb other errors), a passive joint's limits bound its solved value.
+fn check_limits(model: &Model, s: &State, commands: &[f64]) -> Result<()> {
     for (l, limb) in model.limbs.iter().enumerate() {
         for (j, joint) in limb.joints.iter().enumerate() {
             if let Some((lo, hi)) = joint.limits {
-                let v = s.q[l][j];
+                let v = if joint.actuated {
+                    let c = model
+                        .actuated
+                        .iter()
+                        .position(|&x| x == (l, j))
+                        .expect("actuated joint");
+                    commands[c]
+                } else {
+                    s.q[l][j]
+                };
                 if v < lo || v > hi {
-                    return Err(Error::Unreachable {
-                        pose: String::new(),
+                    return Err(Error::Workspace {
                         reason: format!(
                             "joint {}.{} = {v:.4} outside [{lo:.4}, {hi:.4}]",
                             limb.name, joint.name

@@ -871,81 +871,67 @@ fn cmd_monte_carlo(
     n: u64,
     json: bool,
 ) -> Result<()> {
-    use kinecal::experiment::{median, run_experiment};
-    use rayon::prelude::*;
+    use kinecal::evaluation::Stats;
+    use kinecal::experiment::{median, monte_carlo};
     let model = robot(spec)?;
     if n == 0 {
         bail!("--monte-carlo 0: at least one run");
     }
     let pb = progress_bar(n, "experiments");
-    let runs: Vec<kinecal::Result<(f64, f64, f64, f64, f64, f64, f64, f64)>> = (0..n)
-        .into_par_iter()
-        .map(|k| {
-            let s = kinecal::experiment::ExperimentSettings {
-                truth_seed: settings.truth_seed + k,
-                ..settings.clone()
-            };
-            let r = run_experiment(&model, &s)?;
-            pb.inc(1);
-            let (b, a) = (&r.before.all, &r.after().all);
-            Ok((
-                b.pos_max_mm,
-                b.pos_mean_mm,
-                b.ori_max_deg,
-                b.ori_mean_deg,
-                a.pos_max_mm,
-                a.pos_mean_mm,
-                a.ori_max_deg,
-                a.ori_mean_deg,
-            ))
-        })
-        .collect();
+    let runs = monte_carlo(&model, settings, n, &|| pb.inc(1))?;
     pb.finish_and_clear();
-    let runs: Vec<_> = runs.into_iter().collect::<kinecal::Result<_>>()?;
-    let col = |f: fn(&(f64, f64, f64, f64, f64, f64, f64, f64)) -> f64| {
-        let v: Vec<f64> = runs.iter().map(f).collect();
-        let (lo, hi) = v
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(*x), b.max(*x))
-            });
-        (median(&v), lo, hi)
-    };
-    let figures = [
-        ("before", "pos_max_mm", col(|r| r.0)),
-        ("before", "pos_mean_mm", col(|r| r.1)),
-        ("before", "ori_max_deg", col(|r| r.2)),
-        ("before", "ori_mean_deg", col(|r| r.3)),
-        ("after", "pos_max_mm", col(|r| r.4)),
-        ("after", "pos_mean_mm", col(|r| r.5)),
-        ("after", "ori_max_deg", col(|r| r.6)),
-        ("after", "ori_mean_deg", col(|r| r.7)),
+    type Field = (&'static str, fn(&Stats) -> f64);
+    let fields: [Field; 4] = [
+        ("pos_max_mm", |s| s.pos_max_mm),
+        ("pos_mean_mm", |s| s.pos_mean_mm),
+        ("ori_max_deg", |s| s.ori_max_deg),
+        ("ori_mean_deg", |s| s.ori_mean_deg),
     ];
+    let summary = |pick: fn(&(Stats, Stats)) -> &Stats| -> Vec<(&str, f64, f64, f64)> {
+        fields
+            .iter()
+            .map(|(key, f)| {
+                let v: Vec<f64> = runs.iter().map(|r| f(pick(r))).collect();
+                let (lo, hi) = v
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                        (a.min(*x), b.max(*x))
+                    });
+                (*key, median(&v), lo, hi)
+            })
+            .collect()
+    };
+    let before = summary(|r| &r.0);
+    let after = summary(|r| &r.1);
     if json {
-        let mut before = serde_json::Map::new();
-        let mut after = serde_json::Map::new();
-        for (when, key, (m, lo, hi)) in figures {
-            let v = json!({"median": m, "min": lo, "max": hi});
-            if when == "before" {
-                before.insert(key.into(), v)
-            } else {
-                after.insert(key.into(), v)
-            };
-        }
+        let obj = |rows: &[(&str, f64, f64, f64)]| -> serde_json::Value {
+            rows.iter()
+                .map(|(k, m, lo, hi)| (k.to_string(), json!({"median": m, "min": lo, "max": hi})))
+                .collect::<serde_json::Map<_, _>>()
+                .into()
+        };
         println!(
             "{}",
             serde_json::to_string_pretty(
-                &json!({"runs": n, "method": settings.method.name(), "loops": settings.loops, "before": before, "after": after})
+                &json!({"runs": n, "method": settings.method.name(), "loops": settings.loops, "before": obj(&before), "after": obj(&after)})
             )?
         );
     } else {
-        println!("{n} experiments (truth seeds {}..{}), method {}, {} loops; verification poses, noise-free", settings.truth_seed, settings.truth_seed + n - 1, settings.method.name(), settings.loops);
+        println!(
+            "{n} experiments (truth seeds {}..{}), method {}, {} loops; verification poses, noise-free",
+            settings.truth_seed,
+            settings.truth_seed + n - 1,
+            settings.method.name(),
+            settings.loops
+        );
         println!(
             "{:>7} {:>13} | {:>10} {:>10} {:>10}",
             "", "", "median", "min", "max"
         );
-        for (when, key, (m, lo, hi)) in figures {
-            println!("{when:>7} {key:>13} | {m:>10.4} {lo:>10.4} {hi:>10.4}");
+        for (when, rows) in [("before", &before), ("after", &after)] {
+            for (key, m, lo, hi) in rows.iter() {
+                println!("{when:>7} {key:>13} | {m:>10.4} {lo:>10.4} {hi:>10.4}");
+            }
         }
     }
     Ok(())

@@ -32,6 +32,17 @@ enum Quantity {
     Orientation,
 }
 
+/// The grid coordinate whose cell centre is at `v` (ticks fall on integers).
+fn label_at(coords: &[f64], v: f64) -> String {
+    let k = v.round();
+    if (v - k).abs() > 1e-6 || k < 0.0 {
+        return String::new();
+    }
+    coords
+        .get(k as usize)
+        .map_or(String::new(), |x| format!("{x:.0}"))
+}
+
 /// A 6x6 (or n x n) map of one layer's errors, value in each cell.
 fn error_map(eval: &Evaluation, layer: &str, q: Quantity, title: &str, vmax: f64) -> String {
     register_font();
@@ -64,22 +75,16 @@ fn error_map(eval: &Evaluation, layer: &str, q: Quantity, title: &str, vmax: f64
             .margin(8)
             .x_label_area_size(28)
             .y_label_area_size(40)
-            .build_cartesian_2d(0.0..xs.len() as f64, 0.0..ys.len() as f64)
+            .build_cartesian_2d(-0.5..xs.len() as f64 - 0.5, -0.5..ys.len() as f64 - 0.5)
             .expect("svg");
         let (xl, yl) = (xs.clone(), ys.clone());
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_labels(xs.len() + 1)
-            .y_labels(ys.len() + 1)
-            .x_label_formatter(&|v| {
-                xl.get(v.floor() as usize)
-                    .map_or(String::new(), |x| format!("{x:.0}"))
-            })
-            .y_label_formatter(&|v| {
-                yl.get(v.floor() as usize)
-                    .map_or(String::new(), |y| format!("{y:.0}"))
-            })
+            .x_labels(xs.len())
+            .y_labels(ys.len())
+            .x_label_formatter(&|v| label_at(&xl, *v))
+            .y_label_formatter(&|v| label_at(&yl, *v))
             .x_desc("x (mm)")
             .y_desc("y (mm)")
             .label_style(("sans-serif", 11))
@@ -91,7 +96,7 @@ fn error_map(eval: &Evaluation, layer: &str, q: Quantity, title: &str, vmax: f64
             let color = HSLColor(0.66 * (1.0 - t), 0.75, 0.55);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(i, j), (i + 1.0, j + 1.0)],
+                    [(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)],
                     color.filled(),
                 )))
                 .expect("svg");
@@ -103,7 +108,7 @@ fn error_map(eval: &Evaluation, layer: &str, q: Quantity, title: &str, vmax: f64
             chart
                 .draw_series(std::iter::once(Text::new(
                     label,
-                    (i + 0.12, j + 0.62),
+                    (i - 0.38, j + 0.12),
                     ("sans-serif", 10).into_font().color(&BLACK),
                 )))
                 .expect("svg");
@@ -334,12 +339,13 @@ after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estim
 truth seed {ts}, noise seed {ns}, {loops_n} loops, method {method}
 tracker noise {sigma} mm per point and axis, {reps} repeats per pose, joint noise {pn} mm / {rn} rad</pre>
 <script>
-window.addEventListener('load', function () {{
+// self-check for automated rendering tests: every figure laid out with a non-zero size
+(function () {{
   var figs = document.querySelectorAll('figure svg');
   var bad = 0;
   figs.forEach(function (f) {{ var r = f.getBoundingClientRect(); if (!(r.width > 0 && r.height > 0)) bad++; }});
   document.body.setAttribute('data-render-check', (bad === 0 ? 'ok ' : 'fail ') + figs.length + ' figures, ' + bad + ' empty');
-}});
+}})();
 </script>
 </body></html>
 "#,

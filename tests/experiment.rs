@@ -1,0 +1,110 @@
+//! The paper's experiment end to end on the virtual robot, and its report
+//! rendered in headless Chromium.
+
+use std::process::Command;
+
+use kinecal::experiment::{run_experiment, ExperimentSettings};
+use kinecal::report::{experiment_json, html::experiment_html};
+use kinecal::robot::builtin::load_robot;
+
+#[test]
+fn three_loops_bring_the_verification_error_to_hundredths_of_a_millimetre() {
+    let m = load_robot("paper").unwrap();
+    let r = run_experiment(&m, &ExperimentSettings::default()).unwrap();
+    let j = experiment_json(&m, &r);
+    let (before, after) = (&j["before"], &j["after"]);
+    for key in ["pos_max_mm", "pos_mean_mm", "ori_max_deg", "ori_mean_deg"] {
+        assert!(
+            before[key].as_f64().unwrap() > 10.0 * after[key].as_f64().unwrap(),
+            "{key}"
+        );
+    }
+    assert!(before["pos_max_mm"].as_f64().unwrap() > 1.0);
+    assert!(after["pos_max_mm"].as_f64().unwrap() < 0.05, "{after}");
+    assert!(after["ori_max_deg"].as_f64().unwrap() < 0.05, "{after}");
+    assert_eq!(j["loops"].as_array().unwrap().len(), 3);
+    // deterministic
+    let again = experiment_json(
+        &m,
+        &run_experiment(&m, &ExperimentSettings::default()).unwrap(),
+    );
+    assert_eq!(j, again);
+}
+
+fn chromium() -> Option<&'static str> {
+    ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
+        .into_iter()
+        .find(|p| std::path::Path::new(p).exists())
+}
+
+#[test]
+fn report_renders_in_headless_chromium() {
+    let m = load_robot("paper").unwrap();
+    let r = run_experiment(
+        &m,
+        &ExperimentSettings {
+            loops: 2,
+            ..ExperimentSettings::default()
+        },
+    )
+    .unwrap();
+    let html = experiment_html(&m, &r, "kinecal experiment --loops 2");
+    assert_eq!(
+        html.matches("<figure>").count(),
+        9,
+        "8 error maps and the convergence chart"
+    );
+    assert!(
+        !html.contains("src=\"http") && !html.contains("href=\"http"),
+        "self-contained"
+    );
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var("KINECAL_REQUIRE_CHROMIUM").is_err(),
+            "KINECAL_REQUIRE_CHROMIUM is set but chromium is not installed"
+        );
+        eprintln!("skipped: chromium is not installed (.ci/run installs it)");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("kinecal-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("report.html");
+    std::fs::write(&path, &html).unwrap();
+    let profile = dir.join("profile");
+    let out = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--enable-logging=stderr",
+            "--v=0",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}", path.display()))
+        .output()
+        .expect("chromium runs");
+    let dom = String::from_utf8_lossy(&out.stdout);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        dom.contains("data-render-check=\"ok 9 figures, 0 empty\""),
+        "render check: {}",
+        dom.lines()
+            .find(|l| l.contains("render-check"))
+            .unwrap_or("none")
+    );
+    let console_errors: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("CONSOLE") && (l.contains("Uncaught") || l.contains("Error")))
+        .collect();
+    assert!(
+        console_errors.is_empty(),
+        "console errors: {console_errors:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
