@@ -220,6 +220,9 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     let n_eq = 6 * closing.len();
     let n_unk = model.passive.len();
     let mut prev = f64::INFINITY;
+    // chord Newton: the LU of the closure Jacobian is reused while the
+    // residual keeps falling tenfold per step, refactored otherwise
+    let mut lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
     for it in 0..CLOSURE_MAX_ITER {
         let r = closure_residual(model, state);
         let norm = r.amax();
@@ -230,7 +233,23 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
             state.closure_iterations = it;
             return Ok(());
         }
+        let reuse = n_eq == n_unk && lu.is_some() && norm < 0.1 * prev;
         prev = norm;
+        if reuse {
+            let step = lu
+                .as_ref()
+                .expect("reuse")
+                .solve(&(-&r))
+                .ok_or_else(|| Error::Closure {
+                    reason: "singular closure Jacobian (singular configuration)".into(),
+                })?;
+            let mut q = std::mem::take(&mut state.q);
+            for (c, &(l, j)) in model.passive.iter().enumerate() {
+                q[l][j] += step[c];
+            }
+            *state = compute_state(geom, q);
+            continue;
+        }
         let mut jac = DMatrix::zeros(n_eq, n_unk);
         for (c, &(l, j)) in model.passive.iter().enumerate() {
             let xi = state.twists[l][j];
@@ -247,7 +266,10 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
             }
         }
         let step = if n_eq == n_unk {
-            jac.lu().solve(&(-&r))
+            let f = jac.lu();
+            let step = f.solve(&(-&r));
+            lu = Some(f);
+            step
         } else {
             jac.svd(true, true).solve(&(-&r), 1e-12).ok()
         };

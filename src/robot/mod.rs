@@ -16,7 +16,7 @@ pub mod description;
 use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
-use crate::se3::{exp_se3, prismatic_twist, Pose, Twist};
+use crate::se3::{prismatic_twist, Pose, Twist};
 
 pub use description::Description;
 
@@ -51,7 +51,16 @@ impl Joint {
 
     /// `J(q)`: the displacement of the joint at value `q`.
     pub fn displacement(&self, q: f64) -> Pose {
-        exp_se3(&(self.local_twist() * q))
+        match self.kind {
+            JointKind::Revolute => {
+                let (s, c) = (0.5 * q).sin_cos();
+                let rot = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+                    c, 0.0, 0.0, s,
+                ));
+                Pose::from_parts(nalgebra::Translation3::identity(), rot)
+            }
+            JointKind::Prismatic => Pose::translation(0.0, 0.0, q),
+        }
     }
 
     /// Millimetres for a prismatic joint, radians for a revolute one.
@@ -309,4 +318,28 @@ pub(crate) fn chain_pose(l: &Limb, q: &[f64], upto: usize) -> Pose {
         g *= l.transforms[n];
     }
     g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::se3::exp_se3;
+
+    #[test]
+    fn joint_displacement_is_the_exponential_of_its_twist() {
+        for kind in [JointKind::Revolute, JointKind::Prismatic] {
+            let j = Joint {
+                name: "j".into(),
+                kind,
+                actuated: true,
+                home: 0.0,
+                limits: None,
+            };
+            for q in [-2.5, -0.3, 0.0, 1e-9, 0.7, 3.0, 250.0] {
+                let a = j.displacement(q).to_homogeneous();
+                let b = exp_se3(&(j.local_twist() * q)).to_homogeneous();
+                assert!((a - b).amax() < 1e-12, "{kind:?} {q}");
+            }
+        }
+    }
 }
