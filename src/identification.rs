@@ -17,9 +17,9 @@ use crate::diagnosis::{diagnose, Scaling};
 use crate::error::{Error, Result};
 use crate::error_model::{pose_rows, stack};
 use crate::formats::MeasurementRow;
-use crate::identifiability::{analyse, Identifiability};
+use crate::identifiability::{analyse, rank_by_gap, Identifiability};
 use crate::kinematics::{pose_error, Geometry};
-use crate::linalg::{col_piv_qr, thin_svd, unit_columns, ThinSvd};
+use crate::linalg::{col_piv_qr, singular_values, thin_svd, unit_columns, ThinSvd};
 use crate::measurement::{average_poses, register};
 use crate::plan::excitation_poses;
 use crate::robot::Model;
@@ -278,10 +278,22 @@ fn columns(h: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
     DMatrix::from_fn(h.nrows(), cols.len(), |i, c| h[(i, cols[c])])
 }
 
-/// `V f(Σ) Uᵀ y` for an SVD filter.
+/// `V f(Σ) Uᵀ y` for an SVD filter; singular values below the rounding
+/// floor `σ_1 · 1e-13` are filtered out whatever `f` says.
 fn svd_filter(svd: &ThinSvd, y: &DVector<f64>, f: impl Fn(usize, f64) -> f64) -> DVector<f64> {
     let uty = svd.u.transpose() * y;
-    let z = DVector::from_fn(svd.s.len(), |i, _| f(i, svd.s[i]) * uty[i]);
+    let floor = if svd.s.is_empty() {
+        0.0
+    } else {
+        svd.s[0] * 1e-13
+    };
+    let z = DVector::from_fn(svd.s.len(), |i, _| {
+        if svd.s[i] > floor {
+            f(i, svd.s[i]) * uty[i]
+        } else {
+            0.0
+        }
+    });
     &svd.v * z
 }
 
@@ -413,7 +425,7 @@ pub fn identify(
     // structurally zero columns are only nearly zero), then kept for every step.
     let id = {
         let (h0, _) = jacobian_and_residual(&Geometry::nominal(model), poses)?;
-        let id = analyse(model, &h0);
+        let mut id = analyse(model, &h0);
         if id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
             return Err(refusal(
                 model,
@@ -422,6 +434,15 @@ pub fn identify(
                 &id,
                 poses.len(),
             ));
+        }
+        // Prefer the robot's reference irreducible set (the one of its excitation
+        // plan) when this data supports it: the set, and so the meaning of the
+        // estimate, then stays the same from loop to loop.
+        let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
+        let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
+        if rank == reference_rank.rank {
+            id.irreducible = reference_rank.irreducible.clone();
+            id.rank = reference_rank.rank;
         }
         id
     };
