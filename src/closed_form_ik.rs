@@ -51,6 +51,13 @@ pub struct TriceptWristIk {
     r_tm: Matrix3<f64>,
     /// Command order: indices (into the 6 commands) of l1, l2, l3, θ4, θ5, θ6.
     order: [usize; 6],
+    /// Home values of θ1, θ2 (UP limb) and θ4, θ5, θ6 (wrist): the closed form
+    /// solves displacements from home.
+    homes: [f64; 5],
+    /// Limits of θ1, θ2, q4 (UP limb) and of the six commands (closed-form order).
+    limits: [Option<(f64, f64)>; 9],
+    /// Names of those nine joints, for errors.
+    names: [String; 9],
     base_in_world: Pose,
 }
 
@@ -175,7 +182,31 @@ impl TriceptWristIk {
         for (k, j) in [3, 4, 5].iter().enumerate() {
             order[3 + k] = pos(m, *j)?;
         }
+        let joint = |l: usize, j: usize| &model.limbs[l].joints[j];
+        let nine: [(usize, usize); 9] = [
+            (m, 0),
+            (m, 1),
+            (m, 2),
+            (closing[0], 2),
+            (closing[1], 2),
+            (closing[2], 2),
+            (m, 3),
+            (m, 4),
+            (m, 5),
+        ];
+        let limits = nine.map(|(l, j)| joint(l, j).limits);
+        let names = nine.map(|(l, j)| format!("{}.{}", model.limbs[l].name, joint(l, j).name));
+        let homes = [
+            joint(m, 0).home,
+            joint(m, 1).home,
+            joint(m, 3).home,
+            joint(m, 4).home,
+            joint(m, 5).home,
+        ];
         Some(TriceptWristIk {
+            homes,
+            limits,
+            names,
             o,
             triad,
             rp_home,
@@ -246,9 +277,30 @@ impl TriceptWristIk {
         let bx = b.column(0);
         let perp = self.u6.cross(&Vector3::x());
         let th6 = bx.dot(&perp).atan2(bx.x);
-        cmd[3] = th4;
-        cmd[4] = th5;
-        cmd[5] = th6;
+        cmd[3] = self.homes[2] + th4;
+        cmd[4] = self.homes[3] + th5;
+        cmd[5] = self.homes[4] + th6;
+        let values = [
+            self.homes[0] + th1,
+            self.homes[1] + th2,
+            q4,
+            cmd[0],
+            cmd[1],
+            cmd[2],
+            cmd[3],
+            cmd[4],
+            cmd[5],
+        ];
+        for ((v, lim), name) in values.iter().zip(&self.limits).zip(&self.names) {
+            if let Some((lo, hi)) = lim {
+                if v < lo || v > hi {
+                    return Err(Error::Unreachable {
+                        pose: pose.to_string(),
+                        reason: format!("joint {name} = {v:.4} outside [{lo:.4}, {hi:.4}]"),
+                    });
+                }
+            }
+        }
         let mut out = vec![0.0; 6];
         for (k, &i) in self.order.iter().enumerate() {
             out[i] = cmd[k];
@@ -280,21 +332,9 @@ impl NominalIk {
     /// limits by forward kinematics when the description gives limits.
     pub fn solve(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {
         match self {
-            NominalIk::ClosedForm(c) => {
-                let cmd = c.solve(target, pose)?;
-                let limited = model
-                    .limbs
-                    .iter()
-                    .any(|l| l.joints.iter().any(|j| j.limits.is_some()));
-                if limited {
-                    crate::kinematics::forward_kinematics(&Geometry::nominal(model), &cmd, None)
-                        .map_err(|e| Error::Unreachable {
-                            pose: pose.to_string(),
-                            reason: e.to_string(),
-                        })?;
-                }
-                Ok(cmd)
-            }
+            // the commands and the UP limb's joints are checked against their limits
+            // here; the UPS limbs' U and S angles wherever the commands are used (FK)
+            NominalIk::ClosedForm(c) => c.solve(target, pose),
             NominalIk::Newton => {
                 crate::kinematics::inverse_kinematics(&Geometry::nominal(model), target, None, pose)
                     .map(|(c, _)| c)

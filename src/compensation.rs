@@ -8,7 +8,7 @@ use crate::closed_form_ik::NominalIk;
 use crate::error::{Error, Result};
 use crate::error_model::{command_jacobian, pose_error_jacobian};
 use crate::formats::{CommandRow, TargetPose};
-use crate::kinematics::{forward_kinematics, inverse_kinematics, pose_error, Geometry};
+use crate::kinematics::{forward_kinematics, inverse_kinematics_from, pose_error, Geometry, State};
 use crate::robot::Model;
 use crate::se3::Pose;
 
@@ -48,10 +48,22 @@ impl<'m> Compensator<'m> {
     /// [`Error::Unreachable`] naming `pose` when the nominal or the
     /// compensated commands leave the workspace or do not converge.
     pub fn compensate(&self, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        self.compensate_from(target, pose, None).map(|(c, _)| c)
+    }
+
+    /// [`Compensator::compensate`] with the closure warm-started from a nearby
+    /// pose's state; returns the state reached too (None for `linear`).
+    pub fn compensate_from(
+        &self,
+        target: &Pose,
+        pose: &str,
+        warm: Option<&State>,
+    ) -> Result<(Vec<f64>, Option<State>)> {
         let c0 = self.ik.solve(self.model, target, pose)?;
         match self.method {
             CompensationMethod::Iterated => {
-                inverse_kinematics(&self.identified, target, Some(&c0), pose).map(|(c, _)| c)
+                inverse_kinematics_from(&self.identified, target, Some(&c0), warm, pose)
+                    .map(|(c, s)| (c, Some(s)))
             }
             CompensationMethod::Linear => {
                 let unreachable = |e: Error| Error::Unreachable {
@@ -68,7 +80,7 @@ impl<'m> Compensator<'m> {
                 })?;
                 let c: Vec<f64> = c0.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
                 forward_kinematics(&self.identified, &c, None).map_err(unreachable)?;
-                Ok(c)
+                Ok((c, None))
             }
         }
     }

@@ -238,8 +238,16 @@ pub fn compensated_commands(
         estimate,
         crate::compensation::CompensationMethod::Iterated,
     )?;
-    plan.iter()
-        .map(|p| Ok((p.id.clone(), comp.compensate(&p.pose, &p.id)?)))
+    let targets: Vec<crate::formats::TargetPose> = plan
+        .iter()
+        .map(|p| crate::formats::TargetPose {
+            id: p.id.clone(),
+            pose: p.pose,
+        })
+        .collect();
+    comp.compensate_batch(&targets, &|_| {})
+        .into_iter()
+        .map(|r| r.map(|c| (c.id, c.commands)))
         .collect()
 }
 
@@ -269,6 +277,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         crate::diagnosis::Scaling::Paper,
     );
 
+    let reference = crate::identification::Reference::new(model)?;
     let mut estimate = vec![0.0; model.n_parameters()];
     let mut commands = nominal_id.clone();
     let mut loops = Vec::with_capacity(settings.loops);
@@ -291,7 +300,8 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             method: settings.method,
             ..Options::default()
         };
-        let est = identify(model, &measured, &estimate, &opts)?;
+        let est =
+            crate::identification::identify_with(model, &reference, &measured, &estimate, &opts)?;
         estimate = est.values;
         commands = compensated_commands(model, &estimate, &id_plan)?;
         let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;

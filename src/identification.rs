@@ -415,11 +415,38 @@ pub fn identify(
     initial: &[f64],
     opts: &Options,
 ) -> Result<Identification> {
-    let (reference_rank, n_excitation) = {
+    identify_with(model, &Reference::new(model)?, poses, initial, opts)
+}
+
+/// The identifiability of a robot at its excitation plan: what any data set
+/// is measured against. Computed once per robot and reused over loops.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    identifiability: Identifiability,
+    poses: usize,
+}
+
+impl Reference {
+    /// The reference of `model` (H at [`excitation_poses`] about the nominal robot).
+    pub fn new(model: &Model) -> Result<Self> {
         let exc = excitation_poses(model)?;
         let (h, _) = crate::error_model::identification_jacobian(&Geometry::nominal(model), &exc)?;
-        (analyse(model, &h), exc.len())
-    };
+        Ok(Reference {
+            identifiability: analyse(model, &h),
+            poses: exc.len(),
+        })
+    }
+}
+
+/// [`identify`] against a precomputed [`Reference`].
+pub fn identify_with(
+    model: &Model,
+    reference: &Reference,
+    poses: &[MeasuredPose],
+    initial: &[f64],
+    opts: &Options,
+) -> Result<Identification> {
+    let (reference_rank, n_excitation) = (&reference.identifiability, reference.poses);
     // The irreducible set is a property of the structure and the poses: decided
     // on the nominal robot at these commands (about an actual robot the
     // structurally zero columns are only nearly zero), then kept for every step.
@@ -430,7 +457,7 @@ pub fn identify(
             return Err(refusal(
                 model,
                 &h0,
-                (&reference_rank, n_excitation),
+                (reference_rank, n_excitation),
                 &id,
                 poses.len(),
             ));

@@ -455,13 +455,25 @@ pub fn inverse_kinematics(
     initial: Option<&[f64]>,
     pose: &str,
 ) -> Result<(Vec<f64>, State)> {
+    inverse_kinematics_from(geom, target, initial, None, pose)
+}
+
+/// [`inverse_kinematics`] with the closure warm-started from `warm` (the
+/// state of a nearby pose, e.g. the previous pose of a toolpath).
+pub fn inverse_kinematics_from(
+    geom: &Geometry,
+    target: &Pose,
+    initial: Option<&[f64]>,
+    warm: Option<&State>,
+    pose: &str,
+) -> Result<(Vec<f64>, State)> {
     let model = geom.model;
     let unreachable = |reason: String| Error::Unreachable {
         pose: pose.to_string(),
         reason,
     };
     let mut cmd = initial.map_or_else(|| model.home_commands(), |c| c.to_vec());
-    let mut warm: Option<State> = None;
+    let mut warm: Option<State> = warm.cloned();
     let mut best = f64::INFINITY;
     for it in 0..40 {
         let s = forward_kinematics(geom, &cmd, warm.as_ref())
