@@ -174,12 +174,7 @@ pub fn diagnose(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Rng;
-
-    fn random(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
-        let mut r = Rng::new(seed);
-        DMatrix::from_fn(m, n, |_, _| r.normal())
-    }
+    use crate::linalg::random_matrix as random;
 
     #[test]
     fn proportions_match_an_eigen_decomposition_of_xtx() {

@@ -170,6 +170,20 @@ impl Table {
         Ok(s.to_string())
     }
 
+    /// The pose id of a line, refusing one already seen in this file.
+    fn unique_id(&self, line: &Line, seen: &mut HashSet<String>) -> Result<String> {
+        let id = self.id(line)?;
+        if !seen.insert(id.clone()) {
+            return Err(Error::Data {
+                file: self.file.clone(),
+                line: line.number,
+                column: "pose".into(),
+                reason: format!("duplicate pose '{id}'"),
+            });
+        }
+        Ok(id)
+    }
+
     /// Refuses a file whose mm columns all look like metres.
     fn check_not_metres(&self, columns: &[String], values: &[f64]) -> Result<()> {
         let max = values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -242,15 +256,7 @@ pub fn parse_poses(text: &str, file: &str, reference: &Pose) -> Result<Vec<Targe
     let mut out = Vec::with_capacity(t.lines.len());
     let mut coords = Vec::new();
     for line in &t.lines {
-        let id = t.id(line)?;
-        if !seen.insert(id.clone()) {
-            return Err(Error::Data {
-                file: file.into(),
-                line: line.number,
-                column: "pose".into(),
-                reason: format!("duplicate pose '{id}'"),
-            });
-        }
+        let id = t.unique_id(line, &mut seen)?;
         let v: Vec<f64> = POSE_COLUMNS[1..]
             .iter()
             .map(|c| t.required(line, c))
@@ -376,15 +382,7 @@ pub fn parse_commands(model: &Model, text: &str, file: &str) -> Result<Vec<Comma
     let mut seen = HashSet::new();
     let mut out = Vec::with_capacity(t.lines.len());
     for line in &t.lines {
-        let id = t.id(line)?;
-        if !seen.insert(id.clone()) {
-            return Err(Error::Data {
-                file: file.into(),
-                line: line.number,
-                column: "pose".into(),
-                reason: format!("duplicate pose '{id}'"),
-            });
-        }
+        let id = t.unique_id(line, &mut seen)?;
         out.push(CommandRow {
             id,
             commands: read_command_values(&t, line, model, &cc)?,

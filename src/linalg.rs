@@ -139,15 +139,17 @@ pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     (b, scales)
 }
 
+/// An `m x n` matrix of seeded standard-normal entries (for tests).
+#[cfg(test)]
+pub(crate) fn random_matrix(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
+    let mut r = crate::rng::Rng::new(seed);
+    DMatrix::from_fn(m, n, |_, _| r.normal())
+}
+
 #[cfg(test)]
 mod tests {
+    use super::random_matrix as random;
     use super::*;
-    use crate::rng::Rng;
-
-    fn random(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
-        let mut r = Rng::new(seed);
-        DMatrix::from_fn(m, n, |_, _| r.normal())
-    }
 
     #[test]
     fn pivoted_qr_reveals_rank_and_orders_diagonal() {

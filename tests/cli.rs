@@ -43,35 +43,23 @@ fn a_rehearsed_calibration_from_files() {
     ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
     ok(&d, &["ik", "--poses", "verify.csv", "--out", "vcmd.csv"]);
     ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--seed",
-            "2",
-            "--out",
-            "m.csv",
-        ],
-    );
     // same arguments, same bytes
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--seed",
-            "2",
-            "--out",
-            "m2.csv",
-        ],
-    );
+    for out in ["m.csv", "m2.csv"] {
+        ok(
+            &d,
+            &[
+                "simulate",
+                "--truth",
+                "truth.toml",
+                "--commands",
+                "cmd.csv",
+                "--seed",
+                "2",
+                "--out",
+                out,
+            ],
+        );
+    }
     assert_eq!(
         std::fs::read(d.join("m.csv")).unwrap(),
         std::fs::read(d.join("m2.csv")).unwrap()

@@ -22,62 +22,40 @@ fn noise_free(truth: &Geometry, commands: &[Vec<f64>]) -> Vec<MeasuredPose> {
         .collect()
 }
 
-#[test]
-fn ls_recovers_the_irreducible_truth_from_noise_free_data() {
+/// The worst error of `ls` (`steps` Gauss-Newton steps) on the irreducible
+/// components of a truth that lives on the irreducible set only (the other
+/// parameters are not identifiable), drawn at `scale` x the default sigmas.
+fn ls_recovery(scale: f64, steps: usize) -> f64 {
     let m = load_robot("paper").unwrap();
     let commands: Vec<Vec<f64>> = excitation_poses(&m)
         .unwrap()
         .into_iter()
         .map(|p| p.commands)
         .collect();
-    // a truth that lives on the irreducible set only (the others are not identifiable)
-    let first = identify_ls(
-        &m,
-        &noise_free(&Geometry::nominal(&m), &commands),
-        &vec![0.0; m.n_parameters()],
-        1,
-    )
-    .unwrap();
+    let zero = vec![0.0; m.n_parameters()];
+    let first = identify_ls(&m, &noise_free(&Geometry::nominal(&m), &commands), &zero, 1).unwrap();
     let irreducible = first.identifiability.irreducible.clone();
-    let full = draw_truth(&m, &TruthSigmas::default().scaled(1e-3), 4);
-    let mut truth = vec![0.0; m.n_parameters()];
+    let full = draw_truth(&m, &TruthSigmas::default().scaled(scale), 4);
+    let mut truth = zero.clone();
     for &i in &irreducible {
         truth[i] = full[i];
     }
     let g = Geometry::new(&m, &truth).unwrap();
-    let est = identify_ls(
-        &m,
-        &noise_free(&g, &commands),
-        &vec![0.0; m.n_parameters()],
-        1,
-    )
-    .unwrap();
-    let worst = irreducible
+    let est = identify_ls(&m, &noise_free(&g, &commands), &zero, steps).unwrap();
+    irreducible
         .iter()
         .map(|&i| (est.values[i] - truth[i]).abs())
-        .fold(0.0, f64::max);
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn ls_recovers_the_irreducible_truth_from_noise_free_data() {
+    let worst = ls_recovery(1e-3, 1);
     assert!(
         worst < 1e-6,
         "one linear step, small errors: worst {worst:.3e}"
     );
-    // full-size errors: a few Gauss-Newton steps converge to the truth
-    let mut truth = vec![0.0; m.n_parameters()];
-    let full = draw_truth(&m, &TruthSigmas::default(), 4);
-    for &i in &irreducible {
-        truth[i] = full[i];
-    }
-    let g = Geometry::new(&m, &truth).unwrap();
-    let est = identify_ls(
-        &m,
-        &noise_free(&g, &commands),
-        &vec![0.0; m.n_parameters()],
-        4,
-    )
-    .unwrap();
-    let worst = irreducible
-        .iter()
-        .map(|&i| (est.values[i] - truth[i]).abs())
-        .fold(0.0, f64::max);
+    let worst = ls_recovery(1.0, 4);
     assert!(
         worst < 1e-8,
         "Gauss-Newton, full-size errors: worst {worst:.3e}"
