@@ -9,7 +9,7 @@ use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::robot::{Model, Unit};
@@ -33,88 +33,111 @@ struct Table {
     lines: Vec<Line>,
 }
 
+/// Whether a raw line carries data (not blank, not a `#` comment).
+fn is_data(raw: &str) -> bool {
+    let t = raw.trim();
+    !t.is_empty() && !t.starts_with('#')
+}
+
+fn split_fields(raw: &str) -> Vec<String> {
+    raw.trim()
+        .split(',')
+        .map(|f| f.trim().to_string())
+        .collect()
+}
+
 impl Table {
-    fn parse(text: &str, file: &str, expected: &[String]) -> Result<Table> {
-        let err = |line: usize, column: &str, reason: String| Error::Data {
+    /// A table with the header on line `number`, checked against `expected`.
+    fn with_header(file: &str, expected: &[String], raw: &str, number: usize) -> Result<Table> {
+        let err = |column: &str, reason: String| Error::Data {
             file: file.to_string(),
-            line,
+            line: number,
             column: column.to_string(),
             reason,
         };
-        let mut header: Option<(usize, Vec<String>)> = None;
-        let mut lines = Vec::new();
-        let ends_with_newline = text.ends_with('\n');
-        let all: Vec<&str> = text.lines().collect();
-        for (i, raw) in all.iter().enumerate() {
-            let number = i + 1;
-            let t = raw.trim();
-            if t.is_empty() || t.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<String> = t.split(',').map(|f| f.trim().to_string()).collect();
-            match &header {
-                None => {
-                    for f in &fields {
-                        if !expected.contains(f) {
-                            return Err(err(
-                                number,
-                                f,
-                                format!("unknown column (expected: {})", expected.join(",")),
-                            ));
-                        }
-                    }
-                    for e in expected {
-                        if !fields.contains(e) {
-                            return Err(err(number, e, "missing column".into()));
-                        }
-                    }
-                    let mut seen = HashSet::new();
-                    for f in &fields {
-                        if !seen.insert(f) {
-                            return Err(err(number, f, "duplicate column".into()));
-                        }
-                    }
-                    header = Some((number, fields));
-                }
-                Some((_, cols)) => {
-                    if fields.len() != cols.len() {
-                        let last = i + 1 == all.len() && !ends_with_newline;
-                        let column = cols
-                            .get(fields.len().min(cols.len() - 1))
-                            .cloned()
-                            .unwrap_or_default();
-                        let reason = if last && fields.len() < cols.len() {
-                            format!(
-                                "truncated last line: {} of {} fields",
-                                fields.len(),
-                                cols.len()
-                            )
-                        } else {
-                            format!("{} fields, the header has {}", fields.len(), cols.len())
-                        };
-                        return Err(err(number, &column, reason));
-                    }
-                    lines.push(Line { number, fields });
-                }
+        let fields = split_fields(raw);
+        for f in &fields {
+            if !expected.contains(f) {
+                return Err(err(
+                    f,
+                    format!("unknown column (expected: {})", expected.join(",")),
+                ));
             }
         }
-        let Some((_, columns)) = header else {
-            return Err(Error::File {
-                file: file.to_string(),
-                reason: "empty file: no header".into(),
-            });
-        };
-        if lines.is_empty() {
-            return Err(Error::File {
-                file: file.to_string(),
-                reason: "no data rows".into(),
-            });
+        for e in expected {
+            if !fields.contains(e) {
+                return Err(err(e, "missing column".into()));
+            }
+        }
+        let mut seen = HashSet::new();
+        for f in &fields {
+            if !seen.insert(f) {
+                return Err(err(f, "duplicate column".into()));
+            }
         }
         Ok(Table {
             file: file.to_string(),
-            columns,
-            lines,
+            columns: fields,
+            lines: Vec::new(),
         })
+    }
+
+    /// Adds data line `number`; `last_unterminated` when it is the file's last
+    /// line and has no newline (a truncated write).
+    fn push(&mut self, raw: &str, number: usize, last_unterminated: bool) -> Result<()> {
+        let fields = split_fields(raw);
+        let n = self.columns.len();
+        if fields.len() != n {
+            let column = self
+                .columns
+                .get(fields.len().min(n - 1))
+                .cloned()
+                .unwrap_or_default();
+            let reason = if last_unterminated && fields.len() < n {
+                format!("truncated last line: {} of {n} fields", fields.len())
+            } else {
+                format!("{} fields, the header has {n}", fields.len())
+            };
+            return Err(Error::Data {
+                file: self.file.clone(),
+                line: number,
+                column,
+                reason,
+            });
+        }
+        self.lines.push(Line { number, fields });
+        Ok(())
+    }
+
+    fn empty_file(file: &str) -> Error {
+        Error::File {
+            file: file.to_string(),
+            reason: "empty file: no header".into(),
+        }
+    }
+
+    fn no_rows(file: &str) -> Error {
+        Error::File {
+            file: file.to_string(),
+            reason: "no data rows".into(),
+        }
+    }
+
+    fn parse(text: &str, file: &str, expected: &[String]) -> Result<Table> {
+        let ends_with_newline = text.ends_with('\n');
+        let all: Vec<&str> = text.lines().collect();
+        let mut table: Option<Table> = None;
+        for (i, raw) in all.iter().enumerate().filter(|(_, r)| is_data(r)) {
+            match table.as_mut() {
+                None => table = Some(Table::with_header(file, expected, raw, i + 1)?),
+                Some(t) => t.push(raw, i + 1, i + 1 == all.len() && !ends_with_newline)?,
+            }
+        }
+        let table = table.ok_or_else(|| Table::empty_file(file))?;
+        if table.lines.is_empty() {
+            return Err(Table::no_rows(file));
+        }
+        Ok(table)
     }
 
     fn index(&self, column: &str) -> usize {
@@ -184,13 +207,13 @@ impl Table {
         Ok(id)
     }
 
-    /// Refuses a file whose mm columns all look like metres.
-    fn check_not_metres(&self, columns: &[String], values: &[f64]) -> Result<()> {
-        let max = values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    /// Refuses a file whose mm columns all look like metres (`max` is the
+    /// largest |value| among them; `line` the first data line).
+    fn check_not_metres(&self, columns: &[String], max: f64, line: usize) -> Result<()> {
         if max > 0.0 && max < METRES_SUSPECT {
             return Err(Error::Data {
                 file: self.file.clone(),
-                line: self.lines[0].number,
+                line,
                 column: columns.join(","),
                 reason: format!("every |value| is below {METRES_SUSPECT} (largest {max}): these look like metres, mm are expected"),
             });
@@ -249,33 +272,136 @@ pub fn format_poses(poses: &[TargetPose], reference: &Pose) -> String {
 
 /// Parses poses.csv text.
 pub fn parse_poses(text: &str, file: &str, reference: &Pose) -> Result<Vec<TargetPose>> {
-    let cols: Vec<String> = POSE_COLUMNS.iter().map(|c| c.to_string()).collect();
-    let t = Table::parse(text, file, &cols)?;
+    let t = Table::parse(text, file, &pose_columns())?;
     let rref = rotation_matrix(reference);
     let mut seen = HashSet::new();
-    let mut out = Vec::with_capacity(t.lines.len());
-    let mut coords = Vec::new();
-    for line in &t.lines {
-        let id = t.unique_id(line, &mut seen)?;
-        let v: Vec<f64> = POSE_COLUMNS[1..]
-            .iter()
-            .map(|c| t.required(line, c))
-            .collect::<Result<_>>()?;
-        coords.extend_from_slice(&v[..3]);
-        let rv = Vector3::new(v[3], v[4], v[5]).map(f64::to_radians);
-        let r = exp_so3(&rv) * rref;
-        out.push(TargetPose {
-            id,
-            pose: pose_from_parts(&r, &Vector3::new(v[0], v[1], v[2])),
-        });
-    }
-    t.check_not_metres(&cols[1..4], &coords)?;
+    let mut coords = 0.0f64;
+    let out = t
+        .lines
+        .iter()
+        .map(|line| target_pose(&t, line, &rref, &mut seen, &mut coords))
+        .collect::<Result<_>>()?;
+    t.check_not_metres(&pose_columns()[1..4], coords, t.lines[0].number)?;
     Ok(out)
+}
+
+fn pose_columns() -> Vec<String> {
+    POSE_COLUMNS.iter().map(|c| c.to_string()).collect()
+}
+
+/// One target pose from a line; tracks seen ids and the largest |coordinate|.
+fn target_pose(
+    t: &Table,
+    line: &Line,
+    rref: &Matrix3<f64>,
+    seen: &mut HashSet<String>,
+    max_coord: &mut f64,
+) -> Result<TargetPose> {
+    let id = t.unique_id(line, seen)?;
+    let v: Vec<f64> = POSE_COLUMNS[1..]
+        .iter()
+        .map(|c| t.required(line, c))
+        .collect::<Result<_>>()?;
+    *max_coord = v[..3].iter().fold(*max_coord, |a, x| a.max(x.abs()));
+    let r = exp_so3(&Vector3::new(v[3], v[4], v[5]).map(f64::to_radians)) * rref;
+    Ok(TargetPose {
+        id,
+        pose: pose_from_parts(&r, &Vector3::new(v[0], v[1], v[2])),
+    })
 }
 
 /// Reads poses.csv.
 pub fn read_poses(path: &Path, reference: &Pose) -> Result<Vec<TargetPose>> {
     parse_poses(&read_text(path)?, &path.display().to_string(), reference)
+}
+
+/// poses.csv read in chunks, for toolpaths too long to hold in memory: the
+/// same checks as [`read_poses`], the whole-file ones (no rows, metres) in
+/// [`PoseStream::finish`].
+pub struct PoseStream {
+    reader: std::io::BufReader<std::fs::File>,
+    table: Table,
+    number: usize,
+    rref: Matrix3<f64>,
+    seen: HashSet<String>,
+    max_coord: f64,
+    first_line: Option<usize>,
+}
+
+impl PoseStream {
+    /// Opens `path` and reads up to its header.
+    pub fn open(path: &Path, reference: &Pose) -> Result<Self> {
+        use std::io::BufRead;
+        let file = path.display().to_string();
+        let f = std::fs::File::open(path).map_err(|e| Error::Io {
+            path: file.clone(),
+            source: e,
+        })?;
+        let mut reader = std::io::BufReader::new(f);
+        let mut number = 0;
+        let mut raw = String::new();
+        loop {
+            raw.clear();
+            let n = reader.read_line(&mut raw).map_err(|e| Error::Io {
+                path: file.clone(),
+                source: e,
+            })?;
+            if n == 0 {
+                return Err(Table::empty_file(&file));
+            }
+            number += 1;
+            if is_data(&raw) {
+                break;
+            }
+        }
+        let table = Table::with_header(&file, &pose_columns(), &raw, number)?;
+        Ok(PoseStream {
+            reader,
+            table,
+            number,
+            rref: rotation_matrix(reference),
+            seen: HashSet::new(),
+            max_coord: 0.0,
+            first_line: None,
+        })
+    }
+
+    /// The next up to `n` poses; empty at the end of the file.
+    pub fn next_chunk(&mut self, n: usize) -> Result<Vec<TargetPose>> {
+        use std::io::BufRead;
+        self.table.lines.clear();
+        let mut raw = String::new();
+        while self.table.lines.len() < n {
+            raw.clear();
+            let read = self.reader.read_line(&mut raw).map_err(|e| Error::Io {
+                path: self.table.file.clone(),
+                source: e,
+            })?;
+            if read == 0 {
+                break;
+            }
+            self.number += 1;
+            if is_data(&raw) {
+                self.first_line.get_or_insert(self.number);
+                self.table.push(&raw, self.number, !raw.ends_with('\n'))?;
+            }
+        }
+        let t = &self.table;
+        t.lines
+            .iter()
+            .map(|line| target_pose(t, line, &self.rref, &mut self.seen, &mut self.max_coord))
+            .collect()
+    }
+
+    /// The whole-file checks, after the last chunk: returns the number of poses.
+    pub fn finish(self) -> Result<usize> {
+        let first = self
+            .first_line
+            .ok_or_else(|| Table::no_rows(&self.table.file))?;
+        self.table
+            .check_not_metres(&pose_columns()[1..4], self.max_coord, first)?;
+        Ok(self.seen.len())
+    }
 }
 
 // ------------------------------------------------------------- commands.csv
@@ -326,13 +452,23 @@ fn write_command_values(s: &mut String, model: &Model, c: &[f64]) {
 
 /// Formats commands.csv.
 pub fn format_commands(model: &Model, rows: &[CommandRow]) -> String {
-    let mut s = format!("pose,{}\n", command_columns(model).join(","));
+    let mut s = command_header(model);
+    append_commands(&mut s, model, rows);
+    s
+}
+
+/// The header line of commands.csv.
+pub fn command_header(model: &Model) -> String {
+    format!("pose,{}\n", command_columns(model).join(","))
+}
+
+/// Appends rows of commands.csv (no header).
+pub fn append_commands(s: &mut String, model: &Model, rows: &[CommandRow]) {
     for r in rows {
         s.push_str(&r.id);
-        write_command_values(&mut s, model, &r.commands);
+        write_command_values(s, model, &r.commands);
         s.push('\n');
     }
-    s
 }
 
 fn read_command_values(t: &Table, line: &Line, model: &Model, cols: &[String]) -> Result<Vec<f64>> {
@@ -365,12 +501,12 @@ fn check_prismatic_not_metres(
     if mm.is_empty() {
         return Ok(());
     }
-    let values: Vec<f64> = rows
+    let max = rows
         .iter()
-        .flat_map(|r| mm.iter().map(move |&i| r[i]))
-        .collect();
+        .flat_map(|r| mm.iter().map(move |&i| r[i].abs()))
+        .fold(0.0, f64::max);
     let names: Vec<String> = mm.iter().map(|&i| cols[i].clone()).collect();
-    t.check_not_metres(&names, &values)
+    t.check_not_metres(&names, max, t.lines[0].number)
 }
 
 /// Parses commands.csv text.
@@ -520,7 +656,11 @@ pub fn parse_measurements(model: &Model, text: &str, file: &str) -> Result<Measu
             points,
         });
     }
-    t.check_not_metres(&pc, &coords)?;
+    t.check_not_metres(
+        &pc,
+        coords.iter().fold(0.0, |a: f64, v| a.max(v.abs())),
+        t.lines[0].number,
+    )?;
     let all: Vec<Vec<f64>> = rows
         .iter()
         .map(|r| to_file_units(model, &r.commands))

@@ -787,40 +787,83 @@ fn cmd_compensate(
         bail!("{} exists; pass --force to overwrite it", out.display());
     }
     let p = formats::read_parameters(&model, params)?;
-    let targets = read_targets(&model, poses)?;
     let comp = Compensator::new(&model, &p.values, method)?;
-    let pb = progress_bar(targets.len() as u64, "compensating");
+    // streamed in chunks into a partial file, renamed over --out only when every pose succeeded
+    let partial = PathBuf::from(format!("{}.kinecal-partial", out.display()));
+    if partial.exists() {
+        bail!(
+            "{} exists (left by an interrupted run?); remove it first",
+            partial.display()
+        );
+    }
+    let total = std::fs::read(poses)
+        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+        .unwrap_or(0);
+    let mut stream = formats::PoseStream::open(poses, &reference_pose(&model))?;
+    let pb = progress_bar(total as u64, "compensating");
     pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     let start = std::time::Instant::now();
     let shown = std::sync::atomic::AtomicBool::new(false);
-    let results = comp.compensate_batch(&targets, &|n| {
-        pb.inc(n);
-        if start.elapsed().as_secs_f64() > 1.0
-            && !shown.swap(true, std::sync::atomic::Ordering::Relaxed)
-        {
-            pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    let result = (|| -> Result<(usize, Vec<String>)> {
+        use std::io::Write;
+        let file = std::fs::File::create(&partial)
+            .with_context(|| format!("creating {}", partial.display()))?;
+        let mut w = std::io::BufWriter::new(file);
+        w.write_all(formats::command_header(&model).as_bytes())?;
+        let mut failures = Vec::new();
+        loop {
+            let chunk = stream.next_chunk(10_000)?;
+            if chunk.is_empty() {
+                break;
+            }
+            let results = comp.compensate_batch(&chunk, &|n| {
+                pb.inc(n);
+                if start.elapsed().as_secs_f64() > 1.0
+                    && !shown.swap(true, std::sync::atomic::Ordering::Relaxed)
+                {
+                    pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+                }
+            });
+            let mut rows = Vec::with_capacity(results.len());
+            for r in results {
+                match r {
+                    Ok(row) => rows.push(row),
+                    Err(e) => failures.push(e.to_string()),
+                }
+            }
+            let mut text = String::new();
+            formats::append_commands(&mut text, &model, &rows);
+            w.write_all(text.as_bytes())?;
         }
-    });
+        w.flush()?;
+        let n = stream.finish()?;
+        Ok((n, failures))
+    })();
     pb.finish_and_clear();
-    let mut rows = Vec::with_capacity(results.len());
-    let mut failures = Vec::new();
-    for r in results {
-        match r {
-            Ok(row) => rows.push(row),
-            Err(e) => failures.push(e.to_string()),
+    let (n, failures) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = std::fs::remove_file(&partial);
+            return Err(e);
         }
-    }
+    };
     if !failures.is_empty() {
+        let _ = std::fs::remove_file(&partial);
         for f in failures.iter().take(20) {
             eprintln!("  {f}");
         }
         bail!(
-            "{} of {} poses could not be compensated; nothing written",
-            failures.len(),
-            targets.len()
+            "{} of {n} poses could not be compensated; nothing written",
+            failures.len()
         );
     }
-    write_out(out, &formats::format_commands(&model, &rows), force)
+    if out.exists() && !force {
+        let _ = std::fs::remove_file(&partial);
+        bail!("{} exists; pass --force to overwrite it", out.display());
+    }
+    std::fs::rename(&partial, out).with_context(|| format!("writing {}", out.display()))?;
+    eprintln!("wrote {} ({n} poses)", out.display());
+    Ok(())
 }
 
 fn cmd_experiment(

@@ -106,6 +106,57 @@ fn a_rehearsed_calibration_from_files() {
     ))
     .unwrap();
     assert!(before["all"]["pos_max_mm"].as_f64().unwrap() > 1.0);
+    // compensated commands bring the virtual robot to the held-out poses
+    ok(
+        &d,
+        &[
+            "compensate",
+            "--params",
+            "params.toml",
+            "--poses",
+            "verify.csv",
+            "--out",
+            "vcomp.csv",
+        ],
+    );
+    let after: serde_json::Value = serde_json::from_str(&ok(
+        &d,
+        &[
+            "evaluate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "vcomp.csv",
+            "--poses",
+            "verify.csv",
+            "--json",
+        ],
+    ))
+    .unwrap();
+    assert!(
+        after["all"]["pos_max_mm"].as_f64().unwrap() < 0.1,
+        "{after}"
+    );
+    // a pose out of reach: nothing written, the pose named
+    std::fs::write(
+        d.join("far.csv"),
+        "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\nnear,0,0,0,0,0,0\nfar,0,0,3000,0,0,0\n",
+    )
+    .unwrap();
+    let e = fails(
+        &d,
+        &[
+            "compensate",
+            "--params",
+            "params.toml",
+            "--poses",
+            "far.csv",
+            "--out",
+            "farc.csv",
+        ],
+    );
+    assert!(e.contains("'far'") && e.contains("nothing written"), "{e}");
+    assert!(!d.join("farc.csv").exists() && !d.join("farc.csv.kinecal-partial").exists());
     let diag = ok(&d, &["diagnose", "--measurements", "m.csv"]);
     assert!(diag.contains("Table 3") && diag.contains("Table 4"));
     // never overwrite without --force
