@@ -11,7 +11,7 @@ use kinecal::closed_form_ik::NominalIk;
 use kinecal::compensation::{CompensationMethod, Compensator};
 use kinecal::diagnosis::{diagnose, Scaling};
 use kinecal::experiment::{plan_commands, run_experiment, simulate_measured, ExperimentSettings};
-use kinecal::identification::{identify, Method, Options};
+use kinecal::identification::{identify, identify_with, Method, Options, Reference};
 use kinecal::kinematics::Geometry;
 use kinecal::plan::{identification_plan, verification_plan};
 use kinecal::robot::builtin::load_robot;

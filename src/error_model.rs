@@ -20,7 +20,9 @@
 use nalgebra::{DMatrix, Matrix3, Matrix6, OMatrix, U6};
 
 use crate::error::{Error, Result};
-use crate::kinematics::{forward_kinematics, platform_wrenches, pose_error, Geometry, State};
+use crate::kinematics::{
+    forward_kinematics, forward_kinematics_many, platform_wrenches, pose_error, Geometry, State,
+};
 use crate::robot::Model;
 use crate::se3::{adjoint, hat3, left_jacobian_so3_inv, rotation_matrix, Pose, Twist};
 
@@ -161,11 +163,6 @@ pub struct PoseCommand {
     pub reference: Pose,
 }
 
-/// Poses per parallel chunk of [`pose_rows`]; each chunk warm-starts its
-/// closure from the previous pose of the chunk. Fixed (not derived from the
-/// thread count) so that results are bit-identical on any machine.
-const CHUNK: usize = 12;
-
 /// One evaluated pose of [`pose_rows`]: its state, `B` about it, and the
 /// pose error against its reference.
 pub struct PoseRow {
@@ -175,41 +172,25 @@ pub struct PoseRow {
 }
 
 /// Forward kinematics, `B` and the pose error at each of `commands` (in
-/// parallel over deterministic chunks), against `references[k]`, or against
-/// the pose itself when `references` is None (then `J_l⁻¹ = I` and the error is zero).
+/// parallel), against `references[k]`, or against the pose itself when
+/// `references` is None (then `J_l⁻¹ = I` and the error is zero).
 pub fn pose_rows(
     geom: &Geometry,
     commands: &[&[f64]],
     references: Option<&[Pose]>,
 ) -> Result<Vec<PoseRow>> {
     use rayon::prelude::*;
-    let idx: Vec<usize> = (0..commands.len()).collect();
-    let chunks: Vec<Result<Vec<PoseRow>>> = idx
-        .par_chunks(CHUNK)
-        .map(|chunk| {
-            let mut out = Vec::with_capacity(chunk.len());
-            let mut warm: Option<State> = None;
-            for &k in chunk {
-                let s = forward_kinematics(geom, commands[k], warm.as_ref()).map_err(|e| {
-                    Error::Unreachable {
-                        pose: format!("#{} of the set", k + 1),
-                        reason: e.to_string(),
-                    }
-                })?;
-                let reference = references.map_or(s.measurement, |r| r[k]);
-                let b = pose_error_jacobian(geom, &s, &reference)?;
-                let error = pose_error(&s.measurement, &reference);
-                warm = Some(s.clone());
-                out.push(PoseRow { state: s, b, error });
-            }
-            Ok(out)
+    let states = forward_kinematics_many(geom, commands)?;
+    states
+        .into_par_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let reference = references.map_or(s.measurement, |r| r[k]);
+            let b = pose_error_jacobian(geom, &s, &reference)?;
+            let error = pose_error(&s.measurement, &reference);
+            Ok(PoseRow { state: s, b, error })
         })
-        .collect();
-    let mut rows = Vec::with_capacity(commands.len());
-    for c in chunks {
-        rows.extend(c?);
-    }
-    Ok(rows)
+        .collect()
 }
 
 /// Stacks the rows of [`pose_rows`] into `H` (6N x n, eq. 27).

@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::error_model::{pose_rows, stack};
 use crate::formats::MeasurementRow;
 use crate::identifiability::{analyse, rank_by_gap, Identifiability};
-use crate::kinematics::{pose_error, Geometry};
+use crate::kinematics::{forward_kinematics_many, pose_error, Geometry};
 use crate::linalg::{col_piv_qr, singular_values, thin_svd, unit_columns, ThinSvd};
 use crate::measurement::{average_poses, register};
 use crate::plan::excitation_poses;
@@ -81,6 +81,18 @@ pub fn measured_poses(model: &Model, rows: &[MeasurementRow]) -> Result<Vec<Meas
             }
         })
         .collect())
+}
+
+/// `δP` about `geom` at the measured poses, by forward kinematics only.
+pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
+    let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+    let states = forward_kinematics_many(geom, &commands)?;
+    let mut dp = DVector::zeros(6 * poses.len());
+    for (k, (p, s)) in poses.iter().zip(&states).enumerate() {
+        dp.fixed_rows_mut::<6>(6 * k)
+            .copy_from(&pose_error(&p.attained, &s.measurement));
+    }
+    Ok(dp)
 }
 
 /// `H` and `δP` about `geom` at the measured poses: `δP_k` is the measured
@@ -450,28 +462,29 @@ pub fn identify_with(
     // The irreducible set is a property of the structure and the poses: decided
     // on the nominal robot at these commands (about an actual robot the
     // structurally zero columns are only nearly zero), then kept for every step.
+    // The robot's reference set (of its excitation plan) is preferred when this
+    // data supports it: the set, and so the meaning of the estimate, then stays
+    // the same from loop to loop.
+    let nominal = Geometry::nominal(model);
+    let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
     let id = {
-        let (h0, _) = jacobian_and_residual(&Geometry::nominal(model), poses)?;
-        let mut id = analyse(model, &h0);
-        if id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
-            return Err(refusal(
-                model,
-                &h0,
-                (reference_rank, n_excitation),
-                &id,
-                poses.len(),
-            ));
-        }
-        // Prefer the robot's reference irreducible set (the one of its excitation
-        // plan) when this data supports it: the set, and so the meaning of the
-        // estimate, then stays the same from loop to loop.
         let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
         let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
-        if rank == reference_rank.rank {
-            id.irreducible = reference_rank.irreducible.clone();
-            id.rank = reference_rank.rank;
+        if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
+            reference_rank.clone()
+        } else {
+            let id = analyse(model, &h0);
+            if id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
+                return Err(refusal(
+                    model,
+                    &h0,
+                    (reference_rank, n_excitation),
+                    &id,
+                    poses.len(),
+                ));
+            }
+            id
         }
-        id
     };
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
         poses
@@ -489,7 +502,11 @@ pub fn identify_with(
         Vec::new()
     };
     let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, mut dp) = jacobian_and_residual(&Geometry::new(model, values)?, poses)?;
+        let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
+            (h0.clone(), dp0.clone())
+        } else {
+            jacobian_and_residual(&Geometry::new(model, values)?, poses)?
+        };
         if !weights.is_empty() {
             whiten(&mut h, &mut dp, &weights);
         }
@@ -497,10 +514,12 @@ pub fn identify_with(
     };
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
-    if opts.method == Method::Lm {
+    // the (weighted) H of the last linearisation, for the standard errors
+    let hw = if opts.method == Method::Lm {
         estimated = id.irreducible.clone();
-        lm(&mut values, &id.irreducible, &linearise)?;
+        lm(&mut values, &id.irreducible, &linearise)?
     } else {
+        let mut last = None;
         for _ in 0..opts.iterations.max(1) {
             let (h, dp) = linearise(&values)?;
             let (cols, x) = linear_step(model, &h, &dp, &id, opts);
@@ -508,17 +527,17 @@ pub fn identify_with(
                 values[i] += x[c];
             }
             estimated = cols;
+            last = Some(h);
         }
-    }
-    // residuals and standard errors at the final estimate (unweighted rows for the RMS)
-    let (h, dp) = jacobian_and_residual(&Geometry::new(model, &values)?, poses)?;
-    let (hw, dpw) = {
-        let (mut hw, mut dw) = (h.clone(), dp.clone());
-        if !weights.is_empty() {
-            whiten(&mut hw, &mut dw, &weights);
-        }
-        (hw, dw)
+        last.expect("at least one step")
     };
+    // the nonlinear residual at the final estimate (forward kinematics only)
+    let dp = pose_residuals(&Geometry::new(model, &values)?, poses)?;
+    let mut dpw = dp.clone();
+    for (k, w) in weights.iter().enumerate() {
+        let d = w * dpw.fixed_rows::<6>(6 * k);
+        dpw.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+    }
     let (scaled, scales) = unit_columns(&columns(&hw, &id.irreducible));
     let svd = thin_svd(&scaled);
     let resid_w = &dpw - &scaled * svd_filter(&svd, &dpw, |_, s| 1.0 / s);
@@ -554,7 +573,8 @@ type Linearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a
 /// unit-scaled columns (Marquardt's diagonal scaling). Stops when a step
 /// gains less than 1e-6 of the cost, or when the damping needed for any gain
 /// exceeds 1e4 (no progress left at the noise floor).
-fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<()> {
+/// Returns the (weighted) H at the final values.
+fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<DMatrix<f64>> {
     let (mut h, mut dp) = linearise(values)?;
     let mut cost = dp.norm_squared();
     let mut mu = 1e-6;
@@ -596,7 +616,7 @@ fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<()> {
             }
         }
     }
-    Ok(())
+    Ok(h)
 }
 
 /// RMS of the position and orientation residuals, and a warning when the

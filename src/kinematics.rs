@@ -437,6 +437,39 @@ pub(crate) fn check_platform_is_fixed(model: &Model) -> Result<()> {
     Ok(())
 }
 
+/// Poses per parallel chunk of [`forward_kinematics_many`]; each chunk
+/// warm-starts its closure from the previous pose of the chunk. Fixed (not
+/// derived from the thread count) so that results are bit-identical on any machine.
+const CHUNK: usize = 12;
+
+/// Forward kinematics at many commands, in parallel over deterministic
+/// chunks. An error names the pose by its position in the set.
+pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<Vec<State>> {
+    use rayon::prelude::*;
+    let idx: Vec<usize> = (0..commands.len()).collect();
+    let chunks: Vec<Result<Vec<State>>> = idx
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            let mut out: Vec<State> = Vec::with_capacity(chunk.len());
+            for &k in chunk {
+                let s = forward_kinematics(geom, commands[k], out.last()).map_err(|e| {
+                    Error::Unreachable {
+                        pose: format!("#{} of the set", k + 1),
+                        reason: e.to_string(),
+                    }
+                })?;
+                out.push(s);
+            }
+            Ok(out)
+        })
+        .collect();
+    let mut states = Vec::with_capacity(commands.len());
+    for c in chunks {
+        states.extend(c?);
+    }
+    Ok(states)
+}
+
 /// Position (mm) and orientation (rad) tolerances of [`inverse_kinematics`].
 pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
 
