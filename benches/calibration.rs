@@ -31,6 +31,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("baseline: nominal IK (closed form)", |b| {
         b.iter(|| ik.solve(&m, black_box(&target), "p").unwrap())
     });
+    let reference = Reference::new(&m).unwrap();
     let mut g = c.benchmark_group("identify 108 poses");
     g.sample_size(20);
     for method in [Method::Ls, Method::Wls, Method::StepwisePca, Method::Lm] {
@@ -39,9 +40,13 @@ fn benches(c: &mut Criterion) {
             ..Options::default()
         };
         g.bench_function(method.name(), |b| {
-            b.iter(|| identify(&m, black_box(&measured), &zero, &opts).unwrap())
+            b.iter(|| identify_with(&m, &reference, black_box(&measured), &zero, &opts).unwrap())
         });
     }
+    let opts = Options::default();
+    g.bench_function("ls, with the robot's reference recomputed", |b| {
+        b.iter(|| identify(&m, black_box(&measured), &zero, &opts).unwrap())
+    });
     g.finish();
     let est = identify(
         &m,
