@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::formats::{MeasurementRow, TargetPose};
 use crate::kinematics::pose_error;
-use crate::measurement::{average_poses, register};
+use crate::measurement::average_poses;
 use crate::robot::Model;
 use crate::se3::{log_so3, rotation_matrix, Pose, Twist};
 
@@ -151,29 +151,22 @@ pub fn pose_result(id: &str, target: &Pose, attained: &[Pose]) -> PoseResult {
     }
 }
 
-/// Registers every measurement, groups repeats by pose and compares with the targets.
+/// Full pose of every measurement (`how`), repeats grouped by pose and
+/// compared with the targets.
 pub fn evaluate_measurements(
     model: &Model,
     rows: &[MeasurementRow],
     targets: &[TargetPose],
+    how: crate::measurement::FullPose,
 ) -> Result<Evaluation> {
     let by_id: BTreeMap<&str, &TargetPose> = targets.iter().map(|t| (t.id.as_str(), t)).collect();
-    let mut order: Vec<&str> = Vec::new();
-    let mut groups: BTreeMap<&str, Vec<Pose>> = BTreeMap::new();
-    for r in rows {
-        let reg = register(&model.points, &r.points, &r.id)?;
-        if !groups.contains_key(r.id.as_str()) {
-            order.push(&r.id);
-        }
-        groups.entry(&r.id).or_default().push(reg.pose);
-    }
-    let mut results = Vec::with_capacity(order.len());
-    for id in order {
-        let t = by_id.get(id).ok_or_else(|| Error::Measurement {
-            pose: id.into(),
+    let mut results = Vec::new();
+    for p in crate::measurement::measured_poses(model, rows, how)? {
+        let t = by_id.get(p.id.as_str()).ok_or_else(|| Error::Measurement {
+            pose: p.id.clone(),
             reason: "measured but not among the target poses".into(),
         })?;
-        results.push(pose_result(id, &t.pose, &groups[id]));
+        results.push(pose_result(&p.id, &t.pose, &p.repeats));
     }
     Ok(summarise(results))
 }

@@ -41,7 +41,11 @@ pub fn simulate_measured(
             points: pts.into_iter().flatten().collect(),
         })
         .collect();
-    measured_poses(truth.model, &rows)
+    measured_poses(
+        truth.model,
+        &rows,
+        crate::measurement::FullPose::Registration,
+    )
 }
 
 /// The pose errors an identified model `estimate` makes in predicting the

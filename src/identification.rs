@@ -9,79 +9,19 @@
 //! pose as reference, so `J_l⁻¹ = I`), so the same routine serves every
 //! measure-identify-compensate loop.
 
-use std::collections::BTreeMap;
-
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
 use crate::diagnosis::{diagnose, Scaling};
 use crate::error::{Error, Result};
 use crate::error_model::{pose_rows, stack};
-use crate::formats::MeasurementRow;
 use crate::identifiability::{analyse, rank_by_gap, Identifiability};
 use crate::kinematics::{forward_kinematics_many, pose_error, Geometry};
 use crate::linalg::{col_piv_qr, singular_values, thin_svd, unit_columns, ThinSvd};
-use crate::measurement::{average_poses, register};
 use crate::plan::excitation_poses;
 use crate::robot::Model;
 use crate::se3::{hat3, rotation_matrix, Pose};
 
-/// One measured pose: the commands sent and the attained pose (mean of repeats).
-#[derive(Debug, Clone)]
-pub struct MeasuredPose {
-    pub id: String,
-    pub commands: Vec<f64>,
-    pub attained: Pose,
-    /// Number of repeats averaged.
-    pub reps: usize,
-    /// Repeats' pose errors from their mean (mm, rad), for the noise estimate.
-    pub repeat_spread: Vec<(f64, f64)>,
-}
-
-/// Registers each row, groups repeats (same pose id and commands) and averages on SE(3).
-pub fn measured_poses(model: &Model, rows: &[MeasurementRow]) -> Result<Vec<MeasuredPose>> {
-    let mut order = Vec::new();
-    let mut groups: BTreeMap<&str, (Vec<f64>, Vec<Pose>)> = BTreeMap::new();
-    for r in rows {
-        let reg = register(&model.points, &r.points, &r.id)?;
-        let g = groups.entry(&r.id).or_insert_with(|| {
-            order.push(r.id.as_str());
-            (r.commands.clone(), Vec::new())
-        });
-        if g.0
-            .iter()
-            .zip(&r.commands)
-            .any(|(a, b)| (a - b).abs() > 1e-9)
-        {
-            return Err(Error::Measurement {
-                pose: r.id.clone(),
-                reason: format!("rep {} was sent other commands than the first rep", r.rep),
-            });
-        }
-        g.1.push(reg.pose);
-    }
-    Ok(order
-        .into_iter()
-        .map(|id| {
-            let (commands, poses) = &groups[id];
-            let mean = average_poses(poses);
-            let spread = poses.iter().map(|p| {
-                let e = pose_error(p, &mean);
-                (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm())
-            });
-            MeasuredPose {
-                id: id.to_string(),
-                commands: commands.clone(),
-                attained: mean,
-                reps: poses.len(),
-                repeat_spread: if poses.len() > 1 {
-                    spread.collect()
-                } else {
-                    Vec::new()
-                },
-            }
-        })
-        .collect())
-}
+pub use crate::measurement::{measured_poses, MeasuredPose};
 
 /// `δP` about `geom` at the measured poses, by forward kinematics only.
 pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
@@ -494,7 +434,7 @@ pub fn identify_with(
                     model,
                     &p.attained,
                     opts.tracker_sigma,
-                    p.reps,
+                    p.repeats.len(),
                 ))
             })
             .collect()
@@ -636,7 +576,7 @@ fn residual_report(poses: &[MeasuredPose], resid: &DVector<f64>) -> ((f64, f64),
     let mut warnings = Vec::new();
     let spreads: Vec<f64> = poses
         .iter()
-        .flat_map(|p| p.repeat_spread.iter().map(|s| s.0))
+        .flat_map(|p| p.spread().into_iter().map(|s| s.0))
         .collect();
     if !spreads.is_empty() {
         let noise = (spreads.iter().map(|s| s * s).sum::<f64>() / spreads.len() as f64)

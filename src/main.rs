@@ -46,6 +46,9 @@ struct IdentifyArgs {
     /// Tracker noise per point and axis (mm) for the wls/lm weights.
     #[arg(long, default_value_t = 0.010)]
     tracker_sigma: f64,
+    /// Full pose from the reflectors: registration (best-fit, any points) or plane (paper eqs. 18-23).
+    #[arg(long, default_value = "registration")]
+    full_pose: String,
     /// stepwise-pca: column scaling, unit or paper.
     #[arg(long, default_value = "unit")]
     pca_scaling: String,
@@ -238,6 +241,9 @@ enum Command {
         commands: Option<PathBuf>,
         #[arg(long)]
         poses: PathBuf,
+        /// Full pose from the reflectors: registration or plane (paper eqs. 18-23).
+        #[arg(long, default_value = "registration")]
+        full_pose: String,
         #[arg(long)]
         json: bool,
     },
@@ -383,6 +389,7 @@ fn run(cli: Cli) -> Result<()> {
             truth,
             commands,
             poses,
+            full_pose,
             json,
         } => cmd_evaluate(
             &robot,
@@ -390,6 +397,7 @@ fn run(cli: Cli) -> Result<()> {
             truth.as_deref(),
             commands.as_deref(),
             &poses,
+            &full_pose,
             json,
         ),
     }
@@ -625,6 +633,14 @@ fn cmd_simulate(
     write_out(out, &formats::format_measurements(&model, &sim), force)
 }
 
+fn parse_full_pose(s: &str) -> Result<kinecal::measurement::FullPose> {
+    match s {
+        "registration" => Ok(kinecal::measurement::FullPose::Registration),
+        "plane" => Ok(kinecal::measurement::FullPose::Plane),
+        _ => bail!("--full-pose '{s}': expected 'registration' or 'plane'"),
+    }
+}
+
 fn parse_scaling(s: &str) -> Result<kinecal::diagnosis::Scaling> {
     match s {
         "paper" => Ok(kinecal::diagnosis::Scaling::Paper),
@@ -661,7 +677,7 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
         Some(p) => formats::read_parameters(&model, p)?.values,
         None => vec![0.0; model.n_parameters()],
     };
-    let poses = measured_poses(&model, &data.rows)?;
+    let poses = measured_poses(&model, &data.rows, parse_full_pose(&a.full_pose)?)?;
     let est = identify(&model, &poses, &init, &opts)?;
     for w in &est.warnings {
         eprintln!("warning: {w}");
@@ -721,7 +737,11 @@ fn cmd_diagnose(
     let commands: Vec<Vec<f64>> = match (meas, poses) {
         (Some(m), None) => {
             let data = formats::read_measurements(&model, m)?;
-            let mp = kinecal::identification::measured_poses(&model, &data.rows)?;
+            let mp = kinecal::identification::measured_poses(
+                &model,
+                &data.rows,
+                kinecal::measurement::FullPose::Registration,
+            )?;
             mp.into_iter().map(|p| p.commands).collect()
         }
         (None, Some(p)) => {
@@ -1061,6 +1081,7 @@ fn cmd_evaluate(
     truth: Option<&Path>,
     commands: Option<&Path>,
     poses: &Path,
+    full_pose: &str,
     json: bool,
 ) -> Result<()> {
     let model = robot(spec)?;
@@ -1071,7 +1092,7 @@ fn cmd_evaluate(
             for w in &data.warnings {
                 eprintln!("warning: {w}");
             }
-            evaluate_measurements(&model, &data.rows, &targets)?
+            evaluate_measurements(&model, &data.rows, &targets, parse_full_pose(full_pose)?)?
         }
         (None, Some(t), Some(c)) => {
             let t = formats::read_parameters(&model, t)?;

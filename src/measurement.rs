@@ -164,6 +164,100 @@ pub fn average_poses(poses: &[Pose]) -> Pose {
     pose_from_parts(&r, &t)
 }
 
+/// How a full pose is obtained from the measured points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FullPose {
+    /// Best-fit rigid registration (the default).
+    Registration,
+    /// The paper's plane method (eqs. 18-23), singular on the middle layer.
+    Plane,
+}
+
+/// The pose of `{R_m}` from the measured points of pose `id`.
+pub fn full_pose(
+    model: &crate::robot::Model,
+    points: &[Vector3<f64>],
+    id: &str,
+    how: FullPose,
+) -> Result<Pose> {
+    match how {
+        FullPose::Registration => register(&model.points, points, id).map(|r| r.pose),
+        FullPose::Plane => plane_method(&model.points, points, id),
+    }
+}
+
+/// One measured pose: the commands sent, every repeat's pose and their mean.
+#[derive(Debug, Clone)]
+pub struct MeasuredPose {
+    pub id: String,
+    pub commands: Vec<f64>,
+    /// The mean of the repeats on SE(3).
+    pub attained: Pose,
+    /// Every repeat's pose.
+    pub repeats: Vec<Pose>,
+}
+
+impl MeasuredPose {
+    /// Distance (mm) and angle (rad) of each repeat from the mean; empty for a single visit.
+    pub fn spread(&self) -> Vec<(f64, f64)> {
+        if self.repeats.len() < 2 {
+            return Vec::new();
+        }
+        self.repeats
+            .iter()
+            .map(|p| {
+                let d = (p.translation.vector - self.attained.translation.vector).norm();
+                let a =
+                    log_so3(&(rotation_matrix(p) * rotation_matrix(&self.attained).transpose()))
+                        .norm();
+                (d, a)
+            })
+            .collect()
+    }
+}
+
+/// Full pose of every measurement row, repeats grouped by pose id (they must
+/// have been sent the same commands) and averaged on SE(3), in file order.
+pub fn measured_poses(
+    model: &crate::robot::Model,
+    rows: &[crate::formats::MeasurementRow],
+    how: FullPose,
+) -> Result<Vec<MeasuredPose>> {
+    let mut order: Vec<&str> = Vec::new();
+    let mut groups: std::collections::HashMap<&str, (Vec<f64>, Vec<Pose>)> =
+        std::collections::HashMap::new();
+    for r in rows {
+        let pose = full_pose(model, &r.points, &r.id, how)?;
+        let g = groups.entry(&r.id).or_insert_with(|| {
+            order.push(r.id.as_str());
+            (r.commands.clone(), Vec::new())
+        });
+        if g.0
+            .iter()
+            .zip(&r.commands)
+            .any(|(a, b)| (a - b).abs() > 1e-9)
+        {
+            return Err(Error::Measurement {
+                pose: r.id.clone(),
+                reason: format!("rep {} was sent other commands than the first rep", r.rep),
+            });
+        }
+        g.1.push(pose);
+    }
+    Ok(order
+        .into_iter()
+        .map(|id| {
+            let (commands, repeats) = groups.remove(id).expect("grouped");
+            MeasuredPose {
+                id: id.to_string(),
+                commands,
+                attained: average_poses(&repeats),
+                repeats,
+            }
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -157,6 +157,82 @@ fn a_rehearsed_calibration_from_files() {
     );
     assert!(e.contains("'far'") && e.contains("nothing written"), "{e}");
     assert!(!d.join("farc.csv").exists() && !d.join("farc.csv.kinecal-partial").exists());
+    // the paper's plane method as an option: exactly singular on the nominal
+    // robot's middle layer (the tool plane through the origin of {R_w}), named
+    ok(
+        &d,
+        &[
+            "truth",
+            "--seed",
+            "1",
+            "--scale",
+            "0",
+            "--out",
+            "nominal.toml",
+        ],
+    );
+    let quiet = [
+        "--tracker-sigma",
+        "0",
+        "--joint-noise",
+        "0,0",
+        "--reps",
+        "1",
+    ];
+    let mut args = vec![
+        "simulate",
+        "--truth",
+        "nominal.toml",
+        "--commands",
+        "cmd.csv",
+        "--out",
+        "m0.csv",
+    ];
+    args.extend(quiet);
+    ok(&d, &args);
+    let e = fails(
+        &d,
+        &[
+            "evaluate",
+            "--measurements",
+            "m0.csv",
+            "--poses",
+            "poses.csv",
+            "--full-pose",
+            "plane",
+        ],
+    );
+    assert!(e.contains("z+0_") && e.contains("singular"), "{e}");
+    // off that layer it agrees with registration
+    let mut args = vec![
+        "simulate",
+        "--truth",
+        "truth.toml",
+        "--commands",
+        "vcmd.csv",
+        "--out",
+        "mv.csv",
+    ];
+    args.extend(quiet);
+    ok(&d, &args);
+    let by = |how: &str| -> f64 {
+        let v: serde_json::Value = serde_json::from_str(&ok(
+            &d,
+            &[
+                "evaluate",
+                "--measurements",
+                "mv.csv",
+                "--poses",
+                "verify.csv",
+                "--full-pose",
+                how,
+                "--json",
+            ],
+        ))
+        .unwrap();
+        v["all"]["pos_max_mm"].as_f64().unwrap()
+    };
+    assert!((by("plane") - by("registration")).abs() < 1e-5);
     let diag = ok(&d, &["diagnose", "--measurements", "m.csv"]);
     assert!(diag.contains("Table 3") && diag.contains("Table 4"));
     // never overwrite without --force

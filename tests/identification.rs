@@ -12,12 +12,14 @@ fn noise_free(truth: &Geometry, commands: &[Vec<f64>]) -> Vec<MeasuredPose> {
     commands
         .iter()
         .enumerate()
-        .map(|(k, c)| MeasuredPose {
-            id: format!("p{k}"),
-            commands: c.clone(),
-            attained: forward_kinematics(truth, c, None).unwrap().measurement,
-            reps: 1,
-            repeat_spread: Vec::new(),
+        .map(|(k, c)| {
+            let attained = forward_kinematics(truth, c, None).unwrap().measurement;
+            MeasuredPose {
+                id: format!("p{k}"),
+                commands: c.clone(),
+                attained,
+                repeats: vec![attained],
+            }
         })
         .collect()
 }
@@ -136,4 +138,50 @@ fn every_estimator_predicts_noise_free_in_model_data() {
             e.all.pos_max_mm
         );
     }
+}
+
+#[test]
+fn residuals_far_above_the_repeat_noise_warn_naming_the_worst_poses() {
+    use kinecal::se3::{exp_se3, Twist};
+    let m = load_robot("paper").unwrap();
+    let commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.commands)
+        .collect();
+    let mut rng = kinecal::rng::Rng::new(3);
+    // an unmodelled error of ~0.3 mm per pose, repeats 0.005 mm apart
+    let poses: Vec<MeasuredPose> = noise_free(&Geometry::nominal(&m), &commands)
+        .into_iter()
+        .map(|mut p| {
+            let e = Twist::new(
+                0.3 * rng.normal(),
+                0.3 * rng.normal(),
+                0.3 * rng.normal(),
+                0.0,
+                0.0,
+                0.0,
+            );
+            p.attained = exp_se3(&e) * p.attained;
+            let d = Twist::new(0.005, 0.0, 0.0, 0.0, 0.0, 0.0);
+            p.repeats = vec![exp_se3(&d) * p.attained, exp_se3(&(-d)) * p.attained];
+            p
+        })
+        .collect();
+    let est = identify_ls(&m, &poses, &vec![0.0; m.n_parameters()], 1).unwrap();
+    assert_eq!(est.warnings.len(), 1, "{:?}", est.warnings);
+    assert!(
+        est.warnings[0].contains("worst poses: p"),
+        "{}",
+        est.warnings[0]
+    );
+    // clean data does not warn
+    let clean = identify_ls(
+        &m,
+        &noise_free(&Geometry::nominal(&m), &commands),
+        &vec![0.0; m.n_parameters()],
+        1,
+    )
+    .unwrap();
+    assert!(clean.warnings.is_empty());
 }

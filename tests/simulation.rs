@@ -44,7 +44,7 @@ fn noise_free_tracker_sees_the_truth_pose() {
     let rows = parse_measurements(&m, &text, "m.csv").unwrap().rows;
     let truth = draw_truth(&m, &TruthSigmas::default(), 3);
     let g = Geometry::new(&m, &truth).unwrap();
-    for p in measured_poses(&m, &rows).unwrap() {
+    for p in measured_poses(&m, &rows, kinecal::measurement::FullPose::Registration).unwrap() {
         let s = forward_kinematics(&g, &p.commands, None).unwrap();
         // file precision: 1e-6 mm on points, 1e-7 mm / 1e-10 deg on commands
         assert!(
