@@ -12,6 +12,9 @@ use crate::kinematics::{forward_kinematics, inverse_kinematics_from, pose_error,
 use crate::robot::Model;
 use crate::se3::Pose;
 
+/// The predicted pose error (mm, rad) below which `iterated` stops.
+pub const COMPENSATION_TOL: (f64, f64) = (1e-6, 1e-9);
+
 /// How commands are compensated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CompensationMethod {
@@ -61,10 +64,15 @@ impl<'m> Compensator<'m> {
     ) -> Result<(Vec<f64>, Option<State>)> {
         let c0 = self.ik.solve(self.model, target, pose)?;
         match self.method {
-            CompensationMethod::Iterated => {
-                inverse_kinematics_from(&self.identified, target, Some(&c0), warm, pose)
-                    .map(|(c, s)| (c, Some(s)))
-            }
+            CompensationMethod::Iterated => inverse_kinematics_from(
+                &self.identified,
+                target,
+                Some(&c0),
+                warm,
+                COMPENSATION_TOL,
+                pose,
+            )
+            .map(|(c, s)| (c, Some(s))),
             CompensationMethod::Linear => {
                 let unreachable = |e: Error| Error::Unreachable {
                     pose: pose.to_string(),

@@ -488,16 +488,18 @@ pub fn inverse_kinematics(
     initial: Option<&[f64]>,
     pose: &str,
 ) -> Result<(Vec<f64>, State)> {
-    inverse_kinematics_from(geom, target, initial, None, pose)
+    inverse_kinematics_from(geom, target, initial, None, IK_TOL, pose)
 }
 
 /// [`inverse_kinematics`] with the closure warm-started from `warm` (the
-/// state of a nearby pose, e.g. the previous pose of a toolpath).
+/// state of a nearby pose, e.g. the previous pose of a toolpath) and the
+/// position (mm) / orientation (rad) tolerances `tol`.
 pub fn inverse_kinematics_from(
     geom: &Geometry,
     target: &Pose,
     initial: Option<&[f64]>,
     warm: Option<&State>,
+    tol: (f64, f64),
     pose: &str,
 ) -> Result<(Vec<f64>, State)> {
     let model = geom.model;
@@ -513,7 +515,7 @@ pub fn inverse_kinematics_from(
             .map_err(|e| unreachable(e.to_string()))?;
         let e = pose_error(&s.measurement, target);
         let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-        if ep < IK_TOL.0 && er < IK_TOL.1 {
+        if ep < tol.0 && er < tol.1 {
             return Ok((cmd, s));
         }
         let size = ep + 1e3 * er;
