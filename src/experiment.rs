@@ -328,8 +328,8 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     })
 }
 
-/// Runs the experiment over `n` truth seeds from `settings.truth_seed`, in
-/// parallel; returns (before, after) verification statistics per run, in
+/// Runs the experiment over `n` truth seeds from `settings.truth_seed` (and
+/// noise seeds `settings.seed + 1000 k`), in parallel; returns (before, after) verification statistics per run, in
 /// seed order. `progress` is called after each run.
 pub fn monte_carlo(
     model: &Model,
@@ -341,8 +341,10 @@ pub fn monte_carlo(
     (0..n)
         .into_par_iter()
         .map(|k| {
+            // a new measurement-noise realisation with every truth (noise seed steps by 1000)
             let s = ExperimentSettings {
                 truth_seed: settings.truth_seed + k,
+                seed: settings.seed + 1000 * k,
                 ..settings.clone()
             };
             let r = run_experiment(model, &s)?;

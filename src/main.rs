@@ -209,7 +209,7 @@ enum Command {
         /// Folder for report.html (created; an existing report is kept unless --force).
         #[arg(long, default_value = "kinecal-experiment")]
         out: PathBuf,
-        /// Repeat over N truth seeds (from --truth-seed) and report median / min / max.
+        /// Repeat over N truth seeds (from --truth-seed; noise seed --seed + 1000 k) and report median / min / max.
         #[arg(long)]
         monte_carlo: Option<u64>,
         #[arg(long)]
