@@ -43,6 +43,15 @@ pub struct Civdp {
 
 /// CIVDP of the columns `cols` of `h` (by SVD).
 pub fn civdp(h: &DMatrix<f64>, cols: &[usize], scaling: Scaling) -> Civdp {
+    if cols.is_empty() || h.nrows() == 0 {
+        // a limb with no irreducible structural column has nothing to diagnose
+        return Civdp {
+            columns: cols.to_vec(),
+            singular_values: Vec::new(),
+            condition_indices: Vec::new(),
+            proportions: Vec::new(),
+        };
+    }
     let x = DMatrix::from_fn(h.nrows(), cols.len(), |i, c| h[(i, cols[c])]);
     let x = match scaling {
         Scaling::Paper => x,
@@ -65,6 +74,17 @@ pub fn civdp(h: &DMatrix<f64>, cols: &[usize], scaling: Scaling) -> Civdp {
         condition_indices: mu.iter().map(|m| max / m).collect(),
         singular_values: mu,
         proportions: phi,
+    }
+}
+
+#[cfg(test)]
+mod empty_tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_block_has_nothing_to_diagnose() {
+        let c = civdp(&DMatrix::zeros(6, 3), &[], Scaling::Unit);
+        assert!(c.condition_indices.is_empty() && c.proportions.is_empty());
     }
 }
 

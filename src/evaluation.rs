@@ -40,7 +40,9 @@ pub struct Stats {
     pub ap_mm: f64,
     /// ISO 9283 repeatability RP_l = l̄ + 3 S_l, largest over poses (mm); 0 without repeats.
     pub rp_mm: f64,
-    /// The same for orientation (deg).
+    /// The orientation analogue (deg): l̄ + 3 S of each repeat's rotation angle
+    /// from the mean orientation. (ISO 9283 states RP_a, RP_b, RP_c per axis;
+    /// this is their single-angle form.)
     pub rp_deg: f64,
     /// Mean distance of repeats from their mean, l̄, averaged over poses (mm).
     pub lbar_mm: f64,

@@ -124,6 +124,8 @@ impl Table {
     }
 
     fn parse(text: &str, file: &str, expected: &[String]) -> Result<Table> {
+        // a UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let ends_with_newline = text.ends_with('\n');
         let all: Vec<&str> = text.lines().collect();
         let mut table: Option<Table> = None;
@@ -236,10 +238,17 @@ pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
             path: path.display().to_string(),
         });
     }
-    std::fs::write(path, content).map_err(|e| Error::Io {
-        path: path.display().to_string(),
-        source: e,
-    })
+    // written beside and renamed over: an interrupted write never truncates the old file
+    let tmp = std::path::PathBuf::from(format!("{}.kinecal-partial", path.display()));
+    std::fs::write(&tmp, content)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            Error::Io {
+                path: path.display().to_string(),
+                source: e,
+            }
+        })
 }
 
 // ---------------------------------------------------------------- poses.csv
@@ -354,7 +363,8 @@ impl PoseStream {
                 break;
             }
         }
-        let table = Table::with_header(&file, &pose_columns(), &raw, number)?;
+        let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
+        let table = Table::with_header(&file, &pose_columns(), header, number)?;
         Ok(PoseStream {
             reader,
             table,

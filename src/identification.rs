@@ -317,9 +317,15 @@ fn linear_step(
             // diagnosis on the irreducible set; χ2 = the parameters it flags
             let diag = diagnose(model, h, irr, opts.pca_scaling);
             let flagged = diag.collinear_parameters();
-            let drop = opts
-                .pca_drop
-                .unwrap_or_else(|| diag.limbs.iter().map(|l| l.relationships).sum());
+            // default: one component per relationship that names parameters (a
+            // spread one flags no column of H'2 and must not cost a component)
+            let drop = opts.pca_drop.unwrap_or_else(|| {
+                diag.limbs
+                    .iter()
+                    .flat_map(|l| &l.groups)
+                    .filter(|g| !g.parameters.is_empty())
+                    .count()
+            });
             // step 1 (eq. 32): LS on everything, keep χ̂1
             let svd = thin_svd(&scaled);
             let x_ls = unscale(svd_filter(&svd, dp, |_, s| 1.0 / s), &scales);
@@ -618,12 +624,15 @@ fn refusal(
         .collect();
     let qr = col_piv_qr(&scaled, &offsets, None);
     let r0 = qr.r_diag.first().copied().unwrap_or(1.0).max(1e-300);
+    // a pivot far weaker than the reference's weakest is lost; so is every
+    // column the QR never reached (fewer rows than columns)
+    let weakest = reference.pivot_strength.last().copied().unwrap_or(1e-7) * 1e-2;
     let lost: Vec<&str> = qr
         .perm
         .iter()
-        .zip(&qr.r_diag)
-        .filter(|(_, r)| **r / r0 < reference.pivot_strength.last().copied().unwrap_or(1e-7) * 1e-2)
-        .map(|(&c, _)| model.parameters[cols[c]].name.as_str())
+        .enumerate()
+        .filter(|(k, _)| qr.r_diag.get(*k).is_none_or(|r| r / r0 < weakest))
+        .map(|(_, &c)| model.parameters[cols[c]].name.as_str())
         .collect();
     let lost = if lost.is_empty() {
         "(a combination of the irreducible set)".to_string()

@@ -86,6 +86,13 @@ pub struct ThinSvd {
 /// Thin SVD of a tall (or any) matrix; for tall ones through QR first.
 pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
     let (m, n) = a.shape();
+    if m == 0 || n == 0 {
+        return ThinSvd {
+            u: DMatrix::zeros(m, 0),
+            s: DVector::zeros(0),
+            v: DMatrix::zeros(n, 0),
+        };
+    }
     let (u, s, v) = if m > 2 * n {
         let qr = a.clone().qr();
         let (q, r) = (qr.q(), qr.r());
@@ -116,6 +123,9 @@ pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
 /// Singular values (nonincreasing) only.
 pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
     let (m, n) = a.shape();
+    if m == 0 || n == 0 {
+        return Vec::new();
+    }
     let s = if m > 2 * n {
         a.clone().qr().r().singular_values()
     } else {

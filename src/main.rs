@@ -322,8 +322,8 @@ fn run(cli: Cli) -> Result<()> {
             if !(tracker_sigma.is_finite() && tracker_sigma >= 0.0) {
                 bail!("--tracker-sigma {tracker_sigma}: must be a non-negative number (mm)");
             }
-            if reps == 0 {
-                bail!("--reps 0: at least one measurement per pose");
+            if reps == 0 || reps > 1000 {
+                bail!("--reps {reps}: between 1 and 1000 measurements per pose");
             }
             cmd_simulate(&robot, &truth, &commands, &s, seed, &out, force)
         }
@@ -566,6 +566,14 @@ fn cmd_plan(
     if grid == 0 || !(size.is_finite() && size >= 0.0) || layers.iter().any(|z| !z.is_finite()) {
         bail!("--grid must be at least 1, --size and --layers finite numbers (mm)");
     }
+    if grid > 1 && size <= 0.0 {
+        bail!("--size {size}: a {grid} x {grid} grid needs a positive size (mm)");
+    }
+    let mut sorted = layers.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if sorted.windows(2).any(|w| w[0] == w[1]) || layers.is_empty() {
+        bail!("--layers: give at least one layer, each once");
+    }
     let plan = grid_plan(&model, layers, grid, size);
     let poses: Vec<TargetPose> = plan
         .into_iter()
@@ -604,6 +612,9 @@ fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
 
 fn cmd_truth(spec: &str, seed: u64, scale: f64, out: &Path, force: bool) -> Result<()> {
     let model = robot(spec)?;
+    if !(scale.is_finite() && scale >= 0.0) {
+        bail!("--scale {scale}: must be a finite number >= 0");
+    }
     let values = draw_truth(&model, &TruthSigmas::default().scaled(scale), seed);
     let file = ParameterFile {
         robot: model.name.clone(),
@@ -881,7 +892,10 @@ fn cmd_compensate(
         let _ = std::fs::remove_file(&partial);
         bail!("{} exists; pass --force to overwrite it", out.display());
     }
-    std::fs::rename(&partial, out).with_context(|| format!("writing {}", out.display()))?;
+    if let Err(e) = std::fs::rename(&partial, out) {
+        let _ = std::fs::remove_file(&partial);
+        return Err(e).with_context(|| format!("writing {}", out.display()));
+    }
     eprintln!("wrote {} ({n} poses)", out.display());
     Ok(())
 }
@@ -911,7 +925,7 @@ fn cmd_experiment(
             settings.method.name()
         ),
     );
-    formats::write_new(&report, &html, true)?;
+    formats::write_new(&report, &html, force)?;
     if json {
         println!(
             "{}",
@@ -1009,6 +1023,9 @@ fn parse_seeds(s: &str) -> Result<Vec<u64>> {
         );
         if a > b {
             return Err(bad());
+        }
+        if b - a >= 10_000 {
+            bail!("--seeds '{s}': at most 10000 seeds");
         }
         return Ok((a..=b).collect());
     }

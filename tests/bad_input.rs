@@ -281,3 +281,26 @@ fn unknown_robot_name_is_refused() {
     let e = load_robot("puma").unwrap_err().to_string();
     assert!(e.contains("--robot") && e.contains("paper"), "{e}");
 }
+
+#[test]
+fn names_that_would_break_files_are_refused() {
+    let mut d = paper_description();
+    d.limbs[1].joints[2].name = "l1".into(); // two actuated joints named l1: two l1_mm columns
+    let e = d.build().unwrap_err().to_string();
+    assert!(
+        e.contains("(l1).name") && e.contains("unique across the robot"),
+        "{e}"
+    );
+    let mut d = paper_description();
+    d.limbs[3].joints[3].name = "th\"4".into();
+    let e = d.build().unwrap_err().to_string();
+    assert!(e.contains("names are"), "{e}");
+}
+
+#[test]
+fn a_byte_order_mark_is_not_part_of_the_header() {
+    let m = load_robot("paper").unwrap();
+    let text = format!("\u{feff}{POSES_HEADER}a,10,20,30,0,0,0\n");
+    let p = parse_poses(&text, "p.csv", &reference_pose(&m)).unwrap();
+    assert_eq!(p[0].id, "a");
+}

@@ -94,6 +94,14 @@ pub struct Description {
     pub limbs: Vec<LimbDesc>,
 }
 
+/// What a limb or joint name may be: it becomes part of parameter names and
+/// CSV column names.
+const NAME_RULE: &str = "names are 1-32 characters of letters, digits and '_'";
+
+fn is_name(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 32 && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
 /// Tolerance on orthonormality of a described frame.
 const ORTHO_TOL: f64 = 1e-9;
 
@@ -171,11 +179,8 @@ impl Description {
         let mut limbs = Vec::with_capacity(self.limbs.len());
         for (li, ld) in self.limbs.iter().enumerate() {
             let field = format!("limbs[{li}] ({})", ld.name);
-            if ld.name.is_empty() || ld.name.contains(['.', ',']) {
-                return Err(Error::description(
-                    format!("{field}.name"),
-                    "must be non-empty, without '.' or ','",
-                ));
+            if !is_name(&ld.name) {
+                return Err(Error::description(format!("{field}.name"), NAME_RULE));
             }
             if !names.insert(ld.name.clone()) {
                 return Err(Error::description(
@@ -248,6 +253,17 @@ impl Description {
                 ));
             }
         }
+        let mut actuated = HashSet::new();
+        for (li, ld) in self.limbs.iter().enumerate() {
+            for (ji, jd) in ld.joints.iter().enumerate() {
+                if jd.actuated && !actuated.insert(jd.name.clone()) {
+                    return Err(Error::description(
+                        format!("limbs[{li}] ({}).joints[{ji}] ({}).name", ld.name, jd.name),
+                        "actuated joints name the command columns: their names must be unique across the robot",
+                    ));
+                }
+            }
+        }
         Model::assemble(
             self.name.clone(),
             base_in_world,
@@ -274,10 +290,10 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
     let mut names = HashSet::new();
     for (ji, jd) in ld.joints.iter().enumerate() {
         let jf = format!("{field}.joints[{ji}] ({})", jd.name);
-        if jd.name.is_empty() || jd.name.contains(['.', ',']) || !names.insert(jd.name.clone()) {
+        if !is_name(&jd.name) || !names.insert(jd.name.clone()) {
             return Err(Error::description(
                 format!("{jf}.name"),
-                "must be unique, non-empty, without '.' or ','",
+                format!("must be unique in the limb; {NAME_RULE}"),
             ));
         }
         let kind = match jd.kind.as_str() {
