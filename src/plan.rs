@@ -61,46 +61,64 @@ pub fn verification_plan(model: &Model) -> Vec<PlanPose> {
     grid_plan(model, &[30.0, -30.0], 6, 500.0)
 }
 
-/// The poses that excite the source errors for identifiability analysis:
-/// for a robot with a platform, the 108-pose identification grid (nominal
-/// inverse kinematics); for a serial arm, 108 seeded random configurations
-/// within ±40° (or ±40 mm) of home, since a fixed-orientation grid does not
-/// move a wrist enough to tell its parameters apart.
+/// The poses that excite the source errors, for the identifiability a data
+/// set is measured against: for a robot with a platform, the 108-pose
+/// identification grid (nominal inverse kinematics); for a serial arm, or a
+/// hybrid robot that cannot reach that grid, 108 seeded random configurations
+/// about home that its forward kinematics accepts (±40° / ±40 mm for a serial
+/// arm, ±8° / ±20 mm for a hybrid one), since a fixed-orientation grid does
+/// not move a wrist enough to tell its parameters apart.
 pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::PoseCommand>> {
     use crate::error_model::PoseCommand;
-    use crate::kinematics::inverse_kinematics;
     let geom = Geometry::nominal(model);
     if model.platform.is_some() {
-        identification_plan(model)
+        let ik = crate::closed_form_ik::NominalIk::for_model(model);
+        let grid: crate::Result<Vec<PoseCommand>> = identification_plan(model)
             .iter()
             .map(|p| {
-                inverse_kinematics(&geom, &p.pose, None, &p.id).map(|(commands, _)| PoseCommand {
+                ik.solve(model, &p.pose, &p.id).map(|commands| PoseCommand {
                     commands,
                     reference: p.pose,
                 })
             })
-            .collect()
-    } else {
-        let mut rng = crate::rng::Rng::new(1);
-        (0..108)
-            .map(|_| {
-                let commands: Vec<f64> = model
-                    .actuated_joints()
-                    .map(|j| {
-                        let span = if j.kind == crate::robot::JointKind::Revolute {
-                            0.7
-                        } else {
-                            40.0
-                        };
-                        j.home + span * (2.0 * rng.uniform() - 1.0)
-                    })
-                    .collect();
-                let reference = forward_kinematics(&geom, &commands, None)?.measurement;
-                Ok(PoseCommand {
-                    commands,
-                    reference,
-                })
-            })
-            .collect()
+            .collect();
+        if grid.is_ok() {
+            return grid;
+        }
     }
+    let (rev, pri) = if model.platform.is_some() {
+        (0.14, 20.0)
+    } else {
+        (0.7, 40.0)
+    };
+    let mut rng = crate::rng::Rng::new(1);
+    let mut out = Vec::with_capacity(108);
+    for _ in 0..20 * 108 {
+        let commands: Vec<f64> = model
+            .actuated_joints()
+            .map(|j| {
+                let span = if j.kind == crate::robot::JointKind::Revolute {
+                    rev
+                } else {
+                    pri
+                };
+                j.home + span * (2.0 * rng.uniform() - 1.0)
+            })
+            .collect();
+        if let Ok(s) = forward_kinematics(&geom, &commands, None) {
+            out.push(PoseCommand {
+                commands,
+                reference: s.measurement,
+            });
+            if out.len() == 108 {
+                return Ok(out);
+            }
+        }
+    }
+    Err(crate::Error::Identification {
+        reason: format!(
+            "could not find 108 reachable configurations about home ({} found)",
+            out.len()
+        ),
+    })
 }
