@@ -12,7 +12,7 @@ use kinecal::evaluation::{evaluate_measurements, pose_result, summarise, Evaluat
 use kinecal::formats::{self, CommandRow, ParameterFile, TargetPose};
 use kinecal::identifiability::{analyse, per_limb};
 use kinecal::kinematics::{forward_kinematics, Geometry};
-use kinecal::plan::{excitation_poses, grid_plan, reference_pose};
+use kinecal::plan::{excitation_poses, reference_pose};
 use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
@@ -103,6 +103,10 @@ enum Command {
         /// Side of the grid (mm).
         #[arg(long, default_value_t = 500.0)]
         size: f64,
+        /// Tilt each pose's orientation by this much (deg) about x, -x, y, -y, z, -z in turn
+        /// (0: all at the reference orientation; a serial arm needs a tilt to be identified).
+        #[arg(long, default_value_t = 0.0)]
+        tilt: f64,
         #[arg(long)]
         out: PathBuf,
         #[arg(long)]
@@ -271,9 +275,10 @@ fn run(cli: Cli) -> Result<()> {
             layers,
             grid,
             size,
+            tilt,
             out,
             force,
-        } => cmd_plan(&robot, &layers, grid, size, &out, force),
+        } => cmd_plan(&robot, &layers, grid, size, tilt, &out, force),
         Command::Ik {
             robot,
             poses,
@@ -559,6 +564,7 @@ fn cmd_plan(
     layers: &[f64],
     grid: usize,
     size: f64,
+    tilt: f64,
     out: &Path,
     force: bool,
 ) -> Result<()> {
@@ -574,7 +580,10 @@ fn cmd_plan(
     if sorted.windows(2).any(|w| w[0] == w[1]) || layers.is_empty() {
         bail!("--layers: give at least one layer, each once");
     }
-    let plan = grid_plan(&model, layers, grid, size);
+    if !(tilt.is_finite() && tilt.abs() < 90.0) {
+        bail!("--tilt {tilt}: degrees, less than 90");
+    }
+    let plan = kinecal::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
     let poses: Vec<TargetPose> = plan
         .into_iter()
         .map(|p| TargetPose {

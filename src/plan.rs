@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use crate::kinematics::{forward_kinematics, Geometry};
 use crate::robot::Model;
-use crate::se3::{Pose, Translation3Ext};
+use crate::se3::Pose;
 
 /// One target pose of a plan.
 #[derive(Debug, Clone)]
@@ -27,6 +27,19 @@ pub fn reference_pose(model: &Model) -> Pose {
 /// A `grid x grid` plan of side `size` (mm) on each layer (z offsets, mm),
 /// centred on the reference pose, at the reference orientation.
 pub fn grid_plan(model: &Model, layers: &[f64], grid: usize, size: f64) -> Vec<PlanPose> {
+    tilted_grid_plan(model, layers, grid, size, 0.0)
+}
+
+/// [`grid_plan`] with the orientation of pose k tilted by `tilt` (rad) from the
+/// reference, about the `{R_w}` axis x, -x, y, -y, z, -z in turn: a plan
+/// that also moves a serial arm's wrist (0 = the reference orientation).
+pub fn tilted_grid_plan(
+    model: &Model,
+    layers: &[f64],
+    grid: usize,
+    size: f64,
+    tilt: f64,
+) -> Vec<PlanPose> {
     let reference = reference_pose(model);
     let mut out = Vec::with_capacity(layers.len() * grid * grid);
     let coord = |i: usize| {
@@ -40,7 +53,20 @@ pub fn grid_plan(model: &Model, layers: &[f64], grid: usize, size: f64) -> Vec<P
         for ix in 0..grid {
             for iy in 0..grid {
                 let (x, y) = (coord(ix), coord(iy));
-                let pose = reference.translated(&Vector3::new(x, y, z));
+                let axes = [
+                    Vector3::x(),
+                    -Vector3::x(),
+                    Vector3::y(),
+                    -Vector3::y(),
+                    Vector3::z(),
+                    -Vector3::z(),
+                ];
+                let r = crate::se3::exp_so3(&(axes[out.len() % 6] * tilt))
+                    * crate::se3::rotation_matrix(&reference);
+                let pose = crate::se3::pose_from_parts(
+                    &r,
+                    &(reference.translation.vector + Vector3::new(x, y, z)),
+                );
                 out.push(PlanPose {
                     id: format!("z{z:+}_x{x:+}_y{y:+}"),
                     pose,

@@ -363,3 +363,94 @@ fn bad_command_line_values_are_refused() {
     assert!(e.contains("'far'") && e.contains("unreachable"), "{e}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn a_serial_arm_is_identified_from_a_tilted_plan() {
+    let d = tempdir("six");
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "6r", "--layers", "50,0,-50", "--grid", "4", "--size", "200",
+            "--tilt", "20", "--out", "p.csv",
+        ],
+    );
+    ok(
+        &d,
+        &["ik", "--robot", "6r", "--poses", "p.csv", "--out", "c.csv"],
+    );
+    ok(
+        &d,
+        &["truth", "--robot", "6r", "--seed", "1", "--out", "t.toml"],
+    );
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--robot",
+            "6r",
+            "--truth",
+            "t.toml",
+            "--commands",
+            "c.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_str(&ok(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            "6r",
+            "--measurements",
+            "m.csv",
+            "--out",
+            "p.toml",
+            "--json",
+        ],
+    ))
+    .unwrap();
+    assert_eq!(v["irreducible"], 30);
+    // the same grid at one orientation cannot tell the wrist's parameters apart
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "6r", "--layers", "50,0,-50", "--grid", "4", "--size", "200",
+            "--out", "flat.csv",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "ik", "--robot", "6r", "--poses", "flat.csv", "--out", "fc.csv",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--robot",
+            "6r",
+            "--truth",
+            "t.toml",
+            "--commands",
+            "fc.csv",
+            "--out",
+            "fm.csv",
+        ],
+    );
+    let e = fails(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            "6r",
+            "--measurements",
+            "fm.csv",
+            "--out",
+            "fp.toml",
+        ],
+    );
+    assert!(e.contains("22 of the 30"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
