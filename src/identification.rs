@@ -274,6 +274,23 @@ pub fn gcv_lambda(svd: &ThinSvd, y: &DVector<f64>) -> f64 {
     best.1
 }
 
+/// The SVD of the unit-scaled irreducible columns of one H, with the scales:
+/// shared by the estimate and its standard errors.
+struct ScaledSvd {
+    svd: ThinSvd,
+    scales: Vec<f64>,
+}
+
+impl ScaledSvd {
+    fn new(h: &DMatrix<f64>, cols: &[usize]) -> Self {
+        let (scaled, scales) = unit_columns(&columns(h, cols));
+        ScaledSvd {
+            svd: thin_svd(&scaled),
+            scales,
+        }
+    }
+}
+
 /// One linear increment of `method` (scaled space in, parameter space out).
 fn linear_step(
     model: &Model,
@@ -281,24 +298,21 @@ fn linear_step(
     dp: &DVector<f64>,
     id: &Identifiability,
     opts: &Options,
+    irr_svd: &ScaledSvd,
 ) -> (Vec<usize>, DVector<f64>) {
     let irr = &id.irreducible;
-    let (scaled, scales) = unit_columns(&columns(h, irr));
+    let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
     let unscale = |x: DVector<f64>, sc: &[f64]| DVector::from_fn(x.len(), |i, _| x[i] / sc[i]);
     match opts.method {
-        Method::Ls | Method::Wls | Method::Lm => {
-            let svd = thin_svd(&scaled);
-            (
-                irr.clone(),
-                unscale(svd_filter(&svd, dp, |_, s| 1.0 / s), &scales),
-            )
-        }
+        Method::Ls | Method::Wls | Method::Lm => (
+            irr.clone(),
+            unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales),
+        ),
         Method::Ridge => {
-            let svd = thin_svd(&scaled);
-            let lambda = gcv_lambda(&svd, dp);
+            let lambda = gcv_lambda(svd, dp);
             (
                 irr.clone(),
-                unscale(svd_filter(&svd, dp, |_, s| s / (s * s + lambda)), &scales),
+                unscale(svd_filter(svd, dp, |_, s| s / (s * s + lambda)), scales),
             )
         }
         Method::Tsvd => {
@@ -327,8 +341,7 @@ fn linear_step(
                     .count()
             });
             // step 1 (eq. 32): LS on everything, keep χ̂1
-            let svd = thin_svd(&scaled);
-            let x_ls = unscale(svd_filter(&svd, dp, |_, s| 1.0 / s), &scales);
+            let x_ls = unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales);
             let c2: Vec<usize> = (0..irr.len())
                 .filter(|&c| flagged.contains(&irr[c]))
                 .collect();
@@ -460,20 +473,24 @@ pub fn identify_with(
     };
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
-    // the (weighted) H of the last linearisation, for the standard errors
-    let hw = if opts.method == Method::Lm {
+    // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
+    let irr_svd = if opts.method == Method::Lm {
         estimated = id.irreducible.clone();
-        lm(&mut values, &id.irreducible, &linearise)?
+        ScaledSvd::new(
+            &lm(&mut values, &id.irreducible, &linearise)?,
+            &id.irreducible,
+        )
     } else {
         let mut last = None;
         for _ in 0..opts.iterations.max(1) {
             let (h, dp) = linearise(&values)?;
-            let (cols, x) = linear_step(model, &h, &dp, &id, opts);
+            let sv = ScaledSvd::new(&h, &id.irreducible);
+            let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv);
             for (c, &i) in cols.iter().enumerate() {
                 values[i] += x[c];
             }
             estimated = cols;
-            last = Some(h);
+            last = Some(sv);
         }
         last.expect("at least one step")
     };
@@ -484,9 +501,9 @@ pub fn identify_with(
         let d = w * dpw.fixed_rows::<6>(6 * k);
         dpw.fixed_rows_mut::<6>(6 * k).copy_from(&d);
     }
-    let (scaled, scales) = unit_columns(&columns(&hw, &id.irreducible));
-    let svd = thin_svd(&scaled);
-    let resid_w = &dpw - &scaled * svd_filter(&svd, &dpw, |_, s| 1.0 / s);
+    let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
+    // the part of the residual no LS step could remove: dpw - U Uᵀ dpw
+    let resid_w = &dpw - &svd.u * (svd.u.transpose() * &dpw);
     let dof = (resid_w.len() - id.rank).max(1) as f64;
     let sigma2 = if weights.is_empty() {
         resid_w.norm_squared() / dof
