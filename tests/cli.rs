@@ -454,3 +454,88 @@ fn a_serial_arm_is_identified_from_a_tilted_plan() {
     assert!(e.contains("22 of the 30"), "{e}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn bad_choice_flags_are_refused_by_name() {
+    let d = tempdir("choices");
+    ok(&d, &["plan", "--out", "poses.csv"]);
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["truth", "--seed", "1", "--out", "truth.toml"]);
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    let cases: [(&[&str], &str); 7] = [
+        (&["plan", "--tilt", "95", "--out", "p2.csv"], "--tilt"),
+        (
+            &[
+                "identify",
+                "--measurements",
+                "m.csv",
+                "--method",
+                "magic",
+                "--out",
+                "x.toml",
+            ],
+            "--method",
+        ),
+        (
+            &[
+                "identify",
+                "--measurements",
+                "m.csv",
+                "--full-pose",
+                "guess",
+                "--out",
+                "x.toml",
+            ],
+            "--full-pose",
+        ),
+        (
+            &[
+                "identify",
+                "--measurements",
+                "m.csv",
+                "--pca-scaling",
+                "odd",
+                "--out",
+                "x.toml",
+            ],
+            "--pca-scaling",
+        ),
+        (
+            &["diagnose", "--poses", "poses.csv", "--scaling", "odd"],
+            "--scaling",
+        ),
+        (
+            &[
+                "evaluate",
+                "--measurements",
+                "m.csv",
+                "--poses",
+                "poses.csv",
+                "--full-pose",
+                "guess",
+            ],
+            "--full-pose",
+        ),
+        (
+            &["experiment", "--method", "magic", "--out", "e"],
+            "--method",
+        ),
+    ];
+    for (args, flag) in cases {
+        let e = fails(&d, args);
+        assert!(e.contains(flag), "{args:?}: {e}");
+    }
+    assert!(!d.join("x.toml").exists() && !d.join("p2.csv").exists() && !d.join("e").exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
