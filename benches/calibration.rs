@@ -7,15 +7,17 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
-use kinecal::closed_form_ik::NominalIk;
 use kinecal::compensation::{CompensationMethod, Compensator};
-use kinecal::diagnosis::{diagnose, Scaling};
-use kinecal::experiment::{plan_commands, run_experiment, simulate_measured, ExperimentSettings};
+use kinecal::identification::diagnosis::{diagnose, Scaling};
 use kinecal::identification::{identify, identify_with, Method, Options, Reference};
+use kinecal::ik::closed_form::NominalIk;
 use kinecal::kinematics::Geometry;
-use kinecal::plan::{identification_plan, verification_plan};
 use kinecal::robot::builtin::load_robot;
-use kinecal::simulation::{draw_truth, TrackerSettings, TruthSigmas};
+use kinecal::study::experiment::{
+    plan_commands, run_experiment, simulate_measured, ExperimentSettings,
+};
+use kinecal::study::plan::{identification_plan, verification_plan};
+use kinecal::study::simulation::{draw_truth, TrackerSettings, TruthSigmas};
 
 fn benches(c: &mut Criterion) {
     let m = load_robot("paper").unwrap();

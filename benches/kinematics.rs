@@ -8,14 +8,15 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
 use kinecal::error_model::{identification_jacobian, pose_error_jacobian};
-use kinecal::formats::{format_measurements, parse_measurements};
-use kinecal::identifiability::analyse;
-use kinecal::kinematics::{forward_kinematics, inverse_kinematics, Geometry};
+use kinecal::identification::identifiability::analyse;
+use kinecal::ik::inverse_kinematics;
+use kinecal::io::{format_measurements, parse_measurements};
+use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::measurement::register;
-use kinecal::plan::{excitation_poses, identification_plan};
 use kinecal::robot::builtin::load_robot;
 use kinecal::se3::{exp_se3, Twist};
-use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+use kinecal::study::plan::{excitation_poses, identification_plan};
+use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 fn benches(c: &mut Criterion) {
     let m = load_robot("paper").unwrap();
@@ -31,7 +32,7 @@ fn benches(c: &mut Criterion) {
         let xi = Twist::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
         b.iter(|| exp_se3(black_box(&xi)))
     });
-    let cf = kinecal::closed_form_ik::TriceptWristIk::from_model(&m).unwrap();
+    let cf = kinecal::ik::closed_form::TriceptWristIk::from_model(&m).unwrap();
     c.bench_function("nominal IK (closed form)", |b| {
         b.iter(|| cf.solve(black_box(&target), "p").unwrap())
     });

@@ -3,7 +3,7 @@
 //! A library (no terminal I/O) behind the `kinecal` binary. It follows
 //! Zhao et al., *Kinematic Calibration Based on the Multicollinearity
 //! Diagnosis of a 6-DOF Polishing Hybrid Robot Using a Laser Tracker*
-//! (Mathematical Problems in Engineering, 2018), cited as "paper eq. N".
+//! (Mathematical Problems in Engineering, 2018), cited as `Eq. (N)`.
 //!
 //! Conventions:
 //! - units inside the code: mm and rad; files name their units (mm, deg);
@@ -13,29 +13,37 @@
 //! - the pose error is `δρ = (dr; dθ)` of `{R_m}`, dr = position of M actual
 //!   minus commanded, dθ = vee(log(R_a R_cᵀ)), both in `{R_w}`.
 //!
-//! Modules, in the order of a calibration: [`se3`] (the algebra), [`robot`]
-//! (the constant model, robots as data), [`kinematics`] (actual forward and
-//! inverse kinematics with loop closure), [`error_model`] (`B` and `H`),
-//! [`identifiability`] (the irreducible source errors).
+//! Modules, in the order of a calibration (each imports only those above it):
+//! 1. [`se3`] — SE(3)/SO(3), twists, wrenches, adjoint, exp/log;
+//! 2. [`linalg`] — rank-revealing QR and thin SVD of stacked data;
+//! 3. [`robot`] — the constant [`Model`], robots as data, built-ins;
+//! 4. [`kinematics`] — the actual robot ([`Geometry`]), forward kinematics
+//!    with loop closure ([`State`]);
+//! 5. [`error_model`] — `B` (Eqs. (1)–(17)) and the identification Jacobian `H`;
+//! 6. [`ik`] — inverse kinematics, Newton and closed form;
+//! 7. [`measurement`] — full pose from reflectors (Eqs. (18)–(23)), averaging;
+//! 8. [`identification`] — identifiability, diagnosis (Eqs. (28)–(30)),
+//!    estimators (Eqs. (31)–(36));
+//! 9. [`compensation`] — the compensator (Eq. (38)), iterated;
+//! 10. [`study`] — plans, the virtual robot and tracker, evaluation, the experiment;
+//! 11. [`io`] — the CSV and TOML files (read and written only here);
+//! 12. [`report`] — tables as text, JSON, the HTML report.
 
-pub mod closed_form_ik;
 pub mod compensation;
-pub mod diagnosis;
 pub mod error;
 pub mod error_model;
-pub mod evaluation;
-pub mod experiment;
-pub mod formats;
-pub mod identifiability;
 pub mod identification;
+pub mod ik;
+pub mod io;
 pub mod kinematics;
 pub mod linalg;
 pub mod measurement;
-pub mod plan;
 pub mod report;
-pub mod rng;
 pub mod robot;
 pub mod se3;
-pub mod simulation;
+pub mod study;
 
 pub use error::{Error, Result};
+pub use kinematics::{forward_kinematics, Geometry, State};
+pub use nalgebra;
+pub use robot::{builtin::load_robot, Model};

@@ -8,13 +8,15 @@ use clap::{Parser, Subcommand};
 use serde_json::json;
 
 use kinecal::error_model::{identification_jacobian, PoseCommand};
-use kinecal::evaluation::{evaluate_measurements, pose_result, summarise, Evaluation, Stats};
-use kinecal::formats::{self, CommandRow, ParameterFile, TargetPose};
-use kinecal::identifiability::{analyse, per_limb};
+use kinecal::identification::identifiability::{analyse, per_limb};
+use kinecal::io::{self, CommandRow, ParameterFile, TargetPose};
 use kinecal::kinematics::{forward_kinematics, Geometry};
-use kinecal::plan::{excitation_poses, reference_pose};
 use kinecal::robot::{builtin::load_robot, Model};
-use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+use kinecal::study::evaluation::{
+    evaluate_measurements, pose_result, summarise, Evaluation, Stats,
+};
+use kinecal::study::plan::{excitation_poses, reference_pose};
+use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 #[derive(Parser)]
 #[command(
@@ -373,7 +375,7 @@ fn run(cli: Cli) -> Result<()> {
             if loops == 0 {
                 bail!("--loops 0: at least one measure-identify-compensate loop");
             }
-            let settings = kinecal::experiment::ExperimentSettings {
+            let settings = kinecal::study::experiment::ExperimentSettings {
                 truth_seed,
                 seed,
                 loops,
@@ -413,7 +415,7 @@ fn robot(spec: &str) -> Result<Model> {
 }
 
 fn write_out(path: &Path, content: &str, force: bool) -> Result<()> {
-    formats::write_new(path, content, force)?;
+    io::write_new(path, content, force)?;
     eprintln!("wrote {}", path.display());
     Ok(())
 }
@@ -523,7 +525,7 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
 
 fn cmd_jacobian(spec: &str, commands: &Path, out: &Path, force: bool) -> Result<()> {
     let model = robot(spec)?;
-    let rows = formats::read_commands(&model, commands)?;
+    let rows = io::read_commands(&model, commands)?;
     let geom = Geometry::nominal(&model);
     let poses = poses_from_commands(&geom, &rows)?;
     let (h, _) = identification_jacobian(&geom, &poses)?;
@@ -583,7 +585,8 @@ fn cmd_plan(
     if !(tilt.is_finite() && tilt.abs() < 90.0) {
         bail!("--tilt {tilt}: degrees, less than 90");
     }
-    let plan = kinecal::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
+    let plan =
+        kinecal::study::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
     let poses: Vec<TargetPose> = plan
         .into_iter()
         .map(|p| TargetPose {
@@ -593,7 +596,7 @@ fn cmd_plan(
         .collect();
     write_out(
         out,
-        &formats::format_poses(&poses, &reference_pose(&model)),
+        &io::format_poses(&poses, &reference_pose(&model)),
         force,
     )?;
     eprintln!("{} poses", poses.len());
@@ -601,13 +604,13 @@ fn cmd_plan(
 }
 
 fn read_targets(model: &Model, path: &Path) -> Result<Vec<TargetPose>> {
-    Ok(formats::read_poses(path, &reference_pose(model))?)
+    Ok(io::read_poses(path, &reference_pose(model))?)
 }
 
 fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
     let model = robot(spec)?;
     let targets = read_targets(&model, poses)?;
-    let ik = kinecal::closed_form_ik::NominalIk::for_model(&model);
+    let ik = kinecal::ik::closed_form::NominalIk::for_model(&model);
     let mut rows = Vec::with_capacity(targets.len());
     for t in &targets {
         let c = ik.solve(&model, &t.pose, &t.id)?;
@@ -616,7 +619,7 @@ fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
             commands: c,
         });
     }
-    write_out(out, &formats::format_commands(&model, &rows), force)
+    write_out(out, &io::format_commands(&model, &rows), force)
 }
 
 fn cmd_truth(spec: &str, seed: u64, scale: f64, out: &Path, force: bool) -> Result<()> {
@@ -632,7 +635,7 @@ fn cmd_truth(spec: &str, seed: u64, scale: f64, out: &Path, force: bool) -> Resu
         unidentifiable: Vec::new(),
         comment: format!("kinecal truth --robot {spec} --seed {seed} --scale {scale}\nvirtual robot source errors (paper-robot.md sigmas x {scale})"),
     };
-    write_out(out, &formats::format_parameters(&model, &file), force)
+    write_out(out, &io::format_parameters(&model, &file), force)
 }
 
 fn cmd_simulate(
@@ -645,12 +648,12 @@ fn cmd_simulate(
     force: bool,
 ) -> Result<()> {
     let model = robot(spec)?;
-    let t = formats::read_parameters(&model, truth)?;
+    let t = io::read_parameters(&model, truth)?;
     let geom = Geometry::new(&model, &t.values)?;
-    let rows = formats::read_commands(&model, commands)?;
+    let rows = io::read_commands(&model, commands)?;
     let cmds: Vec<(String, Vec<f64>)> = rows.into_iter().map(|r| (r.id, r.commands)).collect();
     let sim = simulate_measurements(&geom, &cmds, s, seed)?;
-    write_out(out, &formats::format_measurements(&model, &sim), force)
+    write_out(out, &io::format_measurements(&model, &sim), force)
 }
 
 fn parse_full_pose(s: &str) -> Result<kinecal::measurement::FullPose> {
@@ -661,10 +664,10 @@ fn parse_full_pose(s: &str) -> Result<kinecal::measurement::FullPose> {
     }
 }
 
-fn parse_scaling(s: &str) -> Result<kinecal::diagnosis::Scaling> {
+fn parse_scaling(s: &str) -> Result<kinecal::identification::diagnosis::Scaling> {
     match s {
-        "paper" => Ok(kinecal::diagnosis::Scaling::Paper),
-        "unit" => Ok(kinecal::diagnosis::Scaling::Unit),
+        "paper" => Ok(kinecal::identification::diagnosis::Scaling::Paper),
+        "unit" => Ok(kinecal::identification::diagnosis::Scaling::Unit),
         _ => bail!("scaling '{s}': expected 'paper' or 'unit'"),
     }
 }
@@ -689,12 +692,12 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
         pca_scaling: parse_scaling(&a.pca_scaling).context("--pca-scaling")?,
         pca_drop: a.pca_drop,
     };
-    let data = formats::read_measurements(&model, &a.measurements)?;
+    let data = io::read_measurements(&model, &a.measurements)?;
     for w in &data.warnings {
         eprintln!("warning: {w}");
     }
     let init = match &a.initial {
-        Some(p) => formats::read_parameters(&model, p)?.values,
+        Some(p) => io::read_parameters(&model, p)?.values,
         None => vec![0.0; model.n_parameters()],
     };
     let poses = measured_poses(&model, &data.rows, parse_full_pose(&a.full_pose)?)?;
@@ -720,7 +723,7 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
             est.residual_rms.1.to_degrees()
         ),
     };
-    write_out(&a.out, &formats::format_parameters(&model, &file), a.force)?;
+    write_out(&a.out, &io::format_parameters(&model, &file), a.force)?;
     let summary = json!({
         "method": method.name(),
         "poses": poses.len(),
@@ -751,12 +754,12 @@ fn cmd_diagnose(
     scaling: &str,
     json: bool,
 ) -> Result<()> {
-    use kinecal::diagnosis::diagnose;
+    use kinecal::identification::diagnosis::diagnose;
     let model = robot(spec)?;
     let scaling = parse_scaling(scaling).context("--scaling")?;
     let commands: Vec<Vec<f64>> = match (meas, poses) {
         (Some(m), None) => {
-            let data = formats::read_measurements(&model, m)?;
+            let data = io::read_measurements(&model, m)?;
             let mp = kinecal::identification::measured_poses(
                 &model,
                 &data.rows,
@@ -765,7 +768,7 @@ fn cmd_diagnose(
             mp.into_iter().map(|p| p.commands).collect()
         }
         (None, Some(p)) => {
-            let ik = kinecal::closed_form_ik::NominalIk::for_model(&model);
+            let ik = kinecal::ik::closed_form::NominalIk::for_model(&model);
             let targets = read_targets(&model, p)?;
             targets
                 .iter()
@@ -791,7 +794,10 @@ fn cmd_diagnose(
     Ok(())
 }
 
-fn diagnosis_json(model: &Model, d: &kinecal::diagnosis::Diagnosis) -> serde_json::Value {
+fn diagnosis_json(
+    model: &Model,
+    d: &kinecal::identification::diagnosis::Diagnosis,
+) -> serde_json::Value {
     let limbs: Vec<serde_json::Value> = d
         .limbs
         .iter()
@@ -826,7 +832,7 @@ fn cmd_compensate(
     if out.exists() && !force {
         bail!("{} exists; pass --force to overwrite it", out.display());
     }
-    let p = formats::read_parameters(&model, params)?;
+    let p = io::read_parameters(&model, params)?;
     let comp = Compensator::new(&model, &p.values, method)?;
     // streamed in chunks into a partial file, renamed over --out only when every pose succeeded
     let partial = PathBuf::from(format!("{}.kinecal-partial", out.display()));
@@ -839,7 +845,7 @@ fn cmd_compensate(
     let total = std::fs::read(poses)
         .map(|b| b.iter().filter(|&&c| c == b'\n').count())
         .unwrap_or(0);
-    let mut stream = formats::PoseStream::open(poses, &reference_pose(&model))?;
+    let mut stream = io::PoseStream::open(poses, &reference_pose(&model))?;
     let pb = progress_bar(total as u64, "compensating");
     pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     let start = std::time::Instant::now();
@@ -849,7 +855,7 @@ fn cmd_compensate(
         let file = std::fs::File::create(&partial)
             .with_context(|| format!("creating {}", partial.display()))?;
         let mut w = std::io::BufWriter::new(file);
-        w.write_all(formats::command_header(&model).as_bytes())?;
+        w.write_all(io::command_header(&model).as_bytes())?;
         let mut failures = Vec::new();
         loop {
             let chunk = stream.next_chunk(10_000)?;
@@ -872,7 +878,7 @@ fn cmd_compensate(
                 }
             }
             let mut text = String::new();
-            formats::append_commands(&mut text, &model, &rows);
+            io::append_commands(&mut text, &model, &rows);
             w.write_all(text.as_bytes())?;
         }
         w.flush()?;
@@ -911,7 +917,7 @@ fn cmd_compensate(
 
 fn cmd_experiment(
     spec: &str,
-    settings: &kinecal::experiment::ExperimentSettings,
+    settings: &kinecal::study::experiment::ExperimentSettings,
     out: &Path,
     force: bool,
     json: bool,
@@ -921,7 +927,7 @@ fn cmd_experiment(
     if report.exists() && !force {
         bail!("{} exists; pass --force to overwrite it", report.display());
     }
-    let r = kinecal::experiment::run_experiment(&model, settings)?;
+    let r = kinecal::study::experiment::run_experiment(&model, settings)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let html = kinecal::report::html::experiment_html(
         &model,
@@ -934,7 +940,7 @@ fn cmd_experiment(
             settings.method.name()
         ),
     );
-    formats::write_new(&report, &html, force)?;
+    io::write_new(&report, &html, force)?;
     if json {
         println!(
             "{}",
@@ -953,12 +959,12 @@ report: {}",
 
 fn cmd_monte_carlo(
     spec: &str,
-    settings: &kinecal::experiment::ExperimentSettings,
+    settings: &kinecal::study::experiment::ExperimentSettings,
     n: u64,
     json: bool,
 ) -> Result<()> {
-    use kinecal::evaluation::Stats;
-    use kinecal::experiment::{median, monte_carlo};
+    use kinecal::study::evaluation::Stats;
+    use kinecal::study::experiment::{median, monte_carlo};
     let model = robot(spec)?;
     if n == 0 {
         bail!("--monte-carlo 0: at least one run");
@@ -1055,8 +1061,8 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
 }
 
 fn cmd_compare(spec: &str, seeds: &[u64], json: bool) -> Result<()> {
-    use kinecal::experiment::{compare_methods, median};
     use kinecal::identification::Method;
+    use kinecal::study::experiment::{compare_methods, median};
     let model = robot(spec)?;
     let pb = progress_bar(seeds.len() as u64, "seeds");
     let runs = compare_methods(
@@ -1084,7 +1090,7 @@ fn cmd_compare(spec: &str, seeds: &[u64], json: bool) -> Result<()> {
     );
     for m in Method::ALL {
         let r: Vec<_> = runs.iter().filter(|r| r.method == m.name()).collect();
-        let med = |f: fn(&kinecal::experiment::MethodRun) -> f64| {
+        let med = |f: fn(&kinecal::study::experiment::MethodRun) -> f64| {
             median(&r.iter().map(|x| f(x)).collect::<Vec<_>>())
         };
         println!(
@@ -1114,16 +1120,16 @@ fn cmd_evaluate(
     let targets = read_targets(&model, poses)?;
     let eval = match (meas, truth, commands) {
         (Some(m), None, None) => {
-            let data = formats::read_measurements(&model, m)?;
+            let data = io::read_measurements(&model, m)?;
             for w in &data.warnings {
                 eprintln!("warning: {w}");
             }
             evaluate_measurements(&model, &data.rows, &targets, parse_full_pose(full_pose)?)?
         }
         (None, Some(t), Some(c)) => {
-            let t = formats::read_parameters(&model, t)?;
+            let t = io::read_parameters(&model, t)?;
             let geom = Geometry::new(&model, &t.values)?;
-            let rows = formats::read_commands(&model, c)?;
+            let rows = io::read_commands(&model, c)?;
             let by_id: std::collections::HashMap<&str, &TargetPose> =
                 targets.iter().map(|t| (t.id.as_str(), t)).collect();
             let mut results = Vec::with_capacity(rows.len());

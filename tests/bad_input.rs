@@ -1,11 +1,9 @@
 //! Every bad input class is refused with an error that names the file, line
 //! and column (or the field), never a panic and never a silent guess.
 
-use kinecal::formats::{
-    parse_commands, parse_measurements, parse_parameters, parse_poses, write_new,
-};
-use kinecal::plan::reference_pose;
+use kinecal::io::{parse_commands, parse_measurements, parse_parameters, parse_poses, write_new};
 use kinecal::robot::{builtin::load_robot, Description};
+use kinecal::study::plan::reference_pose;
 
 const POSES_HEADER: &str = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n";
 
@@ -97,7 +95,7 @@ fn duplicate_pose_and_duplicate_pose_rep() {
     let row = "a,1,828,828,828,0,0,0,80,0,0,0,-60,0,0,60,0\n";
     let text = format!(
         "{}\n{row}{row}",
-        kinecal::formats::measurement_columns(&m).join(",")
+        kinecal::io::measurement_columns(&m).join(",")
     );
     let e = parse_measurements(&m, &text, "m.csv")
         .unwrap_err()
@@ -150,7 +148,7 @@ fn lost_reflector_drops_the_pose_with_a_warning() {
     let lost = "b,1,828,828,828,0,0,0,80,0,0,,,,0,60,0\n";
     let text = format!(
         "{}\n{good}{lost}",
-        kinecal::formats::measurement_columns(&m).join(",")
+        kinecal::io::measurement_columns(&m).join(",")
     );
     let data = parse_measurements(&m, &text, "m.csv").unwrap();
     assert_eq!(data.rows.len(), 1);
@@ -166,7 +164,7 @@ fn lost_reflector_drops_the_pose_with_a_warning() {
     let partial = "c,1,828,828,828,0,0,0,80,0,0,0,,0,0,60,0\n";
     let text = format!(
         "{}\n{good}{partial}",
-        kinecal::formats::measurement_columns(&m).join(",")
+        kinecal::io::measurement_columns(&m).join(",")
     );
     let e = parse_measurements(&m, &text, "m.csv")
         .unwrap_err()

@@ -3,9 +3,9 @@
 
 use std::process::Command;
 
-use kinecal::experiment::{run_experiment, ExperimentSettings};
 use kinecal::report::{experiment_json, html::experiment_html};
 use kinecal::robot::builtin::load_robot;
+use kinecal::study::experiment::{run_experiment, ExperimentSettings};
 
 #[test]
 fn three_loops_bring_the_verification_error_to_hundredths_of_a_millimetre() {

@@ -1,8 +1,8 @@
 //! Counts of identifiable source errors against known theory.
 
-use kinecal::identifiability::{analyse_poses, per_limb};
-use kinecal::plan::excitation_poses;
+use kinecal::identification::identifiability::{analyse_poses, per_limb};
 use kinecal::robot::builtin::load_robot;
+use kinecal::study::plan::excitation_poses;
 
 #[test]
 fn six_r_arm_with_full_pose_has_4r_2p_6_identifiable_parameters() {
@@ -53,6 +53,6 @@ fn ideal_u_and_s_joints_leave_rank_43() {
         .collect();
     let hl = nalgebra::DMatrix::from_fn(h.nrows(), live.len(), |i, c| scaled[(i, live[c])]);
     let sv = kinecal::linalg::singular_values(&hl);
-    let (rank, _) = kinecal::identifiability::rank_by_gap(&sv, h.nrows());
+    let (rank, _) = kinecal::identification::identifiability::rank_by_gap(&sv, h.nrows());
     assert_eq!(rank, 43);
 }

@@ -3,9 +3,9 @@
 
 use kinecal::identification::{identify_ls, MeasuredPose};
 use kinecal::kinematics::{forward_kinematics, Geometry};
-use kinecal::plan::excitation_poses;
 use kinecal::robot::builtin::load_robot;
-use kinecal::simulation::{draw_truth, TruthSigmas};
+use kinecal::study::plan::excitation_poses;
+use kinecal::study::simulation::{draw_truth, TruthSigmas};
 
 /// Noise-free "measurements": the truth robot's poses at the excitation commands.
 fn noise_free(truth: &Geometry, commands: &[Vec<f64>]) -> Vec<MeasuredPose> {
@@ -99,9 +99,9 @@ fn a_joint_that_never_moves_is_refused() {
 
 #[test]
 fn every_estimator_predicts_noise_free_in_model_data() {
-    use kinecal::experiment::{plan_commands, prediction_error};
     use kinecal::identification::{identify, Method, Options};
-    use kinecal::plan::verification_plan;
+    use kinecal::study::experiment::{plan_commands, prediction_error};
+    use kinecal::study::plan::verification_plan;
     let m = load_robot("paper").unwrap();
     let commands: Vec<Vec<f64>> = excitation_poses(&m)
         .unwrap()
@@ -149,7 +149,7 @@ fn residuals_far_above_the_repeat_noise_warn_naming_the_worst_poses() {
         .into_iter()
         .map(|p| p.commands)
         .collect();
-    let mut rng = kinecal::rng::Rng::new(3);
+    let mut rng = kinecal::linalg::rng::Rng::new(3);
     // an unmodelled error of ~0.3 mm per pose, repeats 0.005 mm apart
     let poses: Vec<MeasuredPose> = noise_free(&Geometry::nominal(&m), &commands)
         .into_iter()

@@ -1,11 +1,12 @@
 //! Kinematics of the built-in robots: the reference pose of the design note,
 //! inverse against forward kinematics, closure of the actual robot.
 
-use kinecal::kinematics::{forward_kinematics, inverse_kinematics, pose_error, Geometry};
-use kinecal::plan::{grid_plan, reference_pose};
+use kinecal::ik::inverse_kinematics;
+use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
 use kinecal::robot::builtin::load_robot;
 use kinecal::se3::rotation_matrix;
-use kinecal::simulation::{draw_truth, TruthSigmas};
+use kinecal::study::plan::{grid_plan, reference_pose};
+use kinecal::study::simulation::{draw_truth, TruthSigmas};
 use nalgebra::{Matrix3, Vector3};
 
 #[test]
@@ -130,7 +131,7 @@ fn six_r_round_trip() {
 
 #[test]
 fn closed_form_ik_agrees_with_newton_at_180_poses_and_is_only_for_its_structure() {
-    use kinecal::closed_form_ik::TriceptWristIk;
+    use kinecal::ik::closed_form::TriceptWristIk;
     let m = load_robot("paper").unwrap();
     let cf = TriceptWristIk::from_model(&m).expect("the paper robot has the structure");
     let g = Geometry::nominal(&m);

@@ -1,12 +1,12 @@
 //! The virtual robot and tracker are seeded and deterministic, and what the
 //! tracker sees agrees with the kinematics it simulates.
 
-use kinecal::formats::{format_measurements, parse_measurements};
 use kinecal::identification::measured_poses;
+use kinecal::io::{format_measurements, parse_measurements};
 use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
-use kinecal::plan::{excitation_poses, identification_plan};
 use kinecal::robot::builtin::load_robot;
-use kinecal::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+use kinecal::study::plan::{excitation_poses, identification_plan};
+use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 fn run(seed: u64, settings: &TrackerSettings) -> String {
     let m = load_robot("paper").unwrap();

@@ -9,9 +9,9 @@ use std::sync::Once;
 
 use plotters::prelude::*;
 
-use crate::evaluation::{layer_key, Evaluation};
-use crate::experiment::ExperimentResult;
 use crate::robot::Model;
+use crate::study::evaluation::{layer_key, Evaluation};
+use crate::study::experiment::ExperimentResult;
 
 /// The font bundled for figure text (DejaVu Sans, see `assets/DejaVuSans-LICENSE.txt`).
 const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
@@ -211,7 +211,7 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
-fn stats_row(s: &mut String, name: &str, st: &crate::evaluation::Stats) {
+fn stats_row(s: &mut String, name: &str, st: &crate::study::evaluation::Stats) {
     writeln!(
         s,
         "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td></tr>",

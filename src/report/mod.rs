@@ -5,7 +5,7 @@ pub mod html;
 
 use std::fmt::Write as _;
 
-use crate::diagnosis::Diagnosis;
+use crate::identification::diagnosis::Diagnosis;
 use crate::robot::Model;
 
 /// The diagnosis as the paper's Tables 3 and 4: the largest condition
@@ -111,7 +111,7 @@ fn file_value(model: &Model, i: usize, v: f64) -> f64 {
     }
 }
 
-fn stats_line(s: &mut String, name: &str, st: &crate::evaluation::Stats) {
+fn stats_line(s: &mut String, name: &str, st: &crate::study::evaluation::Stats) {
     writeln!(
         s,
         "  {name:<22} {:>5} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
@@ -121,7 +121,7 @@ fn stats_line(s: &mut String, name: &str, st: &crate::evaluation::Stats) {
 }
 
 /// The experiment as the paper's tables, text.
-pub fn experiment_text(model: &Model, r: &crate::experiment::ExperimentResult) -> String {
+pub fn experiment_text(model: &Model, r: &crate::study::experiment::ExperimentResult) -> String {
     let mut s = String::new();
     let st = &r.settings;
     writeln!(
@@ -238,7 +238,7 @@ pub fn experiment_text(model: &Model, r: &crate::experiment::ExperimentResult) -
 /// The experiment's figures as one JSON object.
 pub fn experiment_json(
     model: &Model,
-    r: &crate::experiment::ExperimentResult,
+    r: &crate::study::experiment::ExperimentResult,
 ) -> serde_json::Value {
     let est = r
         .loops

@@ -13,7 +13,7 @@
 pub mod builtin;
 pub mod description;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix6, Vector3};
 
 use crate::error::{Error, Result};
 use crate::se3::{prismatic_twist, Pose, Twist};
@@ -25,6 +25,22 @@ pub use description::Description;
 pub enum JointKind {
     Revolute,
     Prismatic,
+}
+
+impl JointKind {
+    /// `Ad_a ξ_local`: the spatial unit twist of a joint whose frame is at
+    /// `a`, without forming the 6x6 adjoint. A revolute about `z_a` through
+    /// `p_a` has `(p × z; z)`, a prismatic `(z; 0)`.
+    pub fn spatial_twist(self, a: &Pose) -> Twist {
+        let z = a.rotation * nalgebra::Vector3::z();
+        match self {
+            JointKind::Revolute => {
+                let v = a.translation.vector.cross(&z);
+                Twist::new(v.x, v.y, v.z, z.x, z.y, z.z)
+            }
+            JointKind::Prismatic => Twist::new(z.x, z.y, z.z, 0.0, 0.0, 0.0),
+        }
+    }
 }
 
 /// One joint of a limb.
@@ -258,7 +274,7 @@ impl Model {
             }
         }
         model.limbs = limbs;
-        crate::kinematics::check_platform_is_fixed(&model)?;
+        check_platform_is_fixed(&model)?;
         Ok(model)
     }
 
@@ -299,6 +315,79 @@ impl Model {
     pub fn actuated_joints(&self) -> impl Iterator<Item = &Joint> {
         self.actuated.iter().map(|&(l, j)| &self.limbs[l].joints[j])
     }
+}
+
+/// The wrenches that fix the platform, one row each, with the limb each comes
+/// from: for every closing limb those reciprocal to its passive joints (a UPS
+/// limb's actuation wrench along the leg), for the main limb those reciprocal
+/// to its passive joints before the platform (the UP limb's constraint wrenches).
+pub fn platform_wrenches(model: &Model, twists: &[Vec<Twist>]) -> Result<Vec<(usize, Twist)>> {
+    let Some(p) = model.platform else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for (l, limb) in model.limbs.iter().enumerate() {
+        let upto = if l == model.main {
+            p.joint
+        } else {
+            limb.joints.len()
+        };
+        let passive: Vec<Twist> = (0..upto)
+            .filter(|&j| !limb.joints[j].actuated)
+            .map(|j| twists[l][j])
+            .collect();
+        let ws = crate::se3::reciprocal_wrenches(&passive).ok_or_else(|| {
+            Error::description(
+                format!("limbs ({})", limb.name),
+                "its passive joint axes are linearly dependent",
+            )
+        })?;
+        out.extend(ws.into_iter().map(|w| (l, w)));
+    }
+    Ok(out)
+}
+
+/// Checks at the reference configuration that the limbs fix the platform: six
+/// independent wrenches in all (paper Eq. (11) needs `[J_Pa; J_Pc]` invertible).
+fn check_platform_is_fixed(model: &Model) -> Result<()> {
+    if model.platform.is_none() {
+        return Ok(());
+    }
+    let twists: Vec<Vec<Twist>> = model.limbs.iter().map(home_twists).collect();
+    let ws = platform_wrenches(model, &twists)?;
+    if ws.len() != 6 {
+        return Err(Error::description(
+            "limbs",
+            format!(
+                "the limbs impose {} wrenches on the platform, 6 are needed to fix it (actuated + constraint)",
+                ws.len()
+            ),
+        ));
+    }
+    let a = Matrix6::from_fn(|i, j| ws[i].1[j]);
+    let sv = a.svd(false, false).singular_values;
+    let (mx, mn) = (sv.max(), sv.min());
+    if mn < 1e-9 * mx {
+        return Err(Error::description(
+            "limbs",
+            format!("the limbs do not fix the platform at the reference configuration (wrench matrix condition {:.1e})", mx / mn),
+        ));
+    }
+    Ok(())
+}
+
+/// Spatial unit twists (`{R_0}`) of a nominal limb's joints at their home values.
+fn home_twists(l: &Limb) -> Vec<Twist> {
+    let mut g = Pose::identity();
+    l.transforms
+        .iter()
+        .zip(&l.joints)
+        .map(|(t, j)| {
+            let a = g * t;
+            g = a * j.displacement(j.home);
+            j.kind.spatial_twist(&a)
+        })
+        .collect()
 }
 
 /// The home values of a limb's joints.

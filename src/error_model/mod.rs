@@ -20,9 +20,7 @@
 use nalgebra::{DMatrix, Matrix3, Matrix6, OMatrix, U6};
 
 use crate::error::{Error, Result};
-use crate::kinematics::{
-    forward_kinematics, forward_kinematics_many, platform_wrenches, pose_error, Geometry, State,
-};
+use crate::kinematics::{forward_kinematics, forward_kinematics_many, pose_error, Geometry, State};
 use crate::robot::Model;
 use crate::se3::{adjoint, hat3, left_jacobian_so3_inv, rotation_matrix, Pose, Twist};
 
@@ -68,7 +66,7 @@ pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Resu
     let after = match model.platform {
         None => 0,
         Some(p) => {
-            let wrenches = platform_wrenches(model, s)?;
+            let wrenches = crate::robot::platform_wrenches(model, &s.twists)?;
             // W δρ_P = rhs (one row per wrench), eq. 11
             let w = Matrix6::from_fn(|i, j| wrenches[i].1[j]);
             let mut rhs = PoseJacobian::zeros(n);

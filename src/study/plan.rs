@@ -98,7 +98,7 @@ pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::
     use crate::error_model::PoseCommand;
     let geom = Geometry::nominal(model);
     if model.platform.is_some() {
-        let ik = crate::closed_form_ik::NominalIk::for_model(model);
+        let ik = crate::ik::closed_form::NominalIk::for_model(model);
         let grid: crate::Result<Vec<PoseCommand>> = identification_plan(model)
             .iter()
             .map(|p| {
@@ -117,7 +117,7 @@ pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::
     } else {
         (0.7, 40.0)
     };
-    let mut rng = crate::rng::Rng::new(1);
+    let mut rng = crate::linalg::rng::Rng::new(1);
     let mut out = Vec::with_capacity(108);
     for _ in 0..20 * 108 {
         let commands: Vec<f64> = model

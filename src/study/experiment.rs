@@ -4,15 +4,15 @@
 
 use serde::Serialize;
 
-use crate::closed_form_ik::NominalIk;
 use crate::error::Result;
-use crate::evaluation::{pose_result, summarise, Evaluation};
-use crate::formats::MeasurementRow;
 use crate::identification::{identify, measured_poses, MeasuredPose, Method, Options};
+use crate::ik::closed_form::NominalIk;
+use crate::io::MeasurementRow;
 use crate::kinematics::{forward_kinematics, Geometry};
-use crate::plan::{identification_plan, verification_plan, PlanPose};
 use crate::robot::{Model, Unit};
-use crate::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+use crate::study::evaluation::{pose_result, summarise, Evaluation};
+use crate::study::plan::{identification_plan, verification_plan, PlanPose};
+use crate::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 /// Nominal commands for every pose of a plan.
 pub fn plan_commands(model: &Model, plan: &[PlanPose]) -> Result<Vec<(String, Vec<f64>)>> {
@@ -214,9 +214,9 @@ pub struct ExperimentResult {
     pub settings: ExperimentSettings,
     pub truth: Vec<f64>,
     /// Identifiability at the 108 poses (Table 2).
-    pub identifiability: crate::identifiability::Identifiability,
+    pub identifiability: crate::identification::identifiability::Identifiability,
     /// The diagnosis (Tables 3-4), paper scaling.
-    pub diagnosis: crate::diagnosis::Diagnosis,
+    pub diagnosis: crate::identification::diagnosis::Diagnosis,
     /// Uncalibrated accuracy on the identification poses (noise-free).
     pub identification_before: Evaluation,
     /// Verification before calibration (nominal commands, noise-free).
@@ -242,9 +242,9 @@ pub fn compensated_commands(
         estimate,
         crate::compensation::CompensationMethod::Iterated,
     )?;
-    let targets: Vec<crate::formats::TargetPose> = plan
+    let targets: Vec<crate::io::TargetPose> = plan
         .iter()
-        .map(|p| crate::formats::TargetPose {
+        .map(|p| crate::io::TargetPose {
             id: p.id.clone(),
             pose: p.pose,
         })
@@ -273,12 +273,12 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
     let rows = crate::error_model::pose_rows(&nominal, &refs, None)?;
     let h = crate::error_model::stack(&rows, model.n_parameters());
-    let identifiability = crate::identifiability::analyse(model, &h);
-    let diagnosis = crate::diagnosis::diagnose(
+    let identifiability = crate::identification::identifiability::analyse(model, &h);
+    let diagnosis = crate::identification::diagnosis::diagnose(
         model,
         &h,
         &identifiability.irreducible,
-        crate::diagnosis::Scaling::Paper,
+        crate::identification::diagnosis::Scaling::Paper,
     );
 
     let reference = crate::identification::Reference::new(model)?;
@@ -336,7 +336,12 @@ pub fn monte_carlo(
     settings: &ExperimentSettings,
     n: u64,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<(crate::evaluation::Stats, crate::evaluation::Stats)>> {
+) -> Result<
+    Vec<(
+        crate::study::evaluation::Stats,
+        crate::study::evaluation::Stats,
+    )>,
+> {
     use rayon::prelude::*;
     (0..n)
         .into_par_iter()

@@ -4,11 +4,12 @@
 //! identified model's kinematics) until the predicted pose error is below
 //! 1e-6 mm / 1e-9 rad.
 
-use crate::closed_form_ik::NominalIk;
 use crate::error::{Error, Result};
 use crate::error_model::{command_jacobian, pose_error_jacobian};
-use crate::formats::{CommandRow, TargetPose};
-use crate::kinematics::{forward_kinematics, inverse_kinematics_from, pose_error, Geometry, State};
+use crate::ik::closed_form::NominalIk;
+use crate::ik::inverse_kinematics_from;
+use crate::io::{CommandRow, TargetPose};
+use crate::kinematics::{forward_kinematics, pose_error, Geometry, State};
 use crate::robot::Model;
 use crate::se3::Pose;
 
@@ -129,9 +130,9 @@ impl<'m> Compensator<'m> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::verification_plan;
     use crate::robot::builtin::load_robot;
-    use crate::simulation::{draw_truth, TruthSigmas};
+    use crate::study::plan::verification_plan;
+    use crate::study::simulation::{draw_truth, TruthSigmas};
 
     #[test]
     fn iterated_compensation_reaches_the_target_on_the_identified_model() {

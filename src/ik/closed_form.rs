@@ -7,7 +7,7 @@
 //! with the actuated slider, a main U-P limb carrying the platform, three
 //! actuated wrist revolutes whose axes meet in one point) and reads every
 //! dimension from the model; it returns None for any other robot, which then
-//! uses Newton ([`crate::kinematics::inverse_kinematics`]).
+//! uses Newton ([`crate::ik::inverse_kinematics`]).
 //!
 //! # Equations
 //! `W = M + R_m p_W` (the wrist centre, fixed in the tool); in `{R_0}`,
@@ -336,7 +336,7 @@ impl NominalIk {
             // here; the UPS limbs' U and S angles wherever the commands are used (FK)
             NominalIk::ClosedForm(c) => c.solve(target, pose),
             NominalIk::Newton => {
-                crate::kinematics::inverse_kinematics(&Geometry::nominal(model), target, None, pose)
+                crate::ik::inverse_kinematics(&Geometry::nominal(model), target, None, pose)
                     .map(|(c, _)| c)
             }
         }

@@ -253,6 +253,44 @@ impl Translation3Ext for Pose {
     }
 }
 
+/// Unit wrenches reciprocal to `twists` (a basis of `{w : w·ξ = 0}`), by
+/// Gram–Schmidt. Returns None when the twists are linearly dependent.
+pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
+    let mut basis: Vec<Twist> = Vec::with_capacity(6);
+    let orth = |v: &mut Twist, basis: &[Twist]| {
+        for _ in 0..2 {
+            for b in basis {
+                *v -= b * b.dot(v);
+            }
+        }
+    };
+    for t in twists {
+        let scale = t.norm();
+        let mut v = *t;
+        orth(&mut v, &basis);
+        if v.norm() < 1e-9 * scale.max(1.0) {
+            return None;
+        }
+        basis.push(v.normalize());
+    }
+    let mut wrenches = Vec::with_capacity(6 - basis.len());
+    while basis.len() < 6 {
+        let mut best = (Twist::zeros(), 0.0);
+        for i in 0..6 {
+            let mut v = Twist::zeros();
+            v[i] = 1.0;
+            orth(&mut v, &basis);
+            if v.norm() > best.1 {
+                best = (v, v.norm());
+            }
+        }
+        let w = best.0.normalize();
+        basis.push(w);
+        wrenches.push(w);
+    }
+    Some(wrenches)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

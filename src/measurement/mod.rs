@@ -220,7 +220,7 @@ impl MeasuredPose {
 /// have been sent the same commands) and averaged on SE(3), in file order.
 pub fn measured_poses(
     model: &crate::robot::Model,
-    rows: &[crate::formats::MeasurementRow],
+    rows: &[crate::io::MeasurementRow],
     how: FullPose,
 ) -> Result<Vec<MeasuredPose>> {
     let mut order: Vec<&str> = Vec::new();

@@ -1,7 +1,7 @@
 //! The virtual robot: seeded draws of the source errors (the "truth") with the
 //! default sigmas of `paper-robot.md`.
 
-use crate::rng::Rng;
+use crate::linalg::rng::Rng;
 use crate::robot::{JointKind, Model, ParameterKind, Unit};
 
 /// Standard deviations of the truth source errors (mm, rad).
@@ -92,7 +92,7 @@ impl Default for TrackerSettings {
     }
 }
 
-pub use crate::formats::RawMeasurement as SimulatedRow;
+pub use crate::io::RawMeasurement as SimulatedRow;
 
 /// Sends `commands` to the actual robot `truth` and returns what the tracker
 /// sees, `reps` visits each with joint noise, point noise and lost reflectors.

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::formats::{MeasurementRow, TargetPose};
+use crate::io::{MeasurementRow, TargetPose};
 use crate::kinematics::pose_error;
 use crate::measurement::average_poses;
 use crate::robot::Model;

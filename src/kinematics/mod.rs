@@ -123,7 +123,7 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
         fr.push(g);
         for (j, joint) in limb.joints.iter().enumerate() {
             let a = g * ts[j];
-            tw.push(spatial_joint_twist(joint.kind, &a));
+            tw.push(joint.kind.spatial_twist(&a));
             g = a * joint.displacement(q[li][j]);
             fr.push(g);
         }
@@ -139,20 +139,6 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
         ends,
         measurement,
         closure_iterations: 0,
-    }
-}
-
-/// `Ad_a ξ_local` of a joint whose frame is at `a`, without forming the
-/// 6x6 adjoint: a revolute about `z_a` through `p_a` has `(p × z; z)`, a
-/// prismatic `(z; 0)`.
-fn spatial_joint_twist(kind: crate::robot::JointKind, a: &Pose) -> Twist {
-    let z = a.rotation * nalgebra::Vector3::z();
-    match kind {
-        crate::robot::JointKind::Revolute => {
-            let v = a.translation.vector.cross(&z);
-            Twist::new(v.x, v.y, v.z, z.x, z.y, z.z)
-        }
-        crate::robot::JointKind::Prismatic => Twist::new(z.x, z.y, z.z, 0.0, 0.0, 0.0),
     }
 }
 
@@ -334,109 +320,6 @@ pub fn pose_error(actual: &Pose, reference: &Pose) -> Twist {
     Twist::new(dr.x, dr.y, dr.z, dth.x, dth.y, dth.z)
 }
 
-/// Unit wrenches reciprocal to `twists` (a basis of `{w : w·ξ = 0}`), by
-/// Gram–Schmidt. Returns None when the twists are linearly dependent.
-pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
-    let mut basis: Vec<Twist> = Vec::with_capacity(6);
-    let orth = |v: &mut Twist, basis: &[Twist]| {
-        for _ in 0..2 {
-            for b in basis {
-                *v -= b * b.dot(v);
-            }
-        }
-    };
-    for t in twists {
-        let scale = t.norm();
-        let mut v = *t;
-        orth(&mut v, &basis);
-        if v.norm() < 1e-9 * scale.max(1.0) {
-            return None;
-        }
-        basis.push(v.normalize());
-    }
-    let mut wrenches = Vec::with_capacity(6 - basis.len());
-    while basis.len() < 6 {
-        let mut best = (Twist::zeros(), 0.0);
-        for i in 0..6 {
-            let mut v = Twist::zeros();
-            v[i] = 1.0;
-            orth(&mut v, &basis);
-            if v.norm() > best.1 {
-                best = (v, v.norm());
-            }
-        }
-        let w = best.0.normalize();
-        basis.push(w);
-        wrenches.push(w);
-    }
-    Some(wrenches)
-}
-
-/// The wrenches that fix the platform, one row each, with the limb each comes
-/// from: for every closing limb those reciprocal to its passive joints (a UPS
-/// limb's actuation wrench along the leg), for the main limb those reciprocal
-/// to its passive joints before the platform (the UP limb's constraint wrenches).
-pub fn platform_wrenches(model: &Model, s: &State) -> Result<Vec<(usize, Twist)>> {
-    let Some(p) = model.platform else {
-        return Ok(Vec::new());
-    };
-    let mut out = Vec::new();
-    for (l, limb) in model.limbs.iter().enumerate() {
-        let upto = if l == model.main {
-            p.joint
-        } else {
-            limb.joints.len()
-        };
-        let passive: Vec<Twist> = (0..upto)
-            .filter(|&j| !limb.joints[j].actuated)
-            .map(|j| s.twists[l][j])
-            .collect();
-        let ws = reciprocal_wrenches(&passive).ok_or_else(|| {
-            Error::description(
-                format!("limbs ({})", limb.name),
-                "its passive joint axes are linearly dependent",
-            )
-        })?;
-        out.extend(ws.into_iter().map(|w| (l, w)));
-    }
-    Ok(out)
-}
-
-/// Checks at the reference configuration that the limbs fix the platform: six
-/// independent wrenches in all (paper eq. 11 needs `[J_Pa; J_Pc]` invertible).
-pub(crate) fn check_platform_is_fixed(model: &Model) -> Result<()> {
-    if model.platform.is_none() {
-        return Ok(());
-    }
-    let geom = Geometry::nominal(model);
-    let q = model
-        .limbs
-        .iter()
-        .map(|l| l.joints.iter().map(|j| j.home).collect())
-        .collect();
-    let s = compute_state(&geom, q);
-    let ws = platform_wrenches(model, &s)?;
-    if ws.len() != 6 {
-        return Err(Error::description(
-            "limbs",
-            format!(
-                "the limbs impose {} wrenches on the platform, 6 are needed to fix it (actuated + constraint)",
-                ws.len()
-            ),
-        ));
-    }
-    let a = Matrix6::from_fn(|i, j| ws[i].1[j]);
-    let sv = a.svd(false, false).singular_values;
-    let (mx, mn) = (sv.max(), sv.min());
-    if mn < 1e-9 * mx {
-        return Err(Error::description(
-            "limbs",
-            format!("the limbs do not fix the platform at the reference configuration (wrench matrix condition {:.1e})", mx / mn),
-        ));
-    }
-    Ok(())
-}
-
 /// Poses per parallel chunk of [`forward_kinematics_many`]; each chunk
 /// warm-starts its closure from the previous pose of the chunk. Fixed (not
 /// derived from the thread count) so that results are bit-identical on any machine.
@@ -468,88 +351,4 @@ pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<V
         states.extend(c?);
     }
     Ok(states)
-}
-
-/// Position (mm) and orientation (rad) tolerances of [`inverse_kinematics`].
-pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
-
-/// Inverse kinematics of `geom` by Newton on the commands: the commands that
-/// bring the measurement frame to `target` (`{R_w}`), starting from `initial`
-/// (the home commands when None). With the nominal geometry this is the
-/// nominal inverse kinematics; with an identified geometry it is the paper's
-/// compensator iterated Gauss–Newton (eq. 38 repeated until convergence).
-///
-/// # Errors
-/// [`Error::Unreachable`] naming `pose` when the closure fails, a joint leaves
-/// its limits, the command Jacobian is singular, or Newton does not converge.
-pub fn inverse_kinematics(
-    geom: &Geometry,
-    target: &Pose,
-    initial: Option<&[f64]>,
-    pose: &str,
-) -> Result<(Vec<f64>, State)> {
-    inverse_kinematics_from(geom, target, initial, None, IK_TOL, pose)
-}
-
-/// [`inverse_kinematics`] with the closure warm-started from `warm` (the
-/// state of a nearby pose, e.g. the previous pose of a toolpath) and the
-/// position (mm) / orientation (rad) tolerances `tol`.
-pub fn inverse_kinematics_from(
-    geom: &Geometry,
-    target: &Pose,
-    initial: Option<&[f64]>,
-    warm: Option<&State>,
-    tol: (f64, f64),
-    pose: &str,
-) -> Result<(Vec<f64>, State)> {
-    let model = geom.model;
-    let unreachable = |reason: String| Error::Unreachable {
-        pose: pose.to_string(),
-        reason,
-    };
-    let mut cmd = initial.map_or_else(|| model.home_commands(), |c| c.to_vec());
-    let mut warm: Option<State> = warm.cloned();
-    let mut best = f64::INFINITY;
-    for it in 0..40 {
-        let s = forward_kinematics(geom, &cmd, warm.as_ref())
-            .map_err(|e| unreachable(e.to_string()))?;
-        let e = pose_error(&s.measurement, target);
-        let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-        if ep < tol.0 && er < tol.1 {
-            return Ok((cmd, s));
-        }
-        let size = ep + 1e3 * er;
-        if it > 8 && size > 0.9 * best && ep < 1e-8 && er < 1e-11 {
-            // converged to rounding level
-            return Ok((cmd, s));
-        }
-        best = best.min(size);
-        let j = crate::error_model::command_jacobian(geom, &s, target)
-            .map_err(|e| unreachable(e.to_string()))?;
-        let step = if j.is_square() {
-            j.lu()
-                .solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())))
-        } else {
-            j.svd(true, true)
-                .solve(
-                    &(-nalgebra::DVector::from_column_slice(e.as_slice())),
-                    1e-12,
-                )
-                .ok()
-        }
-        .ok_or_else(|| unreachable("singular command Jacobian (singular configuration)".into()))?;
-        if !step.amax().is_finite() || step.amax() > 1e3 {
-            return Err(unreachable(format!(
-                "Newton diverged (step {:.3e})",
-                step.amax()
-            )));
-        }
-        for (c, d) in cmd.iter_mut().zip(step.iter()) {
-            *c += d;
-        }
-        warm = Some(s);
-    }
-    Err(unreachable(format!(
-        "no convergence in 40 Newton iterations (best error {best:.3e})"
-    )))
 }

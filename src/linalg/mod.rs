@@ -7,6 +7,8 @@
 //! so) a QR to the small square factor followed by its SVD keeps the cost
 //! well inside the budgets, without a second matrix type system.
 
+pub mod rng;
+
 use nalgebra::{DMatrix, DVector};
 
 /// Householder QR with column pivoting: `A P = Q R`, |R_11| ≥ |R_22| ≥ … .
@@ -152,7 +154,7 @@ pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
 /// An `m x n` matrix of seeded standard-normal entries (for tests).
 #[cfg(test)]
 pub(crate) fn random_matrix(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
-    let mut r = crate::rng::Rng::new(seed);
+    let mut r = crate::linalg::rng::Rng::new(seed);
     DMatrix::from_fn(m, n, |_, _| r.normal())
 }
 

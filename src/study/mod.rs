@@ -1,0 +1,8 @@
+//! Calibration studies: measurement plans, the virtual robot and laser
+//! tracker, accuracy statistics, and the paper's experiment
+//! (measure-identify-compensate loops, Monte Carlo, estimator comparison).
+
+pub mod evaluation;
+pub mod experiment;
+pub mod plan;
+pub mod simulation;
