@@ -9,8 +9,9 @@ use serde_json::json;
 
 use kinecal::error_model::{identification_jacobian, PoseCommand};
 use kinecal::identification::identifiability::{analyse, per_limb};
-use kinecal::io::{self, CommandRow, ParameterFile, TargetPose};
+use kinecal::io::{self, ParameterFile};
 use kinecal::kinematics::{forward_kinematics, Geometry};
+use kinecal::kinematics::{CommandRow, TargetPose};
 use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::study::evaluation::{
     evaluate_measurements, pose_result, summarise, Evaluation, Stats,
@@ -587,13 +588,7 @@ fn cmd_plan(
     }
     let plan =
         kinecal::study::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
-    let poses: Vec<TargetPose> = plan
-        .into_iter()
-        .map(|p| TargetPose {
-            id: p.id,
-            pose: p.pose,
-        })
-        .collect();
+    let poses: Vec<TargetPose> = plan;
     write_out(
         out,
         &io::format_poses(&poses, &reference_pose(&model)),

@@ -8,8 +8,7 @@ use crate::error::{Error, Result};
 use crate::error_model::{command_jacobian, pose_error_jacobian};
 use crate::ik::closed_form::NominalIk;
 use crate::ik::inverse_kinematics_from;
-use crate::io::{CommandRow, TargetPose};
-use crate::kinematics::{forward_kinematics, pose_error, Geometry, State};
+use crate::kinematics::{forward_kinematics, pose_error, CommandRow, Geometry, State, TargetPose};
 use crate::robot::Model;
 use crate::se3::Pose;
 

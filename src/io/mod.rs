@@ -12,6 +12,8 @@ use std::path::Path;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
+use crate::kinematics::{CommandRow, TargetPose};
+use crate::measurement::{MeasurementRow, RawMeasurement};
 use crate::robot::{Model, Unit};
 use crate::se3::{exp_so3, log_so3, pose_from_parts, rotation_matrix, Pose};
 
@@ -253,13 +255,6 @@ pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
 
 // ---------------------------------------------------------------- poses.csv
 
-/// A target pose of `{R_m}` in `{R_w}`.
-#[derive(Debug, Clone)]
-pub struct TargetPose {
-    pub id: String,
-    pub pose: Pose,
-}
-
 const POSE_COLUMNS: [&str; 7] = ["pose", "x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"];
 
 /// Writes poses.csv; orientation as the rotation vector (deg) of `R R_refᵀ`.
@@ -416,13 +411,6 @@ impl PoseStream {
 
 // ------------------------------------------------------------- commands.csv
 
-/// Joint commands for one pose (internal units: mm, rad).
-#[derive(Debug, Clone)]
-pub struct CommandRow {
-    pub id: String,
-    pub commands: Vec<f64>,
-}
-
 /// The command column names of a model: `{joint}_{mm|deg}` in command order.
 pub fn command_columns(model: &Model) -> Vec<String> {
     model
@@ -549,17 +537,6 @@ pub fn read_commands(model: &Model, path: &Path) -> Result<Vec<CommandRow>> {
 
 // --------------------------------------------------------- measurements.csv
 
-/// One tracker measurement of one visit of a pose.
-#[derive(Debug, Clone)]
-pub struct MeasurementRow {
-    pub id: String,
-    pub rep: u32,
-    /// The commands actually sent (mm, rad).
-    pub commands: Vec<f64>,
-    /// The reference points in `{R_w}` (mm).
-    pub points: Vec<Vector3<f64>>,
-}
-
 /// What a measurements file held: the usable rows and the warnings (lost reflectors).
 #[derive(Debug, Clone)]
 pub struct Measurements {
@@ -580,9 +557,6 @@ pub fn measurement_columns(model: &Model) -> Vec<String> {
     cols.extend(point_columns(model));
     cols
 }
-
-/// One measurement row to write: pose id, rep, commands sent (mm, rad), points (None = lost).
-pub type RawMeasurement = (String, u32, Vec<f64>, Vec<Option<Vector3<f64>>>);
 
 /// Formats measurements.csv; a lost point (None) is written as empty fields.
 pub fn format_measurements(model: &Model, rows: &[RawMeasurement]) -> String {

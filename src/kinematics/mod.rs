@@ -352,3 +352,21 @@ pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<V
     }
     Ok(states)
 }
+
+/// A target pose of `{R_m}` in `{R_w}`.
+#[derive(Debug, Clone)]
+pub struct TargetPose {
+    /// Identifier of the pose, unique in its set (e.g. `z+60_x-250_y+150`).
+    pub id: String,
+    /// The pose of `{R_m}` in `{R_w}`.
+    pub pose: Pose,
+}
+
+/// Joint commands for one pose (internal units: mm, rad).
+#[derive(Debug, Clone)]
+pub struct CommandRow {
+    /// Identifier of the pose the commands reach.
+    pub id: String,
+    /// One value per actuated joint, in command order (mm, rad).
+    pub commands: Vec<f64>,
+}

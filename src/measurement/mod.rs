@@ -220,7 +220,7 @@ impl MeasuredPose {
 /// have been sent the same commands) and averaged on SE(3), in file order.
 pub fn measured_poses(
     model: &crate::robot::Model,
-    rows: &[crate::io::MeasurementRow],
+    rows: &[MeasurementRow],
     how: FullPose,
 ) -> Result<Vec<MeasuredPose>> {
     let mut order: Vec<&str> = Vec::new();
@@ -257,6 +257,22 @@ pub fn measured_poses(
         })
         .collect())
 }
+
+/// One tracker measurement of one visit of a pose.
+#[derive(Debug, Clone)]
+pub struct MeasurementRow {
+    /// Identifier of the pose measured.
+    pub id: String,
+    /// Visit number of that pose (1-based).
+    pub rep: u32,
+    /// The commands actually sent (mm, rad).
+    pub commands: Vec<f64>,
+    /// The reference points in `{R_w}` (mm).
+    pub points: Vec<Vector3<f64>>,
+}
+
+/// One measurement row to write: pose id, rep, commands sent (mm, rad), points (None = lost).
+pub type RawMeasurement = (String, u32, Vec<f64>, Vec<Option<Vector3<f64>>>);
 
 #[cfg(test)]
 mod tests {

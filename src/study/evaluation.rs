@@ -7,9 +7,10 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::io::{MeasurementRow, TargetPose};
 use crate::kinematics::pose_error;
+use crate::kinematics::TargetPose;
 use crate::measurement::average_poses;
+use crate::measurement::MeasurementRow;
 use crate::robot::Model;
 use crate::se3::{log_so3, rotation_matrix, Pose, Twist};
 

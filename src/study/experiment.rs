@@ -7,15 +7,15 @@ use serde::Serialize;
 use crate::error::Result;
 use crate::identification::{identify, measured_poses, MeasuredPose, Method, Options};
 use crate::ik::closed_form::NominalIk;
-use crate::io::MeasurementRow;
-use crate::kinematics::{forward_kinematics, Geometry};
+use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
+use crate::measurement::MeasurementRow;
 use crate::robot::{Model, Unit};
 use crate::study::evaluation::{pose_result, summarise, Evaluation};
-use crate::study::plan::{identification_plan, verification_plan, PlanPose};
+use crate::study::plan::{identification_plan, verification_plan};
 use crate::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 /// Nominal commands for every pose of a plan.
-pub fn plan_commands(model: &Model, plan: &[PlanPose]) -> Result<Vec<(String, Vec<f64>)>> {
+pub fn plan_commands(model: &Model, plan: &[TargetPose]) -> Result<Vec<(String, Vec<f64>)>> {
     let ik = NominalIk::for_model(model);
     plan.iter()
         .map(|p| Ok((p.id.clone(), ik.solve(model, &p.pose, &p.id)?)))
@@ -68,7 +68,7 @@ pub fn prediction_error(
 /// targets of `plan` (what a perfect tracker would report).
 pub fn accuracy(
     truth: &Geometry,
-    plan: &[PlanPose],
+    plan: &[TargetPose],
     commands: &[(String, Vec<f64>)],
 ) -> Result<Evaluation> {
     let mut out = Vec::with_capacity(plan.len());
@@ -235,21 +235,14 @@ impl ExperimentResult {
 pub fn compensated_commands(
     model: &Model,
     estimate: &[f64],
-    plan: &[PlanPose],
+    plan: &[TargetPose],
 ) -> Result<Vec<(String, Vec<f64>)>> {
     let comp = crate::compensation::Compensator::new(
         model,
         estimate,
         crate::compensation::CompensationMethod::Iterated,
     )?;
-    let targets: Vec<crate::io::TargetPose> = plan
-        .iter()
-        .map(|p| crate::io::TargetPose {
-            id: p.id.clone(),
-            pose: p.pose,
-        })
-        .collect();
-    comp.compensate_batch(&targets, &|_| {})
+    comp.compensate_batch(plan, &|_| {})
         .into_iter()
         .map(|r| r.map(|c| (c.id, c.commands)))
         .collect()
@@ -292,7 +285,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             &settings.tracker,
             settings.seed + k as u64,
         )?;
-        let targets: std::collections::HashMap<&str, &PlanPose> =
+        let targets: std::collections::HashMap<&str, &TargetPose> =
             id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
         let seen = summarise(
             measured

@@ -3,18 +3,9 @@
 
 use nalgebra::Vector3;
 
-use crate::kinematics::{forward_kinematics, Geometry};
+use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::robot::Model;
 use crate::se3::Pose;
-
-/// One target pose of a plan.
-#[derive(Debug, Clone)]
-pub struct PlanPose {
-    /// Identifier naming layer and grid position, e.g. `z+60_x-250_y+150`.
-    pub id: String,
-    /// Target pose of `{R_m}` in `{R_w}`.
-    pub pose: Pose,
-}
 
 /// The reference pose of the measurement frame: its pose at the home configuration.
 pub fn reference_pose(model: &Model) -> Pose {
@@ -26,7 +17,7 @@ pub fn reference_pose(model: &Model) -> Pose {
 
 /// A `grid x grid` plan of side `size` (mm) on each layer (z offsets, mm),
 /// centred on the reference pose, at the reference orientation.
-pub fn grid_plan(model: &Model, layers: &[f64], grid: usize, size: f64) -> Vec<PlanPose> {
+pub fn grid_plan(model: &Model, layers: &[f64], grid: usize, size: f64) -> Vec<TargetPose> {
     tilted_grid_plan(model, layers, grid, size, 0.0)
 }
 
@@ -39,7 +30,7 @@ pub fn tilted_grid_plan(
     grid: usize,
     size: f64,
     tilt: f64,
-) -> Vec<PlanPose> {
+) -> Vec<TargetPose> {
     let reference = reference_pose(model);
     let mut out = Vec::with_capacity(layers.len() * grid * grid);
     let coord = |i: usize| {
@@ -67,7 +58,7 @@ pub fn tilted_grid_plan(
                     &r,
                     &(reference.translation.vector + Vector3::new(x, y, z)),
                 );
-                out.push(PlanPose {
+                out.push(TargetPose {
                     id: format!("z{z:+}_x{x:+}_y{y:+}"),
                     pose,
                 });
@@ -78,12 +69,12 @@ pub fn tilted_grid_plan(
 }
 
 /// The paper's 108 identification poses (layers +60, 0, -60).
-pub fn identification_plan(model: &Model) -> Vec<PlanPose> {
+pub fn identification_plan(model: &Model) -> Vec<TargetPose> {
     grid_plan(model, &[60.0, 0.0, -60.0], 6, 500.0)
 }
 
 /// The paper's 72 verification poses (layers +30, -30).
-pub fn verification_plan(model: &Model) -> Vec<PlanPose> {
+pub fn verification_plan(model: &Model) -> Vec<TargetPose> {
     grid_plan(model, &[30.0, -30.0], 6, 500.0)
 }
 

@@ -92,7 +92,7 @@ impl Default for TrackerSettings {
     }
 }
 
-pub use crate::io::RawMeasurement as SimulatedRow;
+pub use crate::measurement::RawMeasurement as SimulatedRow;
 
 /// Sends `commands` to the actual robot `truth` and returns what the tracker
 /// sees, `reps` visits each with joint noise, point noise and lost reflectors.
