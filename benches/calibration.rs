@@ -12,11 +12,11 @@ use kinecal::identification::diagnosis::{diagnose, Scaling};
 use kinecal::identification::{identify, identify_with, Method, Options, Reference};
 use kinecal::ik::closed_form::NominalIk;
 use kinecal::kinematics::Geometry;
+use kinecal::plan::{identification_plan, verification_plan};
 use kinecal::robot::builtin::load_robot;
 use kinecal::study::experiment::{
     plan_commands, run_experiment, simulate_measured, ExperimentSettings,
 };
-use kinecal::study::plan::{identification_plan, verification_plan};
 use kinecal::study::simulation::{draw_truth, TrackerSettings, TruthSigmas};
 
 fn benches(c: &mut Criterion) {

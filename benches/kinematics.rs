@@ -13,9 +13,9 @@ use kinecal::ik::inverse_kinematics;
 use kinecal::io::{format_measurements, parse_measurements};
 use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::measurement::register;
+use kinecal::plan::{excitation_poses, identification_plan};
 use kinecal::robot::builtin::load_robot;
 use kinecal::se3::{exp_se3, Twist};
-use kinecal::study::plan::{excitation_poses, identification_plan};
 use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 fn benches(c: &mut Criterion) {

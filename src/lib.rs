@@ -21,13 +21,15 @@
 //!    with loop closure ([`State`]);
 //! 5. [`error_model`] — `B` (Eqs. (1)–(17)) and the identification Jacobian `H`;
 //! 6. [`ik`] — inverse kinematics, Newton and closed form;
-//! 7. [`measurement`] — full pose from reflectors (Eqs. (18)–(23)), averaging;
-//! 8. [`identification`] — identifiability, diagnosis (Eqs. (28)–(30)),
+//! 7. [`plan`] — which poses to measure: grids on layers, tilts, the robot's
+//!    reference excitation;
+//! 8. [`measurement`] — full pose from reflectors (Eqs. (18)–(23)), averaging;
+//! 9. [`identification`] — identifiability, diagnosis (Eqs. (28)–(30)),
 //!    estimators (Eqs. (31)–(36));
-//! 9. [`compensation`] — the compensator (Eq. (38)), iterated;
-//! 10. [`study`] — plans, the virtual robot and tracker, evaluation, the experiment;
-//! 11. [`io`] — the CSV and TOML files (read and written only here);
-//! 12. [`report`] — tables as text, JSON, the HTML report.
+//! 10. [`compensation`] — the compensator (Eq. (38)), iterated;
+//! 11. [`study`] — the virtual robot and tracker, evaluation, the experiment;
+//! 12. [`io`] — the CSV and TOML files (read and written only here);
+//! 13. [`report`] — tables as text, JSON, the HTML report.
 
 pub mod compensation;
 pub mod error;
@@ -38,6 +40,7 @@ pub mod io;
 pub mod kinematics;
 pub mod linalg;
 pub mod measurement;
+pub mod plan;
 pub mod report;
 pub mod robot;
 pub mod se3;

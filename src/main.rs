@@ -12,11 +12,11 @@ use kinecal::identification::identifiability::{analyse, per_limb};
 use kinecal::io::{self, ParameterFile};
 use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::kinematics::{CommandRow, TargetPose};
+use kinecal::plan::{excitation_poses, reference_pose};
 use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::study::evaluation::{
     evaluate_measurements, pose_result, summarise, Evaluation, Stats,
 };
-use kinecal::study::plan::{excitation_poses, reference_pose};
 use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 #[derive(Parser)]
@@ -586,8 +586,7 @@ fn cmd_plan(
     if !(tilt.is_finite() && tilt.abs() < 90.0) {
         bail!("--tilt {tilt}: degrees, less than 90");
     }
-    let plan =
-        kinecal::study::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
+    let plan = kinecal::plan::tilted_grid_plan(&model, layers, grid, size, tilt.to_radians());
     let poses: Vec<TargetPose> = plan;
     write_out(
         out,

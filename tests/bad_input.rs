@@ -2,8 +2,8 @@
 //! and column (or the field), never a panic and never a silent guess.
 
 use kinecal::io::{parse_commands, parse_measurements, parse_parameters, parse_poses, write_new};
+use kinecal::plan::reference_pose;
 use kinecal::robot::{builtin::load_robot, Description};
-use kinecal::study::plan::reference_pose;
 
 const POSES_HEADER: &str = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n";
 

@@ -4,8 +4,8 @@
 
 use kinecal::error_model::finite_difference_check;
 use kinecal::kinematics::Geometry;
+use kinecal::plan::excitation_poses;
 use kinecal::robot::builtin::load_robot;
-use kinecal::study::plan::excitation_poses;
 use kinecal::study::simulation::{draw_truth, TruthSigmas};
 
 fn check(robot: &str, truth_scale: f64, seed: u64) -> f64 {

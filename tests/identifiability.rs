@@ -1,8 +1,8 @@
 //! Counts of identifiable source errors against known theory.
 
 use kinecal::identification::identifiability::{analyse_poses, per_limb};
+use kinecal::plan::excitation_poses;
 use kinecal::robot::builtin::load_robot;
-use kinecal::study::plan::excitation_poses;
 
 #[test]
 fn six_r_arm_with_full_pose_has_4r_2p_6_identifiable_parameters() {

@@ -3,8 +3,8 @@
 
 use kinecal::identification::{identify_ls, MeasuredPose};
 use kinecal::kinematics::{forward_kinematics, Geometry};
+use kinecal::plan::excitation_poses;
 use kinecal::robot::builtin::load_robot;
-use kinecal::study::plan::excitation_poses;
 use kinecal::study::simulation::{draw_truth, TruthSigmas};
 
 /// Noise-free "measurements": the truth robot's poses at the excitation commands.
@@ -100,8 +100,8 @@ fn a_joint_that_never_moves_is_refused() {
 #[test]
 fn every_estimator_predicts_noise_free_in_model_data() {
     use kinecal::identification::{identify, Method, Options};
+    use kinecal::plan::verification_plan;
     use kinecal::study::experiment::{plan_commands, prediction_error};
-    use kinecal::study::plan::verification_plan;
     let m = load_robot("paper").unwrap();
     let commands: Vec<Vec<f64>> = excitation_poses(&m)
         .unwrap()

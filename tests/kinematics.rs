@@ -3,9 +3,9 @@
 
 use kinecal::ik::inverse_kinematics;
 use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
+use kinecal::plan::{grid_plan, reference_pose};
 use kinecal::robot::builtin::load_robot;
 use kinecal::se3::rotation_matrix;
-use kinecal::study::plan::{grid_plan, reference_pose};
 use kinecal::study::simulation::{draw_truth, TruthSigmas};
 use nalgebra::{Matrix3, Vector3};
 

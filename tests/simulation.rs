@@ -4,8 +4,8 @@
 use kinecal::identification::measured_poses;
 use kinecal::io::{format_measurements, parse_measurements};
 use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
+use kinecal::plan::{excitation_poses, identification_plan};
 use kinecal::robot::builtin::load_robot;
-use kinecal::study::plan::{excitation_poses, identification_plan};
 use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 fn run(seed: u64, settings: &TrackerSettings) -> String {

@@ -129,8 +129,8 @@ impl<'m> Compensator<'m> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::verification_plan;
     use crate::robot::builtin::load_robot;
-    use crate::study::plan::verification_plan;
     use crate::study::simulation::{draw_truth, TruthSigmas};
 
     #[test]

@@ -20,9 +20,9 @@ use crate::identification::diagnosis::{diagnose, Scaling};
 use crate::identification::identifiability::{analyse, rank_by_gap, Identifiability};
 use crate::kinematics::{forward_kinematics_many, pose_error, Geometry};
 use crate::linalg::{col_piv_qr, singular_values, thin_svd, unit_columns, ThinSvd};
+use crate::plan::excitation_poses;
 use crate::robot::Model;
 use crate::se3::{hat3, rotation_matrix, Pose};
-use crate::study::plan::excitation_poses;
 
 pub use crate::measurement::{measured_poses, MeasuredPose};
 

@@ -9,9 +9,9 @@ use crate::identification::{identify, measured_poses, MeasuredPose, Method, Opti
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::measurement::MeasurementRow;
+use crate::plan::{identification_plan, verification_plan};
 use crate::robot::{Model, Unit};
 use crate::study::evaluation::{pose_result, summarise, Evaluation};
-use crate::study::plan::{identification_plan, verification_plan};
 use crate::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
 
 /// Nominal commands for every pose of a plan.

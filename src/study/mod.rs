@@ -4,5 +4,4 @@
 
 pub mod evaluation;
 pub mod experiment;
-pub mod plan;
 pub mod simulation;
