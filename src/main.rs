@@ -12,7 +12,7 @@ use kinecal::identification::identifiability::{analyse, per_limb};
 use kinecal::io::{self, ParameterFile};
 use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::kinematics::{CommandRow, TargetPose};
-use kinecal::plan::{excitation_poses, reference_pose};
+use kinecal::plan::excitation_poses;
 use kinecal::robot::{builtin::load_robot, Model};
 use kinecal::study::evaluation::{
     evaluate_measurements, pose_result, summarise, Evaluation, Stats,
@@ -590,7 +590,7 @@ fn cmd_plan(
     let poses: Vec<TargetPose> = plan;
     write_out(
         out,
-        &io::format_poses(&poses, &reference_pose(&model)),
+        &io::format_poses(&poses, &model.reference_pose()),
         force,
     )?;
     eprintln!("{} poses", poses.len());
@@ -598,7 +598,7 @@ fn cmd_plan(
 }
 
 fn read_targets(model: &Model, path: &Path) -> Result<Vec<TargetPose>> {
-    Ok(io::read_poses(path, &reference_pose(model))?)
+    Ok(io::read_poses(path, &model.reference_pose())?)
 }
 
 fn cmd_ik(spec: &str, poses: &Path, out: &Path, force: bool) -> Result<()> {
@@ -839,7 +839,7 @@ fn cmd_compensate(
     let total = std::fs::read(poses)
         .map(|b| b.iter().filter(|&&c| c == b'\n').count())
         .unwrap_or(0);
-    let mut stream = io::PoseStream::open(poses, &reference_pose(&model))?;
+    let mut stream = io::PoseStream::open(poses, &model.reference_pose())?;
     let pb = progress_bar(total as u64, "compensating");
     pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     let start = std::time::Instant::now();

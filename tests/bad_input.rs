@@ -2,7 +2,6 @@
 //! and column (or the field), never a panic and never a silent guess.
 
 use kinecal::io::{parse_commands, parse_measurements, parse_parameters, parse_poses, write_new};
-use kinecal::plan::reference_pose;
 use kinecal::robot::{builtin::load_robot, Description};
 
 const POSES_HEADER: &str = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n";
@@ -12,7 +11,7 @@ fn poses_err(body: &str) -> String {
     parse_poses(
         &format!("{POSES_HEADER}{body}"),
         "p.csv",
-        &reference_pose(&m),
+        &m.reference_pose(),
     )
     .unwrap_err()
     .to_string()
@@ -22,7 +21,7 @@ fn poses_err(body: &str) -> String {
 fn poses_file_reads_with_comments_blank_lines_and_any_column_order() {
     let m = load_robot("paper").unwrap();
     let text = "# plan\n\nz_mm,pose,x_mm,y_mm,rx_deg,ry_deg,rz_deg\n10,a,100,-20,0,0,0\n";
-    let p = parse_poses(text, "p.csv", &reference_pose(&m)).unwrap();
+    let p = parse_poses(text, "p.csv", &m.reference_pose()).unwrap();
     assert_eq!(
         p[0].pose.translation.vector,
         nalgebra::Vector3::new(100.0, -20.0, 10.0)
@@ -35,7 +34,7 @@ fn unknown_column() {
     let e = parse_poses(
         "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg,w\n",
         "p.csv",
-        &reference_pose(&m),
+        &m.reference_pose(),
     )
     .unwrap_err()
     .to_string();
@@ -51,7 +50,7 @@ fn missing_column() {
     let e = parse_poses(
         "pose,x_mm,y_mm,rx_deg,ry_deg,rz_deg\na,1,2,0,0,0\n",
         "p.csv",
-        &reference_pose(&m),
+        &m.reference_pose(),
     )
     .unwrap_err()
     .to_string();
@@ -109,15 +108,15 @@ fn duplicate_pose_and_duplicate_pose_rep() {
 #[test]
 fn empty_file_and_header_only() {
     let m = load_robot("paper").unwrap();
-    let e = parse_poses("", "p.csv", &reference_pose(&m))
+    let e = parse_poses("", "p.csv", &m.reference_pose())
         .unwrap_err()
         .to_string();
     assert!(e.contains("p.csv") && e.contains("empty"), "{e}");
-    let e = parse_poses("# only a comment\n", "p.csv", &reference_pose(&m))
+    let e = parse_poses("# only a comment\n", "p.csv", &m.reference_pose())
         .unwrap_err()
         .to_string();
     assert!(e.contains("empty"), "{e}");
-    let e = parse_poses(POSES_HEADER, "p.csv", &reference_pose(&m))
+    let e = parse_poses(POSES_HEADER, "p.csv", &m.reference_pose())
         .unwrap_err()
         .to_string();
     assert!(e.contains("no data rows"), "{e}");
@@ -299,6 +298,6 @@ fn names_that_would_break_files_are_refused() {
 fn a_byte_order_mark_is_not_part_of_the_header() {
     let m = load_robot("paper").unwrap();
     let text = format!("\u{feff}{POSES_HEADER}a,10,20,30,0,0,0\n");
-    let p = parse_poses(&text, "p.csv", &reference_pose(&m)).unwrap();
+    let p = parse_poses(&text, "p.csv", &m.reference_pose()).unwrap();
     assert_eq!(p[0].id, "a");
 }

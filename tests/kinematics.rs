@@ -3,7 +3,7 @@
 
 use kinecal::ik::inverse_kinematics;
 use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
-use kinecal::plan::{grid_plan, reference_pose};
+use kinecal::plan::grid_plan;
 use kinecal::robot::builtin::load_robot;
 use kinecal::se3::rotation_matrix;
 use kinecal::study::simulation::{draw_truth, TruthSigmas};
@@ -76,7 +76,7 @@ fn actual_robot_closes_and_reaches_its_own_inverse() {
     let m = load_robot("paper").unwrap();
     let truth = draw_truth(&m, &TruthSigmas::default(), 3);
     let g = Geometry::new(&m, &truth).unwrap();
-    let target = reference_pose(&m);
+    let target = m.reference_pose();
     let nominal = Geometry::nominal(&m);
     let s0 = forward_kinematics(&nominal, &m.home_commands(), None).unwrap();
     let s1 = forward_kinematics(&g, &m.home_commands(), None).unwrap();
@@ -106,7 +106,7 @@ fn actual_robot_closes_and_reaches_its_own_inverse() {
 fn unreachable_pose_is_an_error_naming_it() {
     let m = load_robot("paper").unwrap();
     let g = Geometry::nominal(&m);
-    let far = reference_pose(&m) * nalgebra::Translation3::new(0.0, 0.0, 5000.0);
+    let far = m.reference_pose() * nalgebra::Translation3::new(0.0, 0.0, 5000.0);
     let err = inverse_kinematics(&g, &far, None, "far-away")
         .unwrap_err()
         .to_string();
@@ -150,7 +150,7 @@ fn closed_form_ik_agrees_with_newton_at_180_poses_and_is_only_for_its_structure(
         }
     }
     // a tilted orientation too
-    let t = reference_pose(&m)
+    let t = m.reference_pose()
         * kinecal::se3::exp_se3(&kinecal::se3::Twist::new(
             30.0, -20.0, 10.0, 0.1, -0.05, 0.2,
         ));

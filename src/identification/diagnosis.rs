@@ -77,6 +77,26 @@ pub fn civdp(h: &DMatrix<f64>, cols: &[usize], scaling: Scaling) -> Civdp {
     }
 }
 
+/// The multicollinearity diagnosis of a set of commands on the nominal robot
+/// (Tables 2–4): `H` at the commands (Eq. (27)), its irreducible set, and
+/// the CIVDP of each limb (Eqs. (28)–(30)). One pipeline for `diagnose`
+/// and the experiment.
+pub fn diagnose_commands(
+    model: &Model,
+    commands: &[&[f64]],
+    scaling: Scaling,
+) -> crate::error::Result<(
+    crate::identification::identifiability::Identifiability,
+    Diagnosis,
+)> {
+    let nominal = crate::kinematics::Geometry::nominal(model);
+    let rows = crate::error_model::pose_rows(&nominal, commands, None)?;
+    let h = crate::error_model::stack(&rows, model.n_parameters());
+    let id = crate::identification::identifiability::analyse(model, &h);
+    let d = diagnose(model, &h, &id.irreducible, scaling);
+    Ok((id, d))
+}
+
 #[cfg(test)]
 mod empty_tests {
     use super::*;

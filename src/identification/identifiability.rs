@@ -149,3 +149,36 @@ pub fn per_limb(model: &Model, id: &Identifiability) -> Vec<(String, usize)> {
         })
         .collect()
 }
+
+/// A robot's identifiability at its reference excitation
+/// ([`crate::plan::excitation_poses`]), with the check of the analytic
+/// error model there: what `kinecal model` reports.
+#[derive(Debug, Clone)]
+pub struct RobotIdentifiability {
+    /// Poses of the excitation.
+    pub poses: usize,
+    /// Rows and columns of `H`.
+    pub jacobian_shape: (usize, usize),
+    /// The analysis of `H` at the excitation.
+    pub identifiability: Identifiability,
+    /// Irreducible parameters per limb, limb order.
+    pub per_limb: Vec<(String, usize)>,
+    /// Largest deviation of the analytic `B` from finite differences,
+    /// relative to its column scale, and where it occurs.
+    pub fd_max_rel_dev: (f64, String),
+}
+
+/// Analyses `model` at its reference excitation: `H`, rank, irreducible set
+/// and the finite-difference check of the analytic error model.
+pub fn analyse_robot(model: &Model) -> Result<RobotIdentifiability> {
+    let poses = crate::plan::excitation_poses(model)?;
+    let (h, id) = analyse_poses(model, &poses)?;
+    let fd = crate::error_model::finite_difference_check(&Geometry::nominal(model), &poses)?;
+    Ok(RobotIdentifiability {
+        poses: poses.len(),
+        jacobian_shape: (h.nrows(), h.ncols()),
+        per_limb: per_limb(model, &id),
+        identifiability: id,
+        fd_max_rel_dev: fd,
+    })
+}

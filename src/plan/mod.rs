@@ -5,15 +5,6 @@ use nalgebra::Vector3;
 
 use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::robot::Model;
-use crate::se3::Pose;
-
-/// The reference pose of the measurement frame: its pose at the home configuration.
-pub fn reference_pose(model: &Model) -> Pose {
-    let geom = Geometry::nominal(model);
-    forward_kinematics(&geom, &model.home_commands(), None)
-        .expect("the home configuration of a validated model closes")
-        .measurement
-}
 
 /// A `grid x grid` plan of side `size` (mm) on each layer (z offsets, mm),
 /// centred on the reference pose, at the reference orientation.
@@ -31,7 +22,7 @@ pub fn tilted_grid_plan(
     size: f64,
     tilt: f64,
 ) -> Vec<TargetPose> {
-    let reference = reference_pose(model);
+    let reference = model.reference_pose();
     let mut out = Vec::with_capacity(layers.len() * grid * grid);
     let coord = |i: usize| {
         if grid == 1 {

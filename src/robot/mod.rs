@@ -278,6 +278,16 @@ impl Model {
         Ok(model)
     }
 
+    /// The reference pose of the measurement frame `{R_m}` in `{R_w}`: its
+    /// pose at the home configuration, where every closing limb meets the
+    /// platform by construction (their attachments are defined there), so no
+    /// closure needs solving.
+    pub fn reference_pose(&self) -> Pose {
+        let main = &self.limbs[self.main];
+        let end = chain_pose(main, &home_values(main), main.joints.len() + 1);
+        self.base_in_world * end * self.tool_in_measurement.inverse()
+    }
+
     /// Number of source-error parameters.
     pub fn n_parameters(&self) -> usize {
         self.parameters.len()

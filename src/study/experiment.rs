@@ -65,16 +65,26 @@ pub fn prediction_error(
 }
 
 /// The noise-free accuracy of the robot `truth` at `commands` against the
-/// targets of `plan` (what a perfect tracker would report).
+/// targets of `plan` with the same pose ids (what a perfect tracker would
+/// report). A command row whose id is not among the targets is an error.
 pub fn accuracy(
     truth: &Geometry,
     plan: &[TargetPose],
     commands: &[(String, Vec<f64>)],
 ) -> Result<Evaluation> {
-    let mut out = Vec::with_capacity(plan.len());
-    for (p, (id, c)) in plan.iter().zip(commands) {
-        let s = forward_kinematics(truth, c, None)?;
-        out.push(pose_result(id, &p.pose, &[s.measurement]));
+    let by_id: std::collections::HashMap<&str, &TargetPose> =
+        plan.iter().map(|t| (t.id.as_str(), t)).collect();
+    let mut out = Vec::with_capacity(commands.len());
+    for (id, c) in commands {
+        let target = by_id.get(id.as_str()).ok_or_else(|| crate::Error::Option {
+            option: "commands".into(),
+            reason: format!("pose '{id}' of the commands is not among the targets"),
+        })?;
+        let s = forward_kinematics(truth, c, None).map_err(|e| crate::Error::Unreachable {
+            pose: id.clone(),
+            reason: e.to_string(),
+        })?;
+        out.push(pose_result(id, &target.pose, &[s.measurement]));
     }
     Ok(summarise(out))
 }
@@ -262,17 +272,12 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let identification_before = accuracy(&truth, &id_plan, &nominal_id)?;
     let before = accuracy(&truth, &ver_plan, &nominal_ver)?;
     // Tables 2-4 on the nominal robot at the plan's commands
-    let nominal = Geometry::nominal(model);
     let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
-    let rows = crate::error_model::pose_rows(&nominal, &refs, None)?;
-    let h = crate::error_model::stack(&rows, model.n_parameters());
-    let identifiability = crate::identification::identifiability::analyse(model, &h);
-    let diagnosis = crate::identification::diagnosis::diagnose(
+    let (identifiability, diagnosis) = crate::identification::diagnosis::diagnose_commands(
         model,
-        &h,
-        &identifiability.irreducible,
+        &refs,
         crate::identification::diagnosis::Scaling::Paper,
-    );
+    )?;
 
     let reference = crate::identification::Reference::new(model)?;
     let mut estimate = vec![0.0; model.n_parameters()];
