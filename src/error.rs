@@ -27,6 +27,15 @@ pub enum Error {
     /// A target pose the robot cannot reach.
     #[error("pose '{pose}' is unreachable: {reason}")]
     Unreachable { pose: String, reason: String },
+    /// The pose at position `index` (0-based) of a set the robot cannot
+    /// reach; [`Error::name_pose`] turns it into [`Error::Unreachable`] by id.
+    #[error("pose #{} of the set is unreachable: {reason}", index + 1)]
+    UnreachableInSet {
+        /// Position of the pose in its set (0-based).
+        index: usize,
+        /// Why it cannot be reached.
+        reason: String,
+    },
     /// A joint outside its limits.
     #[error("outside the workspace: {reason}")]
     Workspace { reason: String },
@@ -46,13 +55,18 @@ pub enum Error {
     #[error("{option}: {reason}")]
     Option { option: String, reason: String },
     /// An output file that exists and was not to be overwritten.
-    #[error("{path} exists; pass --force to overwrite it")]
+    #[error("{path} exists and is kept (not overwritten)")]
     Exists { path: String },
+    /// A long run stopped on request (a signal) before it finished.
+    #[error("interrupted; nothing written")]
+    Interrupted,
     /// An operating-system I/O failure on a named file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
+        /// The file or folder.
         path: String,
-        source: std::io::Error,
+        /// What the operating system said (shown once: not a `source`).
+        cause: std::io::Error,
     },
 }
 
@@ -60,6 +74,18 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// Names the pose of an [`Error::UnreachableInSet`] by its id
+    /// (`id(index)`); other errors pass unchanged.
+    pub fn name_pose(self, id: impl Fn(usize) -> String) -> Self {
+        match self {
+            Error::UnreachableInSet { index, reason } => Error::Unreachable {
+                pose: id(index),
+                reason,
+            },
+            e => e,
+        }
+    }
+
     pub(crate) fn description(field: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::Description {
             field: field.into(),

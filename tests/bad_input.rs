@@ -211,7 +211,7 @@ fn output_is_never_overwritten_without_force() {
     let path = dir.join("out.csv");
     std::fs::write(&path, "precious").unwrap();
     let e = write_new(&path, "new", false).unwrap_err().to_string();
-    assert!(e.contains("--force"), "{e}");
+    assert!(e.contains("exists") && e.contains("kept"), "{e}");
     assert_eq!(std::fs::read_to_string(&path).unwrap(), "precious");
     write_new(&path, "new", true).unwrap();
     assert_eq!(std::fs::read_to_string(&path).unwrap(), "new");
@@ -276,7 +276,7 @@ fn parallel_mechanism_whose_limbs_do_not_fix_the_platform() {
 #[test]
 fn unknown_robot_name_is_refused() {
     let e = load_robot("puma").unwrap_err().to_string();
-    assert!(e.contains("--robot") && e.contains("paper"), "{e}");
+    assert!(e.contains("robot") && e.contains("paper"), "{e}");
 }
 
 #[test]

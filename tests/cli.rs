@@ -137,7 +137,7 @@ fn a_rehearsed_calibration_from_files() {
         after["all"]["pos_max_mm"].as_f64().unwrap() < 0.1,
         "{after}"
     );
-    // a pose out of reach: nothing written, the pose named
+    // a pose out of reach: named, the others written
     std::fs::write(
         d.join("far.csv"),
         "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\nnear,0,0,0,0,0,0\nfar,0,0,3000,0,0,0\n",
@@ -155,8 +155,14 @@ fn a_rehearsed_calibration_from_files() {
             "farc.csv",
         ],
     );
-    assert!(e.contains("'far'") && e.contains("nothing written"), "{e}");
-    assert!(!d.join("farc.csv").exists() && !d.join("farc.csv.kinecal-partial").exists());
+    // the unreachable pose is named, the reachable one still written, no partial file left
+    assert!(e.contains("'far'") && e.contains("1 of 2 poses"), "{e}");
+    let written = std::fs::read_to_string(d.join("farc.csv")).unwrap();
+    assert!(
+        written.contains("\nnear,") && !written.contains("far,"),
+        "{written}"
+    );
+    assert!(!d.join("farc.csv.kinecal-partial").exists());
     // the paper's plane method as an option: exactly singular on the nominal
     // robot's middle layer (the tool plane through the origin of {R_w}), named
     ok(

@@ -10,7 +10,11 @@ use kinecal::study::simulation::{draw_truth, TruthSigmas};
 
 fn check(robot: &str, truth_scale: f64, seed: u64) -> f64 {
     let m = load_robot(robot).unwrap();
-    let truth = draw_truth(&m, &TruthSigmas::default().scaled(truth_scale), seed);
+    let truth = draw_truth(
+        &m,
+        &TruthSigmas::default().scaled(truth_scale).unwrap(),
+        seed,
+    );
     let poses = excitation_poses(&m).unwrap();
     assert_eq!(poses.len(), 108);
     let (dev, at) = finite_difference_check(&Geometry::new(&m, &truth).unwrap(), &poses).unwrap();

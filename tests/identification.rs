@@ -37,7 +37,7 @@ fn ls_recovery(scale: f64, steps: usize) -> f64 {
     let zero = vec![0.0; m.n_parameters()];
     let first = identify_ls(&m, &noise_free(&Geometry::nominal(&m), &commands), &zero, 1).unwrap();
     let irreducible = first.identifiability.irreducible.clone();
-    let full = draw_truth(&m, &TruthSigmas::default().scaled(scale), 4);
+    let full = draw_truth(&m, &TruthSigmas::default().scaled(scale).unwrap(), 4);
     let mut truth = zero.clone();
     for &i in &irreducible {
         truth[i] = full[i];
@@ -108,8 +108,11 @@ fn every_estimator_predicts_noise_free_in_model_data() {
         .into_iter()
         .map(|p| p.commands)
         .collect();
-    let truth =
-        Geometry::new(&m, &draw_truth(&m, &TruthSigmas::default().scaled(1e-3), 9)).unwrap();
+    let truth = Geometry::new(
+        &m,
+        &draw_truth(&m, &TruthSigmas::default().scaled(1e-3).unwrap(), 9),
+    )
+    .unwrap();
     let data = noise_free(&truth, &commands);
     let ver = plan_commands(&m, &verification_plan(&m)).unwrap();
     for method in Method::ALL {

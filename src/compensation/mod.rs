@@ -7,7 +7,7 @@
 use crate::error::{Error, Result};
 use crate::error_model::{command_jacobian, pose_error_jacobian};
 use crate::ik::closed_form::NominalIk;
-use crate::ik::inverse_kinematics_from;
+use crate::ik::{inverse_kinematics_from, solve_command_step};
 use crate::kinematics::{forward_kinematics, pose_error, CommandRow, Geometry, State, TargetPose};
 use crate::robot::Model;
 use crate::se3::Pose;
@@ -82,10 +82,12 @@ impl<'m> Compensator<'m> {
                 let b = pose_error_jacobian(&self.nominal, &s, target)?;
                 let e = b * nalgebra::DVector::from_column_slice(&self.identified.errors);
                 let j = command_jacobian(&self.nominal, &s, target)?;
-                let step = j.lu().solve(&(-e)).ok_or_else(|| Error::Unreachable {
-                    pose: pose.to_string(),
-                    reason: "singular command Jacobian".into(),
-                })?;
+                let step =
+                    solve_command_step(j, -nalgebra::DVector::from_column_slice(e.as_slice()))
+                        .ok_or_else(|| Error::Unreachable {
+                            pose: pose.to_string(),
+                            reason: "singular command Jacobian (singular configuration)".into(),
+                        })?;
                 let c: Vec<f64> = c0.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
                 forward_kinematics(&self.identified, &c, None).map_err(unreachable)?;
                 Ok((c, None))

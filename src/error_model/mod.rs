@@ -191,6 +191,30 @@ pub fn pose_rows(
         .collect()
 }
 
+/// The poses the nominal model (or any `geom`) reaches at named commands,
+/// as [`PoseCommand`]s about themselves: what `H` at given commands needs.
+///
+/// # Errors
+/// [`Error::Unreachable`] naming the pose whose commands do not close.
+pub fn pose_commands(
+    geom: &Geometry,
+    rows: &[crate::kinematics::CommandRow],
+) -> Result<Vec<PoseCommand>> {
+    rows.iter()
+        .map(|r| {
+            let s =
+                forward_kinematics(geom, &r.commands, None).map_err(|e| Error::Unreachable {
+                    pose: r.id.clone(),
+                    reason: e.to_string(),
+                })?;
+            Ok(PoseCommand {
+                commands: r.commands.clone(),
+                reference: s.measurement,
+            })
+        })
+        .collect()
+}
+
 /// Stacks the rows of [`pose_rows`] into `H` (6N x n, eq. 27).
 pub fn stack(rows: &[PoseRow], n: usize) -> DMatrix<f64> {
     let mut h = DMatrix::zeros(6 * rows.len(), n);

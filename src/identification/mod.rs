@@ -29,7 +29,8 @@ pub use crate::measurement::{measured_poses, MeasuredPose};
 /// `δP` about `geom` at the measured poses, by forward kinematics only.
 pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
-    let states = forward_kinematics_many(geom, &commands)?;
+    let states = forward_kinematics_many(geom, &commands)
+        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
     let mut dp = DVector::zeros(6 * poses.len());
     for (k, (p, s)) in poses.iter().zip(&states).enumerate() {
         dp.fixed_rows_mut::<6>(6 * k)
@@ -45,7 +46,8 @@ pub fn jacobian_and_residual(
     poses: &[MeasuredPose],
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
-    let rows = pose_rows(geom, &commands, None)?;
+    let rows =
+        pose_rows(geom, &commands, None).map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
     let mut dp = DVector::zeros(6 * poses.len());
     for (k, (p, r)) in poses.iter().zip(&rows).enumerate() {
         dp.fixed_rows_mut::<6>(6 * k)
@@ -54,7 +56,7 @@ pub fn jacobian_and_residual(
     Ok((stack(&rows, geom.model.n_parameters()), dp))
 }
 
-/// An estimator of the source errors (`--method`).
+/// An estimator of the source errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum Method {
     /// Least squares on the irreducible set (eq. 32).
@@ -86,7 +88,7 @@ impl Method {
         Method::Lm,
     ];
 
-    /// The `--method` name.
+    /// The name of the method (as files and reports spell it).
     pub fn name(self) -> &'static str {
         match self {
             Method::Ls => "ls",
@@ -98,14 +100,14 @@ impl Method {
         }
     }
 
-    /// Parses a `--method` name.
+    /// Parses a method name.
     pub fn parse(s: &str) -> Result<Method> {
         Method::ALL
             .iter()
             .copied()
             .find(|m| m.name() == s)
             .ok_or_else(|| Error::Option {
-                option: "--method".into(),
+                option: "method".into(),
                 reason: format!(
                     "'{s}' is not one of {}",
                     Method::ALL.map(|m| m.name()).join(", ")
@@ -143,6 +145,38 @@ impl Default for Options {
             pca_scaling: Scaling::Unit,
             pca_drop: None,
         }
+    }
+}
+
+impl Options {
+    /// Checks the options, naming the one out of range.
+    ///
+    /// # Errors
+    /// [`Error::Option`]: `iterations` outside 1..=100, or a `tracker_sigma`
+    /// that is not a positive number of at most 100 mm.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=100).contains(&self.iterations) {
+            return Err(Error::Option {
+                option: "iterations".into(),
+                reason: format!(
+                    "{}: between 1 and 100 Gauss-Newton relinearisations",
+                    self.iterations
+                ),
+            });
+        }
+        if !(self.tracker_sigma.is_finite()
+            && self.tracker_sigma > 0.0
+            && self.tracker_sigma <= 100.0)
+        {
+            return Err(Error::Option {
+                option: "tracker_sigma".into(),
+                reason: format!(
+                    "{}: a positive tracker noise of at most 100 mm per point and axis",
+                    self.tracker_sigma
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -257,7 +291,10 @@ pub fn gcv_lambda(svd: &ThinSvd, y: &DVector<f64>) -> f64 {
     let uty = svd.u.transpose() * y;
     let out_of_span = (y.norm_squared() - uty.norm_squared()).max(0.0);
     let m = y.len() as f64;
-    let (smax, smin) = (svd.s[0], svd.s[svd.s.len() - 1].max(1e-300));
+    let (Some(&smax), Some(&smin)) = (svd.s.iter().next(), svd.s.iter().next_back()) else {
+        return 0.0;
+    };
+    let smin = smin.max(1e-300);
     let (lo, hi) = ((smin * smin * 1e-4).ln(), (smax * smax).ln());
     let mut best = (f64::INFINITY, 0.0);
     for i in 0..=200 {
@@ -410,6 +447,12 @@ impl Reference {
             poses: exc.len(),
         })
     }
+
+    /// The identifiability at the excitation (its rank is what any data set
+    /// must reach).
+    pub fn identifiability(&self) -> &Identifiability {
+        &self.identifiability
+    }
 }
 
 /// [`identify`] against a precomputed [`Reference`].
@@ -420,6 +463,14 @@ pub fn identify_with(
     initial: &[f64],
     opts: &Options,
 ) -> Result<Identification> {
+    opts.validate()?;
+    // the initial estimate: one finite value per source error, within bounds
+    Geometry::new(model, initial)?;
+    if poses.is_empty() {
+        return Err(Error::Identification {
+            reason: "no measured poses".into(),
+        });
+    }
     let (reference_rank, n_excitation) = (&reference.identifiability, reference.poses);
     // The irreducible set is a property of the structure and the poses: decided
     // on the nominal robot at these commands (about an actual robot the

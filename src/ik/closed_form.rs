@@ -328,6 +328,27 @@ impl NominalIk {
             .map_or(NominalIk::Newton, |c| NominalIk::ClosedForm(Box::new(c)))
     }
 
+    /// Nominal commands for every target, in order.
+    ///
+    /// # Errors
+    /// The first target that cannot be reached, named.
+    pub fn solve_all(
+        &self,
+        model: &Model,
+        targets: &[crate::kinematics::TargetPose],
+    ) -> Result<Vec<crate::kinematics::CommandRow>> {
+        targets
+            .iter()
+            .map(|t| {
+                self.solve(model, &t.pose, &t.id)
+                    .map(|commands| crate::kinematics::CommandRow {
+                        id: t.id.clone(),
+                        commands,
+                    })
+            })
+            .collect()
+    }
+
     /// Nominal commands for `target` (`{R_w}`), checked against the joint
     /// limits by forward kinematics when the description gives limits.
     pub fn solve(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {

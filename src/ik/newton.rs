@@ -9,6 +9,25 @@ use crate::error_model::command_jacobian;
 use crate::kinematics::{forward_kinematics, pose_error, Geometry, State};
 use crate::se3::Pose;
 
+/// The command step `δς` with `J δς = rhs`: exact for a square `J`, least
+/// squares for a robot with fewer or more actuated joints than the six
+/// components of a pose error. None when `J` is singular.
+pub fn solve_command_step(
+    j: nalgebra::DMatrix<f64>,
+    rhs: nalgebra::DVector<f64>,
+) -> Option<nalgebra::DVector<f64>> {
+    if j.is_square() {
+        j.lu().solve(&rhs)
+    } else {
+        let svd = j.svd(true, true);
+        let smax = svd.singular_values.max();
+        if !(smax > 0.0 && svd.singular_values.min() > smax * 1e-12) {
+            return None;
+        }
+        svd.solve(&rhs, smax * 1e-12).ok()
+    }
+}
+
 /// Position (mm) and orientation (rad) tolerances of [`inverse_kinematics`].
 pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
 
@@ -64,18 +83,10 @@ pub fn inverse_kinematics_from(
         }
         best = best.min(size);
         let j = command_jacobian(geom, &s, target).map_err(|e| unreachable(e.to_string()))?;
-        let step = if j.is_square() {
-            j.lu()
-                .solve(&(-nalgebra::DVector::from_column_slice(e.as_slice())))
-        } else {
-            j.svd(true, true)
-                .solve(
-                    &(-nalgebra::DVector::from_column_slice(e.as_slice())),
-                    1e-12,
-                )
-                .ok()
-        }
-        .ok_or_else(|| unreachable("singular command Jacobian (singular configuration)".into()))?;
+        let step = solve_command_step(j, -nalgebra::DVector::from_column_slice(e.as_slice()))
+            .ok_or_else(|| {
+                unreachable("singular command Jacobian (singular configuration)".into())
+            })?;
         if !step.amax().is_finite() || step.amax() > 1e3 {
             return Err(unreachable(format!(
                 "Newton diverged (step {:.3e})",

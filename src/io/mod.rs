@@ -5,6 +5,10 @@
 //! comment line; blank lines are skipped; columns match by name in any order.
 //! Every bad input is an [`Error::Data`] naming file, line and column.
 
+pub mod jacobian;
+pub mod parameter_files;
+pub mod stream;
+
 use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -229,7 +233,7 @@ impl Table {
 fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::Io {
         path: path.display().to_string(),
-        source: e,
+        cause: e,
     })
 }
 
@@ -248,7 +252,7 @@ pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
             let _ = std::fs::remove_file(&tmp);
             Error::Io {
                 path: path.display().to_string(),
-                source: e,
+                cause: e,
             }
         })
 }
@@ -339,7 +343,7 @@ impl PoseStream {
         let file = path.display().to_string();
         let f = std::fs::File::open(path).map_err(|e| Error::Io {
             path: file.clone(),
-            source: e,
+            cause: e,
         })?;
         let mut reader = std::io::BufReader::new(f);
         let mut number = 0;
@@ -348,7 +352,7 @@ impl PoseStream {
             raw.clear();
             let n = reader.read_line(&mut raw).map_err(|e| Error::Io {
                 path: file.clone(),
-                source: e,
+                cause: e,
             })?;
             if n == 0 {
                 return Err(Table::empty_file(&file));
@@ -380,7 +384,7 @@ impl PoseStream {
             raw.clear();
             let read = self.reader.read_line(&mut raw).map_err(|e| Error::Io {
                 path: self.table.file.clone(),
-                source: e,
+                cause: e,
             })?;
             if read == 0 {
                 break;
@@ -699,7 +703,13 @@ fn to_file_unit(model: &Model, i: usize, v: f64) -> f64 {
     }
 }
 
-/// Formats a parameter file (TOML; canonical names; mm and deg).
+/// `s` as a TOML basic string, quoted and escaped.
+fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
+/// Formats a parameter file (TOML; canonical names; mm and deg). Every
+/// value is finite by construction ([`ParameterFile::new`] checks it).
 pub fn format_parameters(model: &Model, p: &ParameterFile) -> String {
     let mut s = String::new();
     for line in p.comment.lines() {
@@ -708,12 +718,12 @@ pub fn format_parameters(model: &Model, p: &ParameterFile) -> String {
     let names: Vec<String> = p
         .unidentifiable
         .iter()
-        .map(|&i| format!("\"{}\"", model.parameters[i].name))
+        .map(|&i| toml_string(&model.parameters[i].name))
         .collect();
     writeln!(
         s,
-        "robot = \"{}\"\nunits = \"mm and deg\"\nunidentifiable = [{}]\n\n[values]",
-        p.robot,
+        "robot = {}\nunits = \"mm and deg\"\nunidentifiable = [{}]\n\n[values]",
+        toml_string(&p.robot),
         names.join(", ")
     )
     .unwrap();

@@ -12,6 +12,11 @@ use crate::error::{Error, Result};
 use crate::robot::Model;
 use crate::se3::{exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist};
 
+/// The largest source error a [`Geometry`] accepts: (mm, rad). Anything
+/// larger is a unit mistake or a diverged estimate, and would only make the
+/// kinematics overflow.
+pub const MAX_SOURCE_ERROR: (f64, f64) = (1e4, std::f64::consts::PI);
+
 /// A robot with one value of its source errors.
 #[derive(Debug, Clone)]
 pub struct Geometry<'m> {
@@ -46,6 +51,21 @@ impl<'m> Geometry<'m> {
             return Err(Error::Parameters {
                 reason: format!("{} is not finite", model.parameters[i].name),
             });
+        }
+        for (p, v) in model.parameters.iter().zip(errors) {
+            let (limit, unit, shown) = match p.unit {
+                crate::robot::Unit::Mm => (MAX_SOURCE_ERROR.0, "mm", *v),
+                crate::robot::Unit::Rad => (MAX_SOURCE_ERROR.1, "deg", v.to_degrees()),
+            };
+            if v.abs() > limit {
+                return Err(Error::Parameters {
+                    reason: format!(
+                        "{} = {shown:.6e} {unit} is beyond any source error (|value| <= {} {unit}); wrong units or a diverged estimate?",
+                        p.name,
+                        if unit == "mm" { limit } else { limit.to_degrees() }
+                    ),
+                });
+            }
         }
         let mut transforms = Vec::with_capacity(model.limbs.len());
         let mut left_jacobians = Vec::with_capacity(model.limbs.len());
@@ -178,7 +198,20 @@ pub fn forward_kinematics(
     warm: Option<&State>,
 ) -> Result<State> {
     let model = geom.model;
-    assert_eq!(commands.len(), model.n_commands(), "command vector length");
+    if commands.len() != model.n_commands() {
+        return Err(Error::Parameters {
+            reason: format!(
+                "{} commands given, the robot has {} actuated joints",
+                commands.len(),
+                model.n_commands()
+            ),
+        });
+    }
+    if let Some(k) = commands.iter().position(|c| !c.is_finite()) {
+        return Err(Error::Parameters {
+            reason: format!("command {} is not finite", k + 1),
+        });
+    }
     let mut q: Vec<Vec<f64>> = match warm {
         Some(w) => w.q.clone(),
         None => model
@@ -195,6 +228,14 @@ pub fn forward_kinematics(
         solve_closure(geom, &mut state)?;
     }
     check_limits(model, &state, commands)?;
+    let m = &state.measurement;
+    if !(m.translation.vector.iter().all(|x| x.is_finite())
+        && m.rotation.coords.iter().all(|x| x.is_finite()))
+    {
+        return Err(Error::Closure {
+            reason: "the pose overflowed (commands or geometry far beyond any robot)".into(),
+        });
+    }
     Ok(state)
 }
 
@@ -336,8 +377,8 @@ pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<V
             let mut out: Vec<State> = Vec::with_capacity(chunk.len());
             for &k in chunk {
                 let s = forward_kinematics(geom, commands[k], out.last()).map_err(|e| {
-                    Error::Unreachable {
-                        pose: format!("#{} of the set", k + 1),
+                    Error::UnreachableInSet {
+                        index: k,
                         reason: e.to_string(),
                     }
                 })?;

@@ -59,6 +59,95 @@ pub fn tilted_grid_plan(
     out
 }
 
+/// The largest plan kinecal makes (poses): a million toolpath points are a
+/// file of about 60 MB; more is a typing mistake, refused before memory runs out.
+pub const MAX_PLAN_POSES: usize = 1_000_000;
+
+/// A grid plan as a user asks for it: layers (mm, relative to the reference
+/// pose), points per side, side (mm) and tilt (rad). [`GridSpec::plan`]
+/// checks it and makes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridSpec {
+    /// Layer heights z (mm) in `{R_w}` relative to the reference pose.
+    pub layers: Vec<f64>,
+    /// Grid points per side.
+    pub grid: usize,
+    /// Side of the grid (mm).
+    pub size: f64,
+    /// Tilt of pose k about x, -x, y, -y, z, -z in turn (rad).
+    pub tilt: f64,
+}
+
+impl GridSpec {
+    /// The plan, after checking the spec.
+    ///
+    /// # Errors
+    /// [`crate::Error::Option`] naming the field: no layer or a repeated
+    /// one, a non-finite number, `grid` 0, a non-positive `size` for more
+    /// than one point, a tilt of 90° or more, or more than
+    /// [`MAX_PLAN_POSES`] poses.
+    pub fn plan(&self, model: &Model) -> crate::Result<Vec<TargetPose>> {
+        let bad = |option: &str, reason: String| {
+            Err(crate::Error::Option {
+                option: option.into(),
+                reason,
+            })
+        };
+        let mut sorted = self.layers.clone();
+        sorted.sort_by(f64::total_cmp);
+        if self.layers.is_empty() || sorted.windows(2).any(|w| w[0] == w[1]) {
+            return bad("layers", "give at least one layer, each once".into());
+        }
+        if let Some(z) = self
+            .layers
+            .iter()
+            .find(|z| !(z.is_finite() && z.abs() <= 1e5))
+        {
+            return bad("layers", format!("{z}: a height in mm (|z| <= 1e5)"));
+        }
+        if self.grid == 0 {
+            return bad("grid", "at least 1 point per side".into());
+        }
+        let poses = (self.grid as u128).pow(2) * self.layers.len() as u128;
+        if poses > MAX_PLAN_POSES as u128 {
+            return bad(
+                "grid",
+                format!(
+                    "{} x {} points on {} layers is {poses} poses, more than {MAX_PLAN_POSES}",
+                    self.grid,
+                    self.grid,
+                    self.layers.len()
+                ),
+            );
+        }
+        if !(self.size.is_finite() && (0.0..=1e5).contains(&self.size)) {
+            return bad("size", format!("{}: a side in mm, 0 to 1e5", self.size));
+        }
+        if self.grid > 1 && self.size <= 0.0 {
+            return bad(
+                "size",
+                format!(
+                    "a {} x {} grid needs a positive side (mm)",
+                    self.grid, self.grid
+                ),
+            );
+        }
+        if !(self.tilt.is_finite() && self.tilt.abs() < std::f64::consts::FRAC_PI_2) {
+            return bad(
+                "tilt",
+                format!("{:.4} deg: less than 90 deg", self.tilt.to_degrees()),
+            );
+        }
+        Ok(tilted_grid_plan(
+            model,
+            &self.layers,
+            self.grid,
+            self.size,
+            self.tilt,
+        ))
+    }
+}
+
 /// The paper's 108 identification poses (layers +60, 0, -60).
 pub fn identification_plan(model: &Model) -> Vec<TargetPose> {
     grid_plan(model, &[60.0, 0.0, -60.0], 6, 500.0)

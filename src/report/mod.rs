@@ -2,6 +2,8 @@
 //! Formatting only; no numerics are computed here.
 
 pub mod html;
+pub mod json;
+pub mod text;
 
 use std::fmt::Write as _;
 

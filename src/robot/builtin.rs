@@ -26,7 +26,7 @@ pub fn load_robot(spec: &str) -> Result<Model> {
     if !spec.ends_with(".toml") {
         let names: Vec<&str> = BUILTINS.iter().map(|(n, _)| *n).collect();
         return Err(Error::Option {
-            option: "--robot".into(),
+            option: "robot".into(),
             reason: format!(
                 "'{spec}' is neither a built-in robot ({}) nor a .toml file",
                 names.join(", ")
@@ -35,7 +35,7 @@ pub fn load_robot(spec: &str) -> Result<Model> {
     }
     let text = std::fs::read_to_string(spec).map_err(|e| Error::Io {
         path: spec.to_string(),
-        source: e,
+        cause: e,
     })?;
     Description::from_toml(&text, spec)?.build()
 }

@@ -102,6 +102,74 @@ fn is_name(s: &str) -> bool {
     !s.is_empty() && s.len() <= 32 && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// Names a command column `{name}_{mm|deg}` may not take: the stems of the
+/// other columns of the data files (`pose`, `rep`, the pose columns and the
+/// reflector columns `m<k>x`).
+fn is_reserved_column_stem(name: &str) -> bool {
+    const FIXED: [&str; 12] = [
+        "pose", "rep", "x", "y", "z", "rx", "ry", "rz", "qw", "qx", "qy", "qz",
+    ];
+    if FIXED.contains(&name) {
+        return true;
+    }
+    let b = name.as_bytes();
+    b.len() >= 3
+        && b[0] == b'm'
+        && matches!(b[b.len() - 1], b'x' | b'y' | b'z')
+        && b[1..b.len() - 1].iter().all(u8::is_ascii_digit)
+}
+
+/// Reflectors closer than this (mm) are one point.
+const COINCIDENT_MM: f64 = 1e-3;
+/// Reflectors whose spread across their best line is below this fraction of
+/// their spread along it are collinear: the rotation about that line is not
+/// measured.
+const COLLINEAR_RATIO: f64 = 1e-3;
+
+/// The reflector layout must define a full pose: at least three points,
+/// no two coincident, not all on one line.
+fn check_reflector_layout(points: &[Vector3<f64>]) -> Result<()> {
+    let field = "measurement.points";
+    if points.len() < 3 {
+        return Err(Error::description(
+            field,
+            format!(
+                "{} reflector(s): a full pose needs at least three, not on one line",
+                points.len()
+            ),
+        ));
+    }
+    for (i, a) in points.iter().enumerate() {
+        for (j, b) in points.iter().enumerate().skip(i + 1) {
+            if (a - b).norm() < COINCIDENT_MM {
+                return Err(Error::description(
+                    field,
+                    format!("reflectors {} and {} coincide", i + 1, j + 1),
+                ));
+            }
+        }
+    }
+    let c = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter: nalgebra::Matrix3<f64> =
+        points.iter().map(|p| (p - c) * (p - c).transpose()).sum();
+    let mut e: Vec<f64> = scatter
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.max(0.0).sqrt())
+        .collect();
+    e.sort_by(|a, b| b.total_cmp(a));
+    if e[1] < COLLINEAR_RATIO * e[0] {
+        return Err(Error::description(
+            field,
+            "the reflectors lie on one line: the rotation about it cannot be measured",
+        ));
+    }
+    Ok(())
+}
+
+/// The largest coordinate (mm) a described frame may have.
+const MAX_EXTENT_MM: f64 = 1e5;
+
 /// Tolerance on orthonormality of a described frame.
 const ORTHO_TOL: f64 = 1e-9;
 
@@ -116,6 +184,12 @@ impl FrameDesc {
             .all(|v| v.is_finite());
         if !finite {
             return Err(Error::description(field, "non-finite number"));
+        }
+        if let Some(v) = self.origin.iter().find(|v| v.abs() > MAX_EXTENT_MM) {
+            return Err(Error::description(
+                format!("{field}.origin"),
+                format!("{v} mm: beyond {MAX_EXTENT_MM} mm (100 m); a unit mistake?"),
+            ));
         }
         let x = Vector3::from(self.x);
         let z = Vector3::from(self.z);
@@ -169,6 +243,15 @@ impl Description {
 
     /// Validates the description and builds the constant [`Model`].
     pub fn build(&self) -> Result<Model> {
+        if self.name.is_empty()
+            || self.name.chars().count() > 64
+            || self.name.chars().any(char::is_control)
+        {
+            return Err(Error::description(
+                "name",
+                "1-64 characters, no control characters",
+            ));
+        }
         if self.limbs.is_empty() {
             return Err(Error::description(
                 "limbs",
@@ -208,6 +291,7 @@ impl Description {
                 "non-finite coordinate",
             ));
         }
+        check_reflector_layout(&points)?;
         let (main, platform) = match &self.platform {
             None => {
                 if limbs.len() != 1 {
@@ -260,6 +344,12 @@ impl Description {
                     return Err(Error::description(
                         format!("limbs[{li}] ({}).joints[{ji}] ({}).name", ld.name, jd.name),
                         "actuated joints name the command columns: their names must be unique across the robot",
+                    ));
+                }
+                if jd.actuated && is_reserved_column_stem(&jd.name) {
+                    return Err(Error::description(
+                        format!("limbs[{li}] ({}).joints[{ji}] ({}).name", ld.name, jd.name),
+                        "an actuated joint names a command column, and this name is one of the data columns (pose, rep, x/y/z, rx/ry/rz, qw/qx/qy/qz, m<k>x/y/z)",
                     ));
                 }
             }

@@ -88,7 +88,17 @@ pub fn stats(results: &[&PoseResult]) -> Stats {
         .map(|r| r.error.fixed_rows::<3>(3).norm().to_degrees())
         .collect();
     let n = results.len().max(1) as f64;
-    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    // NaN-propagating: a figure over poses that include a NaN is NaN, never
+    // the max of the others (`f64::max` would drop it)
+    let max = |v: &[f64]| {
+        v.iter().copied().fold(0.0, |a: f64, x| {
+            if x.is_nan() || a.is_nan() {
+                f64::NAN
+            } else {
+                a.max(x)
+            }
+        })
+    };
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
     let mut rp = (0.0f64, 0.0f64);
     let mut lbar = (0.0, 0.0);

@@ -205,6 +205,26 @@ impl Default for ExperimentSettings {
     }
 }
 
+impl ExperimentSettings {
+    /// Checks the settings, naming the one out of range.
+    ///
+    /// # Errors
+    /// [`crate::Error::Option`]: `loops` outside 1..=100, or a tracker
+    /// setting out of range ([`TrackerSettings::validate`]).
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=100).contains(&self.loops) {
+            return Err(crate::Error::Option {
+                option: "loops".into(),
+                reason: format!(
+                    "{}: between 1 and 100 measure-identify-compensate loops",
+                    self.loops
+                ),
+            });
+        }
+        self.tracker.validate()
+    }
+}
+
 /// One measure-identify-compensate loop.
 #[derive(Debug, Clone)]
 pub struct LoopResult {
@@ -263,6 +283,7 @@ pub fn compensated_commands(
 /// identify relative to the last estimate, `loops` times; verification on the
 /// 72 poses of layers z = +30 / -30 after each loop.
 pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
+    settings.validate()?;
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
     let truth = Geometry::new(model, &truth_values)?;
     let id_plan = identification_plan(model);
@@ -355,4 +376,101 @@ pub fn monte_carlo(
             Ok((r.before.all.clone(), r.after().all.clone()))
         })
         .collect()
+}
+
+/// Median, smallest and largest of one figure over Monte Carlo runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spread {
+    /// Median over the runs.
+    pub median: f64,
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl Spread {
+    /// The spread of `v` (NaN-free, non-empty: figures of finished runs).
+    pub fn of(v: &[f64]) -> Spread {
+        let (min, max) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(*x), b.max(*x))
+            });
+        Spread {
+            median: median(v),
+            min,
+            max,
+        }
+    }
+}
+
+/// The four accuracy figures of a verification, as spreads over runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StatsSpread {
+    /// Largest position error (mm).
+    pub pos_max_mm: Spread,
+    /// Mean position error (mm).
+    pub pos_mean_mm: Spread,
+    /// Largest orientation error (deg).
+    pub ori_max_deg: Spread,
+    /// Mean orientation error (deg).
+    pub ori_mean_deg: Spread,
+}
+
+impl StatsSpread {
+    /// The spreads of `runs`' statistics.
+    pub fn of<'a>(runs: impl Iterator<Item = &'a crate::study::evaluation::Stats> + Clone) -> Self {
+        let pick = |f: fn(&crate::study::evaluation::Stats) -> f64| {
+            Spread::of(&runs.clone().map(f).collect::<Vec<_>>())
+        };
+        StatsSpread {
+            pos_max_mm: pick(|s| s.pos_max_mm),
+            pos_mean_mm: pick(|s| s.pos_mean_mm),
+            ori_max_deg: pick(|s| s.ori_max_deg),
+            ori_mean_deg: pick(|s| s.ori_mean_deg),
+        }
+    }
+}
+
+/// A Monte Carlo study of the experiment: its settings and the spread of
+/// the verification before and after calibration over the runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarloSummary {
+    /// Number of runs.
+    pub runs: u64,
+    /// First truth seed (run k uses `truth_seed + k`, noise `seed + 1000 k`).
+    pub truth_seed: u64,
+    /// Estimator name.
+    pub method: &'static str,
+    /// Loops per run.
+    pub loops: usize,
+    /// Verification before calibration.
+    pub before: StatsSpread,
+    /// Verification after the last loop.
+    pub after: StatsSpread,
+}
+
+/// [`monte_carlo`] summarised.
+pub fn monte_carlo_summary(
+    model: &Model,
+    settings: &ExperimentSettings,
+    n: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<MonteCarloSummary> {
+    if n == 0 || n > 10_000 {
+        return Err(crate::Error::Option {
+            option: "monte_carlo".into(),
+            reason: format!("{n}: between 1 and 10000 runs"),
+        });
+    }
+    let runs = monte_carlo(model, settings, n, progress)?;
+    Ok(MonteCarloSummary {
+        runs: n,
+        truth_seed: settings.truth_seed,
+        method: settings.method.name(),
+        loops: settings.loops,
+        before: StatsSpread::of(runs.iter().map(|r| &r.0)),
+        after: StatsSpread::of(runs.iter().map(|r| &r.1)),
+    })
 }

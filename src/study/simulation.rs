@@ -1,6 +1,7 @@
 //! The virtual robot: seeded draws of the source errors (the "truth") with the
 //! default sigmas of `paper-robot.md`.
 
+use crate::error::{Error, Result};
 use crate::linalg::rng::Rng;
 use crate::robot::{JointKind, Model, ParameterKind, Unit};
 
@@ -31,13 +32,23 @@ impl Default for TruthSigmas {
 
 impl TruthSigmas {
     /// These sigmas times `k`.
-    pub fn scaled(self, k: f64) -> Self {
-        TruthSigmas {
+    ///
+    /// # Errors
+    /// [`Error::Option`] unless `0 <= k <= 100` (larger errors are no
+    /// calibration: the robot would not reach its own plan).
+    pub fn scaled(self, k: f64) -> Result<Self> {
+        if !(k.is_finite() && (0.0..=100.0).contains(&k)) {
+            return Err(Error::Option {
+                option: "scale".into(),
+                reason: format!("{k}: a factor between 0 and 100 on the default sigmas"),
+            });
+        }
+        Ok(TruthSigmas {
             prismatic_offset: self.prismatic_offset * k,
             revolute_offset: self.revolute_offset * k,
             translation: self.translation * k,
             rotation: self.rotation * k,
-        }
+        })
     }
 }
 
@@ -92,6 +103,48 @@ impl Default for TrackerSettings {
     }
 }
 
+impl TrackerSettings {
+    /// Checks every setting, naming the one out of range.
+    ///
+    /// # Errors
+    /// [`Error::Option`]: `reps` outside 1..=1000, a noise that is negative,
+    /// not finite or above 100 mm / 0.1 rad (no tracker or robot is that
+    /// poor: such a value is a unit mistake), `lost_rate` outside `[0, 1)`.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |option: &str, reason: String| {
+            Err(Error::Option {
+                option: option.into(),
+                reason,
+            })
+        };
+        if !(1..=1000).contains(&self.reps) {
+            return bad(
+                "reps",
+                format!("{}: between 1 and 1000 visits per pose", self.reps),
+            );
+        }
+        for (name, v, max, unit) in [
+            ("tracker_sigma", self.tracker_sigma, 100.0, "mm"),
+            ("prismatic_noise", self.prismatic_noise, 100.0, "mm"),
+            ("revolute_noise", self.revolute_noise, 0.1, "rad"),
+        ] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return bad(
+                    name,
+                    format!("{v}: a standard deviation between 0 and {max} {unit}"),
+                );
+            }
+        }
+        if !(self.lost_rate.is_finite() && (0.0..1.0).contains(&self.lost_rate)) {
+            return bad(
+                "lost_rate",
+                format!("{}: a probability in [0, 1)", self.lost_rate),
+            );
+        }
+        Ok(())
+    }
+}
+
 pub use crate::measurement::RawMeasurement as SimulatedRow;
 
 /// Sends `commands` to the actual robot `truth` and returns what the tracker
@@ -104,6 +157,7 @@ pub fn simulate_measurements(
     seed: u64,
 ) -> crate::Result<Vec<SimulatedRow>> {
     use crate::kinematics::forward_kinematics;
+    settings.validate()?;
     let model = truth.model;
     let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
     let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);

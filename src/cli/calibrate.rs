@@ -1,0 +1,185 @@
+//! The calibration itself: `identify` and `compensate`.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+
+use kinecal::compensation::{CompensationMethod, Compensator};
+use kinecal::identification::{identify as identify_errors, Options};
+use kinecal::io::{self, ParameterFile};
+use kinecal::report;
+
+use super::args::{
+    emit, progress_bar, show_when_slow, warn_all, with_force_hint, FullPoseArg, JsonArg, MethodArg,
+    OutArgs, RobotArg, ScalingArg,
+};
+
+/// Arguments of `kinecal identify`.
+#[derive(clap::Args)]
+pub struct IdentifyArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Tracker measurements (measurements.csv).
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Current estimate (default: nominal); the result is initial + increment.
+    #[arg(long)]
+    initial: Option<PathBuf>,
+    /// Estimator (lm: the best held-out prediction, see README).
+    #[arg(long, value_enum, default_value = "lm")]
+    method: MethodArg,
+    /// Gauss-Newton relinearisations of the linear methods (1 = the paper's linear estimator).
+    #[arg(long, default_value_t = 1)]
+    iterations: usize,
+    /// Tracker noise per point and axis (mm) for the wls/lm weights.
+    #[arg(long, default_value_t = 0.010)]
+    tracker_sigma: f64,
+    /// How a full pose is made from the reflectors.
+    #[arg(long, value_enum, default_value = "registration")]
+    full_pose: FullPoseArg,
+    /// stepwise-pca: column scaling.
+    #[arg(long, value_enum, default_value = "unit")]
+    pca_scaling: ScalingArg,
+    /// stepwise-pca: principal components to drop (default: one per relationship diagnosed).
+    #[arg(long)]
+    pca_drop: Option<usize>,
+    #[command(flatten)]
+    out: OutArgs,
+    #[command(flatten)]
+    json: JsonArg,
+}
+
+/// `kinecal identify`.
+pub fn identify(a: &IdentifyArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let opts = Options {
+        method: a.method.into(),
+        iterations: a.iterations,
+        tracker_sigma: a.tracker_sigma,
+        pca_scaling: a.pca_scaling.into(),
+        pca_drop: a.pca_drop,
+    };
+    opts.validate()?;
+    let data = io::read_measurements(&model, &a.measurements)?;
+    warn_all(&data.warnings);
+    let init = match &a.initial {
+        Some(p) => io::read_parameters(&model, p)?.values,
+        None => vec![0.0; model.n_parameters()],
+    };
+    let poses = kinecal::measurement::measured_poses(&model, &data.rows, a.full_pose.into())?;
+    let est = identify_errors(&model, &poses, &init, &opts)?;
+    warn_all(&est.warnings);
+    let method = opts.method.name();
+    let comment = format!(
+        "kinecal identify --robot {} --measurements {} --method {method} --iterations {}\n{} poses; {} irreducible source errors; residual RMS {:.4} mm / {:.5} deg\nunidentifiable parameters keep their initial value (0 from nominal)",
+        a.robot.robot,
+        a.measurements.display(),
+        a.iterations,
+        poses.len(),
+        est.identifiability.rank,
+        est.residual_rms.0,
+        est.residual_rms.1.to_degrees()
+    );
+    let file = ParameterFile::identified(&model, &est, comment)?;
+    a.out.write(&io::format_parameters(&model, &file))?;
+    emit(
+        a.json.json,
+        || report::json::identification_json(method, poses.len(), &est),
+        || {
+            format!(
+                "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg\n",
+                poses.len(),
+                est.identifiability.rank,
+                est.residual_rms.0,
+                est.residual_rms.1.to_degrees()
+            )
+        },
+    )
+}
+
+/// `--method` of compensation.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum CompensationArg {
+    /// The paper's Eq. (38): one linear step about the nominal commands.
+    Linear,
+    /// Eq. (38) iterated Gauss-Newton to 1e-6 mm / 1e-9 rad.
+    Iterated,
+}
+
+/// Arguments of `kinecal compensate`.
+#[derive(clap::Args)]
+pub struct CompensateArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Identified source errors (params.toml).
+    #[arg(long)]
+    params: PathBuf,
+    /// Target poses (poses.csv), of any length: read in chunks.
+    #[arg(long)]
+    poses: PathBuf,
+    /// How the commands are compensated.
+    #[arg(long, value_enum, default_value = "iterated")]
+    method: CompensationArg,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+/// `kinecal compensate`: streams the poses through the compensator. An
+/// unreachable pose is reported by id and the others are still written;
+/// the exit code is then 1. INT, TERM and HUP stop the run and remove the
+/// partial file.
+pub fn compensate(a: &CompensateArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let method = match a.method {
+        CompensationArg::Linear => CompensationMethod::Linear,
+        CompensationArg::Iterated => CompensationMethod::Iterated,
+    };
+    let p = io::read_parameters(&model, &a.params)?;
+    let comp = Compensator::new(&model, &p.values, method)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = cancel.clone();
+    // a second handler cannot be installed in one process; the run still works without it
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    let total = io::stream::count_data_lines(&a.poses)?;
+    let pb = progress_bar(total, "compensating");
+    let (start, shown) = (std::time::Instant::now(), AtomicBool::new(false));
+    let report = io::stream::compensate_file(
+        &model,
+        &comp,
+        &a.poses,
+        &a.out.out,
+        a.out.force,
+        &|n| {
+            pb.inc(n);
+            show_when_slow(&pb, start, &shown);
+        },
+        &cancel,
+    );
+    pb.finish_and_clear();
+    let report = report
+        .map_err(with_force_hint)
+        .with_context(|| format!("compensating {}", a.poses.display()))?;
+    warn_all(&report.warnings);
+    eprintln!(
+        "wrote {} ({} of {} poses)",
+        a.out.out.display(),
+        report.written,
+        report.poses
+    );
+    if !report.failures.is_empty() {
+        for f in &report.failures {
+            eprintln!("  {f}");
+        }
+        bail!(
+            "{} of {} poses could not be compensated (listed above); the other {} are written",
+            report.failures.len(),
+            report.poses,
+            report.written
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,177 @@
+//! Commands that make files for a calibration: `plan`, `ik`, `truth`, `simulate`.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+
+use kinecal::io::{self, ParameterFile};
+use kinecal::plan::GridSpec;
+use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};
+
+use super::args::{OutArgs, RobotArg};
+
+/// Arguments of `kinecal plan`.
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Layer heights z (mm) in {R_w} relative to the reference pose.
+    #[arg(
+        long,
+        default_value = "60,0,-60",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    layers: Vec<f64>,
+    /// Grid points per side.
+    #[arg(long, default_value_t = 6)]
+    grid: usize,
+    /// Side of the grid (mm).
+    #[arg(long, default_value_t = 500.0)]
+    size: f64,
+    /// Tilt each pose's orientation by this much (deg) about x, -x, y, -y, z, -z in turn
+    /// (0: all at the reference orientation; a serial arm needs a tilt to be identified).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    tilt: f64,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+/// `kinecal plan`.
+pub fn plan(a: &PlanArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let spec = GridSpec {
+        layers: a.layers.clone(),
+        grid: a.grid,
+        size: a.size,
+        tilt: a.tilt.to_radians(),
+    };
+    let poses = spec.plan(&model)?;
+    a.out
+        .write(&io::format_poses(&poses, &model.reference_pose()))?;
+    eprintln!("{} poses", poses.len());
+    Ok(())
+}
+
+/// Arguments of `kinecal ik`.
+#[derive(clap::Args)]
+pub struct IkArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Target poses (poses.csv).
+    #[arg(long)]
+    poses: PathBuf,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+/// `kinecal ik`.
+pub fn ik(a: &IkArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let targets = io::read_poses(&a.poses, &model.reference_pose())?;
+    let rows = kinecal::ik::NominalIk::for_model(&model).solve_all(&model, &targets)?;
+    a.out.write(&io::format_commands(&model, &rows))
+}
+
+/// Arguments of `kinecal truth`.
+#[derive(clap::Args)]
+pub struct TruthArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// Seed of the draw.
+    #[arg(long)]
+    seed: u64,
+    /// Factor on the default sigmas (legs 0.5 mm, wrist 2 mrad, 0.15 mm, 1.8 mrad).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f64,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+/// `kinecal truth`.
+pub fn truth(a: &TruthArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let sigmas = TruthSigmas::default().scaled(a.scale)?;
+    let values = draw_truth(&model, &sigmas, a.seed);
+    let comment = format!(
+        "kinecal truth --robot {} --seed {} --scale {}\nvirtual robot source errors (docs/paper-robot.md sigmas x {})",
+        a.robot.robot, a.seed, a.scale, a.scale
+    );
+    let n = model.n_parameters();
+    let file = ParameterFile::new(&model, values, vec![None; n], Vec::new(), comment)?;
+    a.out.write(&io::format_parameters(&model, &file))
+}
+
+/// Arguments of `kinecal simulate`.
+#[derive(clap::Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// The virtual robot's source errors (truth.toml).
+    #[arg(long)]
+    truth: PathBuf,
+    /// Commands to send (commands.csv).
+    #[arg(long)]
+    commands: PathBuf,
+    /// Visits per pose.
+    #[arg(long, default_value_t = 3)]
+    reps: u32,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Tracker noise per point and axis (mm, 1 sigma).
+    #[arg(long, default_value_t = 0.010)]
+    tracker_sigma: f64,
+    /// Per-visit joint noise: "default" (1.4e-3 mm, 1.4e-5 rad) or "LEG_MM,WRIST_RAD".
+    #[arg(long, default_value = "default")]
+    joint_noise: String,
+    /// Probability that a reflector is lost on a visit.
+    #[arg(long, default_value_t = 0.0)]
+    lost_rate: f64,
+    #[command(flatten)]
+    out: OutArgs,
+}
+
+/// `kinecal simulate`.
+pub fn simulate(a: &SimulateArgs) -> Result<()> {
+    let model = a.robot.load()?;
+    a.out.check()?;
+    let mut s = TrackerSettings {
+        reps: a.reps,
+        tracker_sigma: a.tracker_sigma,
+        lost_rate: a.lost_rate,
+        ..TrackerSettings::default()
+    };
+    if a.joint_noise != "default" {
+        let v: Vec<f64> = a
+            .joint_noise
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .with_context(|| {
+                format!(
+                    "--joint-noise '{}': expected 'default' or 'LEG_MM,WRIST_RAD'",
+                    a.joint_noise
+                )
+            })?;
+        if v.len() != 2 {
+            bail!(
+                "--joint-noise '{}': expected two numbers 'LEG_MM,WRIST_RAD'",
+                a.joint_noise
+            );
+        }
+        (s.prismatic_noise, s.revolute_noise) = (v[0], v[1]);
+    }
+    s.validate()?;
+    let t = io::read_parameters(&model, &a.truth)?;
+    let geom = kinecal::Geometry::new(&model, &t.values)?;
+    let cmds: Vec<(String, Vec<f64>)> = io::read_commands(&model, &a.commands)?
+        .into_iter()
+        .map(|r| (r.id, r.commands))
+        .collect();
+    let sim = simulate_measurements(&geom, &cmds, &s, a.seed)?;
+    a.out.write(&io::format_measurements(&model, &sim))
+}
