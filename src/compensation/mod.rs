@@ -62,7 +62,7 @@ impl<'m> Compensator<'m> {
         pose: &str,
         warm: Option<&State>,
     ) -> Result<(Vec<f64>, Option<State>)> {
-        let c0 = self.ik.solve(self.model, target, pose)?;
+        let c0 = self.ik.solve_unchecked(self.model, target, pose)?;
         match self.method {
             CompensationMethod::Iterated => inverse_kinematics_from(
                 &self.identified,

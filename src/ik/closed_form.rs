@@ -226,6 +226,10 @@ impl TriceptWristIk {
     /// The nominal commands (mm, rad; command order of the model) that bring
     /// the measurement frame to `target` (`{R_w}`).
     ///
+    /// Checks the limits of the nine joints it computes (the UP limb's U
+    /// angles and slider, the three legs, the wrist); the UPS legs' passive
+    /// U and S angles are checked by [`NominalIk::solve`].
+    ///
     /// # Errors
     /// [`Error::Unreachable`] naming `pose` outside the wrist's or the UP limb's range.
     pub fn solve(&self, target: &Pose, pose: &str) -> Result<Vec<f64>> {
@@ -291,12 +295,24 @@ impl TriceptWristIk {
             cmd[4],
             cmd[5],
         ];
-        for ((v, lim), name) in values.iter().zip(&self.limits).zip(&self.names) {
+        for ((v, lim), name) in values.iter().zip(&self.limits).zip(self.names.iter().enumerate()) {
             if let Some((lo, hi)) = lim {
                 if v < lo || v > hi {
+                    // the slider and the legs are in mm, the rest in deg
+                    let (k, unit) = if matches!(name.0, 2..=5) {
+                        (1.0, "mm")
+                    } else {
+                        (180.0 / std::f64::consts::PI, "deg")
+                    };
                     return Err(Error::Unreachable {
                         pose: pose.to_string(),
-                        reason: format!("joint {name} = {v:.4} outside [{lo:.4}, {hi:.4}]"),
+                        reason: format!(
+                            "joint {} = {:.4} {unit} outside its limits [{:.4}, {:.4}] {unit}",
+                            name.1,
+                            v * k,
+                            lo * k,
+                            hi * k
+                        ),
                     });
                 }
             }
@@ -307,6 +323,15 @@ impl TriceptWristIk {
         }
         Ok(out)
     }
+}
+
+/// Whether a passive joint of a limb that closes on the platform has limits.
+fn closing_limbs_have_limits(model: &Model) -> bool {
+    model
+        .limbs
+        .iter()
+        .filter(|l| l.closes_on_platform)
+        .any(|l| l.joints.iter().any(|j| !j.actuated && j.limits.is_some()))
 }
 
 fn q_home(model: &Model, l: usize, j: usize) -> f64 {
@@ -349,12 +374,32 @@ impl NominalIk {
             .collect()
     }
 
-    /// Nominal commands for `target` (`{R_w}`), checked against the joint
-    /// limits by forward kinematics when the description gives limits.
+    /// Nominal commands for `target` (`{R_w}`), every joint checked against
+    /// its limits: the closed form checks the joints it computes (the UP
+    /// limb and the commands); when a closing limb's passive joints (the U
+    /// and S angles of a UPS leg) have limits, the nominal forward
+    /// kinematics at the commands solves and checks them too.
+    ///
+    /// # Errors
+    /// [`Error::Unreachable`] naming `pose`, with the joint and its limits.
     pub fn solve(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        let c = self.solve_unchecked(model, target, pose)?;
+        if matches!(self, NominalIk::ClosedForm(_)) && closing_limbs_have_limits(model) {
+            crate::kinematics::forward_kinematics(&Geometry::nominal(model), &c, None).map_err(
+                |e| Error::Unreachable {
+                    pose: pose.to_string(),
+                    reason: e.to_string(),
+                },
+            )?;
+        }
+        Ok(c)
+    }
+
+    /// [`NominalIk::solve`] without the check of the closing limbs' passive
+    /// joints: a starting point for Newton on another geometry (the
+    /// compensator), where the forward kinematics checks every limit anyway.
+    pub fn solve_unchecked(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {
         match self {
-            // the commands and the UP limb's joints are checked against their limits
-            // here; the UPS limbs' U and S angles wherever the commands are used (FK)
             NominalIk::ClosedForm(c) => c.solve(target, pose),
             NominalIk::Newton => {
                 crate::ik::inverse_kinematics(&Geometry::nominal(model), target, None, pose)

@@ -21,6 +21,21 @@ use crate::measurement::{MeasurementRow, RawMeasurement};
 use crate::robot::{Model, Unit};
 use crate::se3::{exp_so3, log_so3, pose_from_parts, rotation_matrix, Pose};
 
+/// A field of the user's file as an error message shows it: whole up to 40
+/// characters, else its start and its length (a megabyte field is not echoed).
+pub fn shown(field: &str) -> String {
+    const MAX: usize = 40;
+    if field.chars().count() <= MAX {
+        field.to_string()
+    } else {
+        let head: String = field.chars().take(MAX).collect();
+        format!("{head}… ({} characters)", field.chars().count())
+    }
+}
+
+/// The longest pose id kinecal accepts (characters).
+pub const MAX_ID_CHARS: usize = 200;
+
 /// Below this every |coordinate| of a mm file looks like metres.
 const METRES_SUSPECT: f64 = 5.0;
 
@@ -58,7 +73,7 @@ impl Table {
         let err = |column: &str, reason: String| Error::Data {
             file: file.to_string(),
             line: number,
-            column: column.to_string(),
+            column: shown(column),
             reason,
         };
         let fields = split_fields(raw);
@@ -177,9 +192,9 @@ impl Table {
         }
         let v: f64 = s
             .parse()
-            .map_err(|_| err(format!("'{s}' is not a number")))?;
+            .map_err(|_| err(format!("'{}' is not a number", shown(s))))?;
         if !v.is_finite() {
-            return Err(err(format!("'{s}' is not finite")));
+            return Err(err(format!("'{}' is not finite", shown(s))));
         }
         Ok(Some(v))
     }
@@ -198,6 +213,17 @@ impl Table {
                 reason: "empty pose id".into(),
             });
         }
+        if s.chars().count() > MAX_ID_CHARS || s.chars().any(char::is_control) {
+            return Err(Error::Data {
+                file: self.file.clone(),
+                line: line.number,
+                column: "pose".into(),
+                reason: format!(
+                    "pose id '{}': at most {MAX_ID_CHARS} characters, none of them control characters",
+                    shown(s)
+                ),
+            });
+        }
         Ok(s.to_string())
     }
 
@@ -209,7 +235,7 @@ impl Table {
                 file: self.file.clone(),
                 line: line.number,
                 column: "pose".into(),
-                reason: format!("duplicate pose '{id}'"),
+                reason: format!("duplicate pose '{}'", shown(&id)),
             });
         }
         Ok(id)

@@ -220,6 +220,7 @@ pub fn forward_kinematics(
             .map(|l| l.joints.iter().map(|j| j.home).collect())
             .collect(),
     };
+    check_command_limits(model, commands)?;
     for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
         q[l][j] = c + geom.offset(l, j);
     }
@@ -327,29 +328,49 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
 fn check_limits(model: &Model, s: &State, commands: &[f64]) -> Result<()> {
     for (l, limb) in model.limbs.iter().enumerate() {
         for (j, joint) in limb.joints.iter().enumerate() {
-            if let Some((lo, hi)) = joint.limits {
-                let v = if joint.actuated {
-                    let c = model
-                        .actuated
-                        .iter()
-                        .position(|&x| x == (l, j))
-                        .expect("actuated joint");
-                    commands[c]
-                } else {
-                    s.q[l][j]
-                };
-                if v < lo || v > hi {
-                    return Err(Error::Workspace {
-                        reason: format!(
-                            "joint {}.{} = {v:.4} outside [{lo:.4}, {hi:.4}]",
-                            limb.name, joint.name
-                        ),
-                    });
-                }
-            }
+            let v = match model.actuated.iter().position(|&x| x == (l, j)) {
+                Some(c) => commands[c],
+                None => s.q[l][j],
+            };
+            check_joint_limit(limb, joint, v)?;
         }
     }
     Ok(())
+}
+
+/// The commands of the actuated joints against their limits, before any
+/// closure is solved: a command far outside them is named as such, not as
+/// a closure that fails to converge.
+fn check_command_limits(model: &Model, commands: &[f64]) -> Result<()> {
+    for (&(l, j), &c) in model.actuated.iter().zip(commands) {
+        check_joint_limit(&model.limbs[l], &model.limbs[l].joints[j], c)?;
+    }
+    Ok(())
+}
+
+/// One joint value `v` (mm or rad) against the joint's limits, the message
+/// in the joint's file units (mm or deg).
+pub fn check_joint_limit(limb: &crate::robot::Limb, joint: &crate::robot::Joint, v: f64) -> Result<()> {
+    let Some((lo, hi)) = joint.limits else {
+        return Ok(());
+    };
+    if v >= lo && v <= hi {
+        return Ok(());
+    }
+    let (k, unit) = match joint.kind {
+        crate::robot::JointKind::Revolute => (180.0 / std::f64::consts::PI, "deg"),
+        crate::robot::JointKind::Prismatic => (1.0, "mm"),
+    };
+    Err(Error::Workspace {
+        reason: format!(
+            "joint {}.{} = {:.4} {unit} outside its limits [{:.4}, {:.4}] {unit}",
+            limb.name,
+            joint.name,
+            v * k,
+            lo * k,
+            hi * k
+        ),
+    })
 }
 
 /// The pose error `δρ = (dr; dθ)` of `actual` against `reference`, both in
