@@ -70,6 +70,16 @@ pub enum Error {
     },
 }
 
+/// A number as a message shows it: plain when moderate, in exponent form
+/// when huge or tiny (1e300 is not printed digit by digit).
+pub fn shown_number(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// `Result` with kinecal's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 

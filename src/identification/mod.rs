@@ -172,7 +172,7 @@ impl Options {
                 option: "tracker_sigma".into(),
                 reason: format!(
                     "{}: a positive tracker noise of at most 100 mm per point and axis",
-                    self.tracker_sigma
+                    crate::error::shown_number(self.tracker_sigma)
                 ),
             });
         }

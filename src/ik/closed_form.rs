@@ -295,7 +295,11 @@ impl TriceptWristIk {
             cmd[4],
             cmd[5],
         ];
-        for ((v, lim), name) in values.iter().zip(&self.limits).zip(self.names.iter().enumerate()) {
+        for ((v, lim), name) in values
+            .iter()
+            .zip(&self.limits)
+            .zip(self.names.iter().enumerate())
+        {
             if let Some((lo, hi)) = lim {
                 if v < lo || v > hi {
                     // the slider and the legs are in mm, the rest in deg

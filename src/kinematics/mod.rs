@@ -350,7 +350,11 @@ fn check_command_limits(model: &Model, commands: &[f64]) -> Result<()> {
 
 /// One joint value `v` (mm or rad) against the joint's limits, the message
 /// in the joint's file units (mm or deg).
-pub fn check_joint_limit(limb: &crate::robot::Limb, joint: &crate::robot::Joint, v: f64) -> Result<()> {
+pub fn check_joint_limit(
+    limb: &crate::robot::Limb,
+    joint: &crate::robot::Joint,
+    v: f64,
+) -> Result<()> {
     let Some((lo, hi)) = joint.limits else {
         return Ok(());
     };

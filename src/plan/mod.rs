@@ -103,7 +103,13 @@ impl GridSpec {
             .iter()
             .find(|z| !(z.is_finite() && z.abs() <= 1e5))
         {
-            return bad("layers", format!("{z}: a height in mm (|z| <= 1e5)"));
+            return bad(
+                "layers",
+                format!(
+                    "{}: a height in mm (|z| <= 1e5)",
+                    crate::error::shown_number(*z)
+                ),
+            );
         }
         if self.grid == 0 {
             return bad("grid", "at least 1 point per side".into());
@@ -121,7 +127,13 @@ impl GridSpec {
             );
         }
         if !(self.size.is_finite() && (0.0..=1e5).contains(&self.size)) {
-            return bad("size", format!("{}: a side in mm, 0 to 1e5", self.size));
+            return bad(
+                "size",
+                format!(
+                    "{}: a side in mm, 0 to 1e5",
+                    crate::error::shown_number(self.size)
+                ),
+            );
         }
         if self.grid > 1 && self.size <= 0.0 {
             return bad(

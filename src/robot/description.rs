@@ -188,7 +188,10 @@ impl FrameDesc {
         if let Some(v) = self.origin.iter().find(|v| v.abs() > MAX_EXTENT_MM) {
             return Err(Error::description(
                 format!("{field}.origin"),
-                format!("{v} mm: beyond {MAX_EXTENT_MM} mm (100 m); a unit mistake?"),
+                format!(
+                    "{} mm: beyond 1e5 mm (100 m); a unit mistake?",
+                    crate::error::shown_number(*v)
+                ),
             ));
         }
         let x = Vector3::from(self.x);

@@ -40,7 +40,10 @@ impl TruthSigmas {
         if !(k.is_finite() && (0.0..=100.0).contains(&k)) {
             return Err(Error::Option {
                 option: "scale".into(),
-                reason: format!("{k}: a factor between 0 and 100 on the default sigmas"),
+                reason: format!(
+                    "{}: a factor between 0 and 100 on the default sigmas",
+                    crate::error::shown_number(k)
+                ),
             });
         }
         Ok(TruthSigmas {
@@ -125,13 +128,16 @@ impl TrackerSettings {
         }
         for (name, v, max, unit) in [
             ("tracker_sigma", self.tracker_sigma, 100.0, "mm"),
-            ("prismatic_noise", self.prismatic_noise, 100.0, "mm"),
-            ("revolute_noise", self.revolute_noise, 0.1, "rad"),
+            ("joint_noise (prismatic)", self.prismatic_noise, 100.0, "mm"),
+            ("joint_noise (revolute)", self.revolute_noise, 0.1, "rad"),
         ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
                 return bad(
                     name,
-                    format!("{v}: a standard deviation between 0 and {max} {unit}"),
+                    format!(
+                        "{}: a standard deviation between 0 and {max} {unit}",
+                        crate::error::shown_number(v)
+                    ),
                 );
             }
         }

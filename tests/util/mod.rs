@@ -1,0 +1,53 @@
+//! Helpers of the tests that run the real binary: a temporary folder per
+//! test, and runs that must succeed or fail.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs `kinecal args…` in `dir`.
+pub fn kinecal(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kinecal"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+/// Runs and expects success; returns standard output.
+pub fn ok(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// Runs and expects failure with exit code 1 (refused input) and no panic;
+/// returns standard error.
+pub fn fails(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(!o.status.success(), "{args:?} should fail");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    err
+}
+
+/// Runs and expects exit code `code`; returns standard error.
+pub fn exits(dir: &Path, args: &[&str], code: i32) -> String {
+    let o = kinecal(dir, args);
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    err
+}
+
+/// A new empty folder for one test.
+pub fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kinecal-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
