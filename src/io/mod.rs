@@ -33,6 +33,10 @@ pub fn shown(field: &str) -> String {
     }
 }
 
+/// The largest magnitude of any number in a data file (mm or deg): 10 km,
+/// or 10^7 degrees. Anything larger is a corrupted field.
+pub const MAX_VALUE: f64 = 1e7;
+
 /// The longest pose id kinecal accepts (characters).
 pub const MAX_ID_CHARS: usize = 200;
 
@@ -195,6 +199,12 @@ impl Table {
             .map_err(|_| err(format!("'{}' is not a number", shown(s))))?;
         if !v.is_finite() {
             return Err(err(format!("'{}' is not finite", shown(s))));
+        }
+        if v.abs() > MAX_VALUE {
+            return Err(err(format!(
+                "{}: beyond ±{MAX_VALUE:e} (no robot coordinate, mm or deg, is that large)",
+                shown(s)
+            )));
         }
         Ok(Some(v))
     }
