@@ -83,7 +83,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("compensate one pose (iterated)", |b| {
         b.iter(|| comp.compensate(black_box(&target), "p").unwrap())
     });
-    c.bench_function("compensate one pose (linear, eq. 38)", |b| {
+    c.bench_function("compensate one pose (linear, Eq. (38))", |b| {
         b.iter(|| lin.compensate(black_box(&target), "p").unwrap())
     });
     let mut g = c.benchmark_group("experiment");

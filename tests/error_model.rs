@@ -1,6 +1,6 @@
 //! The analytic error model B against central finite differences of the
 //! nonlinear actual-robot kinematics, at all 108 identification poses, about
-//! the nominal robot and about an erroneous one (paper eqs. 1-17).
+//! the nominal robot and about an erroneous one (Eqs. (1)–(17)).
 
 use kinecal::error_model::finite_difference_check;
 use kinecal::kinematics::Geometry;
@@ -23,16 +23,16 @@ fn check(robot: &str, truth_scale: f64, seed: u64) -> f64 {
 }
 
 #[test]
-fn b_matches_finite_differences_about_the_nominal_robot_at_108_poses() {
+fn eq_17_b_matches_finite_differences_about_the_nominal_robot_at_108_poses() {
     assert!(check("paper", 0.0, 1) < 1e-6);
 }
 
 #[test]
-fn b_matches_finite_differences_about_an_erroneous_robot_at_108_poses() {
+fn eq_17_b_matches_finite_differences_about_an_erroneous_robot_at_108_poses() {
     assert!(check("paper", 1.0, 11) < 1e-6);
 }
 
 #[test]
-fn b_matches_finite_differences_for_the_6r_arm() {
+fn eq_17_b_matches_finite_differences_for_the_6r_arm() {
     assert!(check("6r", 1.0, 2) < 1e-6);
 }

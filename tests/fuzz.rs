@@ -4,6 +4,8 @@
 //! Goal: no panic, no hang, and nothing non-finite accepted, in 10^4
 //! inputs per parser and per robot description.
 
+mod util;
+
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};
 
@@ -11,27 +13,12 @@ use kinecal::io;
 use kinecal::robot::builtin::BUILTINS;
 use kinecal::robot::Description;
 use kinecal::{forward_kinematics, load_robot, Geometry, Model};
+use util::Gen;
 
 /// Inputs per parser and robot.
 const CASES: usize = 10_000;
 /// No single input may take longer than this.
 const MAX_ONE: Duration = Duration::from_secs(2);
-
-/// SplitMix64: the fuzzer's own seeded generator.
-struct Gen(u64);
-
-impl Gen {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
 
 const TOKENS: [&str; 22] = [
     "NaN",

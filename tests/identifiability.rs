@@ -15,7 +15,7 @@ fn six_r_arm_with_full_pose_has_4r_2p_6_identifiable_parameters() {
 }
 
 #[test]
-fn paper_robot_rank_and_irreducible_set() {
+fn eq_27_paper_robot_rank_and_irreducible_set_regression_values() {
     let m = load_robot("paper").unwrap();
     let (_, id) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
     eprintln!(

@@ -1,6 +1,8 @@
 //! Identification recovers the truth that generated noise-free data, and
 //! refuses data that cannot support it.
 
+mod util;
+
 use kinecal::identification::{identify_ls, MeasuredPose};
 use kinecal::kinematics::{forward_kinematics, Geometry};
 use kinecal::plan::excitation_poses;
@@ -51,7 +53,7 @@ fn ls_recovery(scale: f64, steps: usize) -> f64 {
 }
 
 #[test]
-fn ls_recovers_the_irreducible_truth_from_noise_free_data() {
+fn eq_32_ls_recovers_the_irreducible_truth_from_noise_free_data() {
     let worst = ls_recovery(1e-3, 1);
     assert!(
         worst < 1e-6,
@@ -98,7 +100,7 @@ fn a_joint_that_never_moves_is_refused() {
 }
 
 #[test]
-fn every_estimator_predicts_noise_free_in_model_data() {
+fn eq_36_every_estimator_predicts_noise_free_in_model_data() {
     use kinecal::identification::{identify, Method, Options};
     use kinecal::plan::verification_plan;
     use kinecal::study::experiment::{plan_commands, prediction_error};
@@ -152,7 +154,7 @@ fn residuals_far_above_the_repeat_noise_warn_naming_the_worst_poses() {
         .into_iter()
         .map(|p| p.commands)
         .collect();
-    let mut rng = kinecal::linalg::rng::Rng::new(3);
+    let mut rng = util::Gen(3);
     // an unmodelled error of ~0.3 mm per pose, repeats 0.005 mm apart
     let poses: Vec<MeasuredPose> = noise_free(&Geometry::nominal(&m), &commands)
         .into_iter()

@@ -1,5 +1,5 @@
 //! Compensation (paper Section 4.2): the commands that make the identified
-//! model reach each target. `linear` is the paper's eq. 38, one step from
+//! model reach each target. `linear` is the paper's Eq. (38), one step from
 //! the nominal commands; `iterated` repeats it Gauss-Newton (Newton on the
 //! identified model's kinematics) until the predicted pose error is below
 //! 1e-6 mm / 1e-9 rad.
@@ -18,9 +18,9 @@ pub const COMPENSATION_TOL: (f64, f64) = (1e-6, 1e-9);
 /// How commands are compensated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CompensationMethod {
-    /// Eq. 38: `δς_c = -J⁻¹ B δχ̂`, one linear step about the nominal commands.
+    /// Eq. (38): `δς_c = -J⁻¹ B δχ̂`, one linear step about the nominal commands.
     Linear,
-    /// Eq. 38 iterated Gauss-Newton to convergence.
+    /// Eq. (38) iterated Gauss-Newton to convergence.
     Iterated,
 }
 
@@ -136,7 +136,7 @@ mod tests {
     use crate::study::simulation::{draw_truth, TruthSigmas};
 
     #[test]
-    fn iterated_compensation_reaches_the_target_on_the_identified_model() {
+    fn eq_38_iterated_compensation_reaches_the_target_on_the_identified_model() {
         let m = load_robot("paper").unwrap();
         let params = draw_truth(&m, &TruthSigmas::default(), 2);
         let comp = Compensator::new(&m, &params, CompensationMethod::Iterated).unwrap();

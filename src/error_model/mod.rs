@@ -1,21 +1,21 @@
-//! The analytic linear error model `δρ = B δχ` (paper eqs. 1–17) and the
-//! identification Jacobian `H` (eqs. 26–27).
+//! The analytic linear error model `δρ = B δχ` (Eqs. (1)–(17)) and the
+//! identification Jacobian `H` (Eqs. (26)–(27)).
 //!
 //! # Equations
 //! A source error `δζ` of the fixed transform `T_{k,k+1}` (left-multiplied,
 //! expressed in frame k) moves every frame after it by the spatial twist
-//! `Ad_{g_k} J_l(ζ_k) δζ` (eq. 3; `J_l` is the left Jacobian of SE(3), the
+//! `Ad_{g_k} J_l(ζ_k) δζ` (Eq. (3); `J_l` is the left Jacobian of SE(3), the
 //! identity about the nominal robot, so `B` stays exact about an actual robot).
-//! An actuated joint's offset moves them by its unit twist `ξ_j δς_j` (eq. 7).
+//! An actuated joint's offset moves them by its unit twist `ξ_j δς_j` (Eq. (7)).
 //!
 //! For the platform of a hybrid robot, each limb gives
 //! `δρ_P = Σ_passive ξ_j δq_j + Σ (its errors)`; taking the product with the
 //! wrenches reciprocal to the limb's passive joints removes the unknown passive
-//! motions (eq. 11): `W δρ_P = [wᵀ Σ(errors of its limb)]`, a 6x6 system
+//! motions (Eq. (11)): `W δρ_P = [wᵀ Σ(errors of its limb)]`, a 6x6 system
 //! (the actuation wrench of each UPS limb, the three constraint wrenches of
 //! the UP limb). The serial chain after the platform adds its own errors
-//! (eqs. 13–14). The twist is then expressed at the point M and in `{R_w}`
-//! (eqs. 16–17), and `dθ = log(R_a R_cᵀ)` gets its SO(3) Jacobian `J_l⁻¹`.
+//! (Eqs. (13)–(14)). The twist is then expressed at the point M and in `{R_w}`
+//! (Eqs. (16)–(17)), and `dθ = log(R_a R_cᵀ)` gets its SO(3) Jacobian `J_l⁻¹`.
 
 use nalgebra::{DMatrix, Matrix3, Matrix6, OMatrix, U6};
 
@@ -55,7 +55,7 @@ fn limb_error_twists(
 }
 
 /// The spatial error twist of the tool frame (`{R_0}`, 6 x n) per unit of
-/// each source error, at state `s` (paper eq. 14 before eq. 16).
+/// each source error, at state `s` (Eq. (14) before Eq. (16)).
 /// With `offsets_only`, only the offset columns are filled (the rest stay zero).
 pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Result<PoseJacobian> {
     let model = geom.model;
@@ -67,7 +67,7 @@ pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Resu
         None => 0,
         Some(p) => {
             let wrenches = crate::robot::platform_wrenches(model, &s.twists)?;
-            // W δρ_P = rhs (one row per wrench), eq. 11
+            // W δρ_P = rhs (one row per wrench), Eq. (11)
             let w = Matrix6::from_fn(|i, j| wrenches[i].1[j]);
             let mut rhs = PoseJacobian::zeros(n);
             for (row, (l, wr)) in wrenches.iter().enumerate() {
@@ -105,14 +105,14 @@ pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Resu
 
 /// `B` (6 x n): the derivative of the measurement frame's pose error
 /// `δρ = (dr; dθ)` against `reference` (`{R_w}`) with respect to every source
-/// error, about the actual robot `geom` at state `s` (paper eqs. 14–17).
+/// error, about the actual robot `geom` at state `s` (Eqs. (14)–(17)).
 /// Rows: dr_x, dr_y, dr_z (mm), dθ_x, dθ_y, dθ_z (rad); columns canonical.
 pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<PoseJacobian> {
     let spatial = tool_error_twists(geom, s, false)?;
     Ok(measurement_rows(geom.model, s, reference, &spatial))
 }
 
-/// Maps spatial twists of `{R_0}` to rows of `δρ` at M in `{R_w}` (eqs. 16–17).
+/// Maps spatial twists of `{R_0}` to rows of `δρ` at M in `{R_w}` (Eqs. (16)–(17)).
 fn measurement_rows(
     model: &Model,
     s: &State,
@@ -136,7 +136,7 @@ fn measurement_rows(
 }
 
 /// The command Jacobian `J` (6 x m): `δρ` per unit of each command (the offset
-/// columns of `B`, since `q = command + offset`; paper eq. 37).
+/// columns of `B`, since `q = command + offset`; Eq. (37)).
 pub fn command_jacobian(
     geom: &Geometry,
     s: &State,
@@ -215,7 +215,7 @@ pub fn pose_commands(
         .collect()
 }
 
-/// Stacks the rows of [`pose_rows`] into `H` (6N x n, eq. 27).
+/// Stacks the rows of [`pose_rows`] into `H` (6N x n, Eq. (27)).
 pub fn stack(rows: &[PoseRow], n: usize) -> DMatrix<f64> {
     let mut h = DMatrix::zeros(6 * rows.len(), n);
     for (k, r) in rows.iter().enumerate() {
@@ -224,7 +224,7 @@ pub fn stack(rows: &[PoseRow], n: usize) -> DMatrix<f64> {
     h
 }
 
-/// The identification Jacobian `H` (6N x n, eq. 27) about `geom`, with the
+/// The identification Jacobian `H` (6N x n, Eq. (27)) about `geom`, with the
 /// model's predicted pose errors `δρ_model` (6N) of the same poses.
 pub fn identification_jacobian(
     geom: &Geometry,

@@ -1,15 +1,15 @@
-//! The multicollinearity diagnosis (paper eqs. 28-30, Tables 3-4): the
+//! The multicollinearity diagnosis (Eqs. (28)–(30), Tables 3-4): the
 //! condition of the offset columns `κ_J`, the condition indices of each
 //! limb's structural-error columns, and Belsley's variance-decomposition
 //! proportions, which name the source errors caught in each near-dependency.
 //!
 //! # Equations
-//! `H = [J' G'_1 … G'_4]` (eq. 28). For a block `X` with SVD `X = U diag(μ) Vᵀ`,
-//! the condition indices are `η_j = μ_max / μ_j` (eq. 29); a relationship is
+//! `H = [J' G'_1 … G'_4]` (Eq. (28)). For a block `X` with SVD `X = U diag(μ) Vᵀ`,
+//! the condition indices are `η_j = μ_max / μ_j` (Eq. (29)); a relationship is
 //! counted for each `η_j > 30 κ_J`. The variance of the estimate of
 //! parameter k is `σ² Σ_j v_kj² / μ_j²`, and
 //! `π_jk = (v_kj² / μ_j²) / Σ_j' (v_kj'² / μ_j'²)` is the share of it that
-//! comes from `μ_j` (Belsley, Kuh & Welsch 1980). The paper's eq. 30 sums over
+//! comes from `μ_j` (Belsley, Kuh & Welsch 1980). The paper's Eq. (30) sums over
 //! the parameter index k instead of the singular-value index j; here each
 //! parameter's proportions sum to one over j, as Belsley defines them.
 
@@ -156,7 +156,7 @@ pub const VDP_THRESHOLD: f64 = 0.5;
 /// The factor on `κ_J` above which a condition index counts.
 pub const CI_FACTOR: f64 = 30.0;
 
-/// Diagnoses `h` on the irreducible set `irreducible` (eq. 28 split by limb).
+/// Diagnoses `h` on the irreducible set `irreducible` (Eq. (28) split by limb).
 pub fn diagnose(
     model: &Model,
     h: &DMatrix<f64>,
@@ -217,7 +217,7 @@ mod tests {
     use crate::linalg::random_matrix as random;
 
     #[test]
-    fn proportions_match_an_eigen_decomposition_of_xtx() {
+    fn eq_30_proportions_match_an_eigen_decomposition_of_xtx() {
         let x = random(50, 6, 3);
         let cols: Vec<usize> = (0..6).collect();
         let c = civdp(&x, &cols, Scaling::Paper);
@@ -245,7 +245,7 @@ mod tests {
     }
 
     #[test]
-    fn a_planted_near_dependency_is_named() {
+    fn eq_29_a_planted_near_dependency_is_named() {
         // column 4 ≈ column 1 + 2 column 3: one large condition index, naming 1, 3, 4
         let mut x = random(80, 6, 7);
         let noise = random(80, 1, 8);

@@ -1,5 +1,5 @@
 //! Identification of the irreducible source errors from measured poses
-//! (paper eqs. 26-27 and 31-32): the least-squares estimator on the
+//! (Eqs. (26)–(27) and (31)–(32)): the least-squares estimator on the
 //! irreducible set, with standard errors and the refusals of data that
 //! cannot support it.
 //!
@@ -59,13 +59,13 @@ pub fn jacobian_and_residual(
 /// An estimator of the source errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum Method {
-    /// Least squares on the irreducible set (eq. 32).
+    /// Least squares on the irreducible set (Eq. (32)).
     Ls,
     /// Generalised least squares: each pose's six rows whitened by the
     /// covariance of its pose error, propagated from the tracker's point noise
     /// through the registration (mm and rad rows made commensurable).
     Wls,
-    /// The paper's two-step estimator (eqs. 31-36): LS for the parameters free
+    /// The paper's two-step estimator (Eqs. (31)–(36)): LS for the parameters free
     /// of multicollinearity, principal-component regression for those the
     /// diagnosis flags.
     StepwisePca,
@@ -380,7 +380,7 @@ fn linear_step(
                     .filter(|g| !g.parameters.is_empty())
                     .count()
             });
-            // step 1 (eq. 32): LS on everything, keep χ̂1
+            // step 1 (Eq. (32)): LS on everything, keep χ̂1
             let x_ls = unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales);
             let c2: Vec<usize> = (0..irr.len())
                 .filter(|&c| flagged.contains(&irr[c]))
@@ -390,7 +390,7 @@ fn linear_step(
                 .collect();
             let mut x = x_ls.clone();
             if !c2.is_empty() {
-                // step 2 (eqs. 33-35): PCR of the rest on H'2
+                // step 2 (Eqs. (33)–(35)): PCR of the rest on H'2
                 let p1: Vec<usize> = c1.iter().map(|&c| irr[c]).collect();
                 let p2: Vec<usize> = c2.iter().map(|&c| irr[c]).collect();
                 let x1 = DVector::from_fn(c1.len(), |i, _| x_ls[c1[i]]);

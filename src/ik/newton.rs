@@ -35,7 +35,7 @@ pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
 /// bring the measurement frame to `target` (`{R_w}`), starting from `initial`
 /// (the home commands when None). With the nominal geometry this is the
 /// nominal inverse kinematics; with an identified geometry it is the paper's
-/// compensator iterated Gauss–Newton (eq. 38 repeated until convergence).
+/// compensator iterated Gauss–Newton (Eq. (38) repeated until convergence).
 ///
 /// # Errors
 /// [`Error::Unreachable`] naming `pose` when the closure fails, a joint leaves

@@ -378,7 +378,7 @@ pub fn check_joint_limit(
 }
 
 /// The pose error `δρ = (dr; dθ)` of `actual` against `reference`, both in
-/// `{R_w}`: dr the position difference, dθ = vee(log(R_a R_rᵀ)) (paper eq. 23,
+/// `{R_w}`: dr the position difference, dθ = vee(log(R_a R_rᵀ)) (Eq. (23),
 /// with the rotation vector in place of a difference of angles).
 pub fn pose_error(actual: &Pose, reference: &Pose) -> Twist {
     let dr = actual.translation.vector - reference.translation.vector;

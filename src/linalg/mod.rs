@@ -7,7 +7,7 @@
 //! so) a QR to the small square factor followed by its SVD keeps the cost
 //! well inside the budgets, without a second matrix type system.
 
-pub mod rng;
+pub(crate) mod rng;
 
 use nalgebra::{DMatrix, DVector};
 

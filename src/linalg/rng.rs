@@ -56,6 +56,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn known_answers_of_the_published_algorithms() {
+        // SplitMix64 from state 0: its first output, as published
+        let mut x = 0u64;
+        x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = x;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        assert_eq!(z ^ (z >> 31), 0xE220_A839_7B1D_CDAF);
+        // xoshiro256** from the state {1, 2, 3, 4}: the reference implementation's outputs
+        let mut r = Rng { s: [1, 2, 3, 4] };
+        let want: [u64; 6] = [
+            11520,
+            0,
+            1509978240,
+            1215971899390074240,
+            1216172134540287360,
+            607988272756665600,
+        ];
+        for w in want {
+            assert_eq!(r.next_u64(), w);
+        }
+        // kinecal's seeding (SplitMix64 of the seed fills the state), computed
+        // independently (a Python transcription of both published algorithms)
+        let mut r = Rng::new(1);
+        for w in [0xb3f2_af6d_0fc7_10c5u64, 0x853b_5596_4736_4cea, 0x92f8_9756_082a_4514] {
+            assert_eq!(r.next_u64(), w);
+        }
+    }
+
+    #[test]
     fn normal_draws_have_unit_variance_and_are_seeded() {
         let mut r = Rng::new(7);
         let n = 200_000;

@@ -1,6 +1,6 @@
 //! Full pose from tracker points (paper Section 3): best-fit rigid
 //! registration of the tool's reference points (the default), the paper's
-//! plane method (eqs. 18-23, singular when the tool plane passes through the
+//! plane method (Eqs. (18)–(23), singular when the tool plane passes through the
 //! origin of `{R_w}`), and the average of repeated poses on SE(3).
 
 use nalgebra::{Matrix3, Vector3};
@@ -79,14 +79,14 @@ pub fn register(
     Ok(Registration { pose: g, residuals })
 }
 
-/// The paper's plane method (eqs. 18-23) for the three-point tool of the
+/// The paper's plane method (Eqs. (18)–(23)) for the three-point tool of the
 /// paper (M the midpoint of M2M3, M2M3 along y_m, M1 in the x_m direction):
 /// the tool plane `a x + b y + c z = 1` through the three points gives z_m,
 /// M2M3 gives y_m.
 ///
 /// # Errors
 /// A tool of another layout, or a plane through (near) the origin of `{R_w}`,
-/// where eq. 21 is singular (the whole middle layer of the paper's plan).
+/// where Eq. (21) is singular (the whole middle layer of the paper's plan).
 pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &str) -> Result<Pose> {
     let bad = |reason: String| Error::Measurement {
         pose: pose.to_string(),
@@ -120,13 +120,13 @@ pub fn plane_method(model: &[Vector3<f64>], measured: &[Vector3<f64>], pose: &st
     let dist = normal.normalize().dot(&measured[0]).abs();
     if dist < 1e-3 * size {
         return Err(bad(format!(
-            "the tool plane passes {dist:.2e} mm from the origin of {{R_w}}: eq. 21 (a x + b y + c z = 1) is singular; use registration"
+            "the tool plane passes {dist:.2e} mm from the origin of {{R_w}}: Eq. (21) (a x + b y + c z = 1) is singular; use registration"
         )));
     }
     let x = a
         .lu()
         .solve(&Vector3::new(1.0, 1.0, 1.0))
-        .ok_or_else(|| bad("eq. 21 is singular".into()))?;
+        .ok_or_else(|| bad("Eq. (21) is singular".into()))?;
     let mut n3 = x.normalize();
     // orient z_m as the tool's (M2 - M1) x (M3 - M1) says
     let model_normal = (model[1] - model[0]).cross(&(model[2] - model[0]));
@@ -169,7 +169,7 @@ pub fn average_poses(poses: &[Pose]) -> Pose {
 pub enum FullPose {
     /// Best-fit rigid registration (the default).
     Registration,
-    /// The paper's plane method (eqs. 18-23), singular on the middle layer.
+    /// The paper's plane method (Eqs. (18)–(23)), singular on the middle layer.
     Plane,
 }
 
@@ -302,7 +302,7 @@ mod tests {
     }
 
     #[test]
-    fn plane_method_agrees_with_registration_off_the_singular_layer() {
+    fn eq_21_plane_method_agrees_with_registration_off_the_singular_layer() {
         let g = exp_se3(&Twist::new(150.0, -50.0, 30.0, 0.01, -0.02, 0.005))
             * exp_se3(&Twist::new(0.0, 0.0, 0.0, std::f64::consts::PI, 0.0, 0.0));
         let m = apply(&g, &tool());
@@ -312,7 +312,7 @@ mod tests {
     }
 
     #[test]
-    fn plane_method_refuses_the_middle_layer() {
+    fn eq_21_plane_method_refuses_the_middle_layer() {
         // tool plane through the origin of {R_w}: z = 0 layer at the reference orientation
         let g = pose_from_parts(
             &crate::se3::rot_x(std::f64::consts::PI),

@@ -2,7 +2,7 @@
 //! platform of a hybrid robot, the measurement frame, and the layout of the
 //! source-error parameter vector.
 //!
-//! Each limb is the chain `T01 J1(q1) T12 J2(q2) … Tn,n+1` (paper eq. 1):
+//! Each limb is the chain `T01 J1(q1) T12 J2(q2) … Tn,n+1` (Eq. (1)):
 //! frame j sits on joint j with `z_j` along its axis; `J(q)` turns about or
 //! slides along local `z`. The actual robot has
 //! `T_actual = exp(δζ^) T_nominal` on every fixed transform (δζ expressed in
@@ -358,7 +358,7 @@ pub fn platform_wrenches(model: &Model, twists: &[Vec<Twist>]) -> Result<Vec<(us
 }
 
 /// Checks at the reference configuration that the limbs fix the platform: six
-/// independent wrenches in all (paper Eq. (11) needs `[J_Pa; J_Pc]` invertible).
+/// independent wrenches in all (Eq. (11) needs `[J_Pa; J_Pc]` invertible).
 fn check_platform_is_fixed(model: &Model) -> Result<()> {
     if model.platform.is_none() {
         return Ok(());
@@ -425,7 +425,7 @@ mod tests {
     use crate::se3::exp_se3;
 
     #[test]
-    fn joint_displacement_is_the_exponential_of_its_twist() {
+    fn eq_1_joint_displacement_is_the_exponential_of_its_twist() {
         for kind in [JointKind::Revolute, JointKind::Prismatic] {
             let j = Joint {
                 name: "j".into(),

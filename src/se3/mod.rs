@@ -8,7 +8,7 @@
 //!   `w · ξ = f·v + m·ω` on a twist; a wrench is *reciprocal* to a twist when
 //!   that power is zero.
 //! - The **adjoint** of `g = (R, p)` maps twists expressed in the moving frame
-//!   to the fixed frame: `Ad_g = [[R, [p×]R], [0, R]]` (paper eq. 4).
+//!   to the fixed frame: `Ad_g = [[R, [p×]R], [0, R]]` (Eq. (4)).
 //! - Poses are [`Pose`] (`nalgebra::Isometry3<f64>`); lengths in mm, angles in rad.
 
 use nalgebra::{
@@ -130,7 +130,7 @@ pub fn left_jacobian_so3_inv(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - 0.5 * k + coef * k * k
 }
 
-/// `exp(ξ^)` in closed form (paper eq. 2).
+/// `exp(ξ^)` in closed form (Eq. (2)).
 pub fn exp_se3(xi: &Twist) -> Pose {
     let v = xi.fixed_rows::<3>(0).into_owned();
     let w = xi.fixed_rows::<3>(3).into_owned();
@@ -147,7 +147,7 @@ pub fn log_se3(g: &Pose) -> Twist {
     Twist::new(v.x, v.y, v.z, w.x, w.y, w.z)
 }
 
-/// The 6x6 adjoint `Ad_g = [[R, [p×]R], [0, R]]` (paper eq. 4).
+/// The 6x6 adjoint `Ad_g = [[R, [p×]R], [0, R]]` (Eq. (4)).
 pub fn adjoint(g: &Pose) -> Matrix6<f64> {
     let r = g.rotation.to_rotation_matrix().into_inner();
     let pr = hat3(&g.translation.vector) * r;
@@ -332,7 +332,7 @@ mod tests {
         }
 
         #[test]
-        fn adjoint_is_a_homomorphism(a in twist_strategy(3.0), b in twist_strategy(3.0)) {
+        fn eq_4_adjoint_is_a_homomorphism(a in twist_strategy(3.0), b in twist_strategy(3.0)) {
             let (g1, g2) = (exp_se3(&a), exp_se3(&b));
             let lhs = adjoint(&(g1 * g2));
             let rhs = adjoint(&g1) * adjoint(&g2);
@@ -340,7 +340,7 @@ mod tests {
         }
 
         #[test]
-        fn adjoint_conjugates_twists(a in twist_strategy(3.0), b in twist_strategy(3.0)) {
+        fn eq_4_adjoint_conjugates_twists(a in twist_strategy(3.0), b in twist_strategy(3.0)) {
             // g exp(ξ^) g⁻¹ = exp((Ad_g ξ)^)
             let g = exp_se3(&a);
             let lhs = g * exp_se3(&b) * g.inverse();
@@ -349,7 +349,7 @@ mod tests {
         }
 
         #[test]
-        fn left_jacobian_matches_finite_differences(z in twist_strategy(2.5), d in twist_strategy(1.0)) {
+        fn eq_3_left_jacobian_matches_finite_differences(z in twist_strategy(2.5), d in twist_strategy(1.0)) {
             // d/dt log(exp((ζ + t δ)^) exp(ζ^)⁻¹) at t = 0 equals J_l(ζ) δ.
             let h = 1e-6;
             let d = d / (1.0 + d.norm());
@@ -375,7 +375,7 @@ mod tests {
     }
 
     #[test]
-    fn exp_matches_matrix_exponential_series() {
+    fn eq_2_exp_matches_the_matrix_exponential_series() {
         let xi = Twist::new(10.0, -20.0, 5.0, 0.3, -0.2, 0.9);
         let m = hat6(&xi);
         let (mut term, mut sum) = (Matrix4::identity(), Matrix4::identity());
