@@ -27,7 +27,12 @@ fn main() -> Result<(), kinecal::Error> {
         method: Method::Lm,
         ..Options::default()
     };
-    let est = identify(&model, &measured, &vec![0.0; model.n_parameters()], &options)?;
+    let est = identify(
+        &model,
+        &measured,
+        &vec![0.0; model.n_parameters()],
+        &options,
+    )?;
     println!(
         "identified {} source errors from {} poses; residual RMS {:.4} mm / {:.5} deg",
         est.estimated.len(),

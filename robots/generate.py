@@ -1,6 +1,6 @@
 """Writes robots/paper.toml and robots/6r.toml, the built-in descriptions.
 
-paper.toml: exactly the geometry of shared/design/paper-robot.md (frames of
+paper.toml: exactly the geometry of docs/paper-robot.md (frames of
 every joint at the reference pose, in {R_0}). 6r.toml: a UR5-like 6R arm
 (UR5 Denavit-Hartenberg dimensions) drawn at a non-singular home pose.
 Joint limits of the paper robot are not in the paper: legs and the UP slider
@@ -45,7 +45,7 @@ def paper():
     Rw0 = matmul(Rz(math.pi / 2), Rx(math.pi - g))
     Ow = V([-(h + 345) * math.sin(g), 0, (h + 345) * math.cos(g) + 525])
     out = ['name = "paper"',
-           'summary = "6-DOF polishing hybrid robot: 3UPS&UP parallel mechanism + 3-DOF wrist (Zhao et al. 2018), geometry of paper-robot.md"',
+           'summary = "6-DOF polishing hybrid robot: 3UPS&UP parallel mechanism + 3-DOF wrist (Zhao et al. 2018), geometry of docs/paper-robot.md"',
            f"base_in_world = {frame(Ow, Rw0)}", "",
            "[platform]", 'limb = "L4"', 'after_joint = "q4"', "",
            "[measurement]", f"in_tool = {frame([0, 0, 120], eye(3))}",

@@ -37,7 +37,7 @@ fn eq_27_paper_robot_rank_and_irreducible_set_regression_values() {
 
 #[test]
 fn ideal_u_and_s_joints_leave_rank_43() {
-    // paper-robot.md: with UPS errors only in T01 and T67 the rank is 43.
+    // docs/paper-robot.md: with UPS errors only in T01 and T67 the rank is 43.
     let m = load_robot("paper").unwrap();
     let (h, _) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
     let keep: Vec<usize> = (0..m.n_parameters())

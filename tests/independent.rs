@@ -18,10 +18,22 @@ fn dh(theta: f64, d: f64, a: f64, alpha: f64) -> Matrix4<f64> {
     let (st, ct) = theta.sin_cos();
     let (sa, ca) = alpha.sin_cos();
     Matrix4::new(
-        ct, -st * ca, st * sa, a * ct, //
-        st, ct * ca, -ct * sa, a * st, //
-        0.0, sa, ca, d, //
-        0.0, 0.0, 0.0, 1.0,
+        ct,
+        -st * ca,
+        st * sa,
+        a * ct, //
+        st,
+        ct * ca,
+        -ct * sa,
+        a * st, //
+        0.0,
+        sa,
+        ca,
+        d, //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -40,7 +52,9 @@ fn ur5_flange(q: &[f64]) -> Matrix4<f64> {
     table
         .iter()
         .zip(q)
-        .fold(Matrix4::identity(), |t, (&(d, a, alpha), &th)| t * dh(th, d, a, alpha))
+        .fold(Matrix4::identity(), |t, (&(d, a, alpha), &th)| {
+            t * dh(th, d, a, alpha)
+        })
 }
 
 #[test]
@@ -50,13 +64,21 @@ fn the_6r_arm_is_the_ur5_of_its_published_dh_table() {
     // tool transforms (fitted at home, checked everywhere else)
     let m = load_robot("6r").unwrap();
     let g = Geometry::nominal(&m);
-    let tool = |q: &[f64]| forward_kinematics(&g, q, None).unwrap().tool(&m).to_homogeneous();
+    let tool = |q: &[f64]| {
+        forward_kinematics(&g, q, None)
+            .unwrap()
+            .tool(&m)
+            .to_homogeneous()
+    };
     let home = m.home_commands();
     let x = ur5_flange(&home).try_inverse().unwrap() * tool(&home);
     let mut gen = util::Gen(5);
     let mut worst = 0.0f64;
     for _ in 0..50 {
-        let q: Vec<f64> = home.iter().map(|h| h + 2.0 * (gen.uniform() - 0.5)).collect();
+        let q: Vec<f64> = home
+            .iter()
+            .map(|h| h + 2.0 * (gen.uniform() - 0.5))
+            .collect();
         let diff = ur5_flange(&q) * x - tool(&q);
         worst = worst.max(diff.amax());
     }
@@ -92,7 +114,10 @@ fn arms_of_five_and_seven_joints_have_4r_2p_6_identifiable_parameters() {
     for n in [5, 6, 7] {
         let m = arm(n).build().unwrap();
         assert_eq!(m.n_commands(), n);
-        let revolute = m.actuated_joints().filter(|j| j.kind == JointKind::Revolute).count();
+        let revolute = m
+            .actuated_joints()
+            .filter(|j| j.kind == JointKind::Revolute)
+            .count();
         let (_, id) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
         assert_eq!(id.rank, 4 * revolute + 6, "{n} joints");
     }
@@ -118,7 +143,10 @@ fn arms_of_five_and_seven_joints_invert_and_compensate_without_panic() {
         for method in [CompensationMethod::Linear, CompensationMethod::Iterated] {
             let comp = Compensator::new(&m, &errors, method).unwrap();
             let r = comp.compensate(&target, "t");
-            assert!(r.is_ok() || matches!(r, Err(kinecal::Error::Unreachable { .. })), "{r:?}");
+            assert!(
+                r.is_ok() || matches!(r, Err(kinecal::Error::Unreachable { .. })),
+                "{r:?}"
+            );
         }
     }
 }
@@ -146,7 +174,8 @@ fn standard_errors_match_the_scatter_of_estimates_over_noise() {
     let zero = vec![0.0; m.n_parameters()];
     let runs: Vec<_> = (0..40)
         .map(|seed| {
-            let measured = simulate_measured(&truth, &cmds, &TrackerSettings::default(), 100 + seed).unwrap();
+            let measured =
+                simulate_measured(&truth, &cmds, &TrackerSettings::default(), 100 + seed).unwrap();
             identify_with(&m, &reference, &measured, &zero, &opts).unwrap()
         })
         .collect();
@@ -155,7 +184,11 @@ fn standard_errors_match_the_scatter_of_estimates_over_noise() {
         let v: Vec<f64> = runs.iter().map(|r| r.values[i]).collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
-        let se = runs.iter().map(|r| r.standard_errors[i].unwrap()).sum::<f64>() / runs.len() as f64;
+        let se = runs
+            .iter()
+            .map(|r| r.standard_errors[i].unwrap())
+            .sum::<f64>()
+            / runs.len() as f64;
         ratios.push(sd / se);
     }
     ratios.sort_by(f64::total_cmp);
@@ -168,6 +201,12 @@ fn standard_errors_match_the_scatter_of_estimates_over_noise() {
     );
     // 40 draws give a standard deviation to about ±11 %; joint noise, which
     // the tracker-only weights leave out, can only widen the scatter
-    assert!((0.8..1.5).contains(&median), "median sd/se {median:.3}, all {ratios:?}");
-    assert!(ratios[0] > 0.5 && ratios[ratios.len() - 1] < 3.0, "{ratios:?}");
+    assert!(
+        (0.8..1.5).contains(&median),
+        "median sd/se {median:.3}, all {ratios:?}"
+    );
+    assert!(
+        ratios[0] > 0.5 && ratios[ratios.len() - 1] < 3.0,
+        "{ratios:?}"
+    );
 }

@@ -32,7 +32,7 @@ fn paper_robot_has_174_source_errors_in_canonical_order() {
 
 #[test]
 fn reference_pose_is_the_design_notes() {
-    // paper-robot.md: M at the origin of {R_w}; x_t = -x_w, y_t = y_w, z_t = -z_w;
+    // docs/paper-robot.md: M at the origin of {R_w}; x_t = -x_w, y_t = y_w, z_t = -z_w;
     // leg lengths sqrt(215² + 800²); all passive angles zero.
     let m = load_robot("paper").unwrap();
     let g = Geometry::nominal(&m);

@@ -1,5 +1,5 @@
 //! Closed-form nominal inverse kinematics of a "Tricept + spherical wrist"
-//! hybrid robot (the paper's 3UPS&UP + RRR; `paper-robot.md`, *Nominal
+//! hybrid robot (the paper's 3UPS&UP + RRR; `docs/paper-robot.md`, *Nominal
 //! inverse kinematics*).
 //!
 //! The solver is not keyed on a robot's name: [`TriceptWristIk::from_model`]

@@ -1,4 +1,4 @@
-//! The files users exchange with kinecal (`shared/design/formats.md`):
+//! The files users exchange with kinecal (`docs/formats.md`):
 //! poses.csv, commands.csv, measurements.csv — read and written here only.
 //!
 //! Plain CSV with a header row; every column names its unit; `#` starts a

@@ -80,7 +80,11 @@ mod tests {
         // kinecal's seeding (SplitMix64 of the seed fills the state), computed
         // independently (a Python transcription of both published algorithms)
         let mut r = Rng::new(1);
-        for w in [0xb3f2_af6d_0fc7_10c5u64, 0x853b_5596_4736_4cea, 0x92f8_9756_082a_4514] {
+        for w in [
+            0xb3f2_af6d_0fc7_10c5u64,
+            0x853b_5596_4736_4cea,
+            0x92f8_9756_082a_4514,
+        ] {
             assert_eq!(r.next_u64(), w);
         }
     }

@@ -1,5 +1,5 @@
 //! The virtual robot: seeded draws of the source errors (the "truth") with the
-//! default sigmas of `paper-robot.md`.
+//! default sigmas of `docs/paper-robot.md`.
 
 use crate::error::{Error, Result};
 use crate::linalg::rng::Rng;
@@ -19,7 +19,7 @@ pub struct TruthSigmas {
 }
 
 impl Default for TruthSigmas {
-    /// `paper-robot.md`: legs 0.5 mm, wrist 2 mrad, 0.15 mm, 1.8 mrad.
+    /// `docs/paper-robot.md`: legs 0.5 mm, wrist 2 mrad, 0.15 mm, 1.8 mrad.
     fn default() -> Self {
         TruthSigmas {
             prismatic_offset: 0.5,
@@ -94,7 +94,7 @@ pub struct TrackerSettings {
 }
 
 impl Default for TrackerSettings {
-    /// `paper-robot.md`: 3 reps, 0.010 mm tracker, 1.4e-3 mm legs, 1.4e-5 rad wrist.
+    /// `docs/paper-robot.md`: 3 reps, 0.010 mm tracker, 1.4e-3 mm legs, 1.4e-5 rad wrist.
     fn default() -> Self {
         TrackerSettings {
             reps: 3,
