@@ -9,24 +9,48 @@ use thiserror::Error;
 pub enum Error {
     /// A robot description that cannot describe a robot.
     #[error("robot description: {field}: {reason}")]
-    Description { field: String, reason: String },
+    Description {
+        /// The field of the description at fault, as a path (e.g. `limbs[0] (L1).joints[2] (q3).name`).
+        field: String,
+        /// Why the field cannot describe a robot.
+        reason: String,
+    },
     /// A TOML document that does not parse.
     #[error("{file}: {reason}")]
-    Toml { file: String, reason: String },
+    Toml {
+        /// The TOML file, as the caller named it.
+        file: String,
+        /// The TOML parser's message (with line and column).
+        reason: String,
+    },
     /// A data file (CSV) with a bad value, header or line.
     #[error("{file}:{line}: column '{column}': {reason}")]
     Data {
+        /// The data file, as the caller named it.
         file: String,
+        /// The line of the file (1-based).
         line: usize,
+        /// The column's header name (e.g. `pose`, `m1x_mm`).
         column: String,
+        /// What is wrong with the value, header or line.
         reason: String,
     },
     /// A whole data file that is unusable (empty, no rows, wrong kind).
     #[error("{file}: {reason}")]
-    File { file: String, reason: String },
+    File {
+        /// The data file, as the caller named it.
+        file: String,
+        /// Why the whole file is unusable.
+        reason: String,
+    },
     /// A target pose the robot cannot reach.
     #[error("pose '{pose}' is unreachable: {reason}")]
-    Unreachable { pose: String, reason: String },
+    Unreachable {
+        /// The id of the target pose.
+        pose: String,
+        /// Why it cannot be reached: the joint outside its limits (in its units) or the closure's failure.
+        reason: String,
+    },
     /// The pose at position `index` (0-based) of a set the robot cannot
     /// reach; [`Error::name_pose`] turns it into [`Error::Unreachable`] by id.
     #[error("pose #{} of the set is unreachable: {reason}", index + 1)]
@@ -38,25 +62,50 @@ pub enum Error {
     },
     /// A joint outside its limits.
     #[error("outside the workspace: {reason}")]
-    Workspace { reason: String },
+    Workspace {
+        /// The joint (`limb.joint`), its value and its limits (mm or deg).
+        reason: String,
+    },
     /// The loop-closure equations did not converge or were singular.
     #[error("loop closure failed: {reason}")]
-    Closure { reason: String },
+    Closure {
+        /// Why the Newton iteration on the closure stopped (divergence, singular closure Jacobian, overflow).
+        reason: String,
+    },
     /// A measured point set that does not define a pose.
     #[error("pose '{pose}': {reason}")]
-    Measurement { pose: String, reason: String },
+    Measurement {
+        /// The id of the measured pose.
+        pose: String,
+        /// Why its reference points give no pose, or why its repeats disagree.
+        reason: String,
+    },
     /// Data too poor to identify the parameters asked for.
     #[error("identification refused: {reason}")]
-    Identification { reason: String },
+    Identification {
+        /// Why: the rank of the data against the robot's irreducible set and the source errors it cannot identify, or no poses.
+        reason: String,
+    },
     /// A parameter file that does not fit the robot.
     #[error("parameters: {reason}")]
-    Parameters { reason: String },
+    Parameters {
+        /// What does not fit: the number of values, a non-finite or out-of-range value, or another robot's name.
+        reason: String,
+    },
     /// An option value that makes no sense.
     #[error("{option}: {reason}")]
-    Option { option: String, reason: String },
+    Option {
+        /// The option's name (e.g. `method`, `iterations`, `loops`).
+        option: String,
+        /// The value given and what is allowed.
+        reason: String,
+    },
     /// An output file that exists and was not to be overwritten.
     #[error("{path} exists and is kept (not overwritten)")]
-    Exists { path: String },
+    Exists {
+        /// The output file's path.
+        path: String,
+    },
     /// A long run stopped on request (a signal) before it finished.
     #[error("interrupted; nothing written")]
     Interrupted,

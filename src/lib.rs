@@ -31,6 +31,7 @@
 //! 12. [`io`] — the CSV and TOML files (read and written only here);
 //! 13. [`report`] — tables as text, JSON, the HTML report.
 
+#![warn(missing_docs)]
 pub mod compensation;
 pub mod error;
 pub mod error_model;

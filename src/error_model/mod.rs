@@ -157,15 +157,20 @@ pub fn command_jacobian(
 /// were meant to reach (`{R_w}`).
 #[derive(Debug, Clone)]
 pub struct PoseCommand {
+    /// The commands sent, one per actuated joint in command order (mm, rad).
     pub commands: Vec<f64>,
+    /// The pose of `{R_m}` in `{R_w}` the commands were meant to reach.
     pub reference: Pose,
 }
 
 /// One evaluated pose of [`pose_rows`]: its state, `B` about it, and the
 /// pose error against its reference.
 pub struct PoseRow {
+    /// The forward kinematics at the pose's commands (loop closure solved).
     pub state: State,
+    /// `B` (6 x n) of `δρ = B δχ` at this pose about its reference, Eq. (16).
     pub b: PoseJacobian,
+    /// The pose error `δρ = (dr; dθ)` of `{R_m}` against the reference, in `{R_w}` (mm, rad).
     pub error: Twist,
 }
 

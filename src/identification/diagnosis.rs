@@ -112,28 +112,35 @@ mod empty_tests {
 /// variance it dominates (π > 0.5).
 #[derive(Debug, Clone, Serialize)]
 pub struct CollinearGroup {
+    /// The condition index `η_j = μ_max / μ_j` (above `30 κ_J`), Eq. (29).
     pub condition_index: f64,
+    /// Canonical indices of the parameters with a variance-decomposition proportion above 0.5 from this `μ_j`, Eq. (30).
     pub parameters: Vec<usize>,
 }
 
 /// The diagnosis of one limb's structural-error columns.
 #[derive(Debug, Clone, Serialize)]
 pub struct LimbDiagnosis {
+    /// The limb's name.
     pub limb: String,
+    /// Condition indices and variance-decomposition proportions of the limb's structural-error block `G'_i` (Eqs. (29)–(30)).
     pub civdp: Civdp,
     /// Condition indices above the threshold.
     pub relationships: usize,
+    /// The near-dependencies, one per condition index above the threshold.
     pub groups: Vec<CollinearGroup>,
 }
 
 /// The whole diagnosis.
 #[derive(Debug, Clone, Serialize)]
 pub struct Diagnosis {
+    /// How the columns were scaled before the SVD.
     pub scaling: Scaling,
     /// Condition number of the offset columns `J'`.
     pub kappa_j: f64,
     /// `30 κ_J`.
     pub threshold: f64,
+    /// The diagnosis of each limb's block `G'_i` of `H` (Eq. (28)), in model order.
     pub limbs: Vec<LimbDiagnosis>,
 }
 

@@ -123,6 +123,7 @@ impl Method {
 /// Options of [`identify`]. Defaults are documented on each field.
 #[derive(Debug, Clone)]
 pub struct Options {
+    /// The estimator (default `ls`, Eq. (32)).
     pub method: Method,
     /// Gauss-Newton relinearisations of the linear methods (default 1: the
     /// paper's linear estimator; `lm` iterates on its own).
@@ -188,6 +189,7 @@ pub struct Identification {
     /// Standard error of each irreducible parameter (of the unbiased LS/GLS
     /// estimate on the irreducible set; biased estimators trade some for bias).
     pub standard_errors: Vec<Option<f64>>,
+    /// The rank and irreducible set the estimate is on (the robot's excitation-plan set when the data supports it).
     pub identifiability: Identifiability,
     /// Canonical indices of the parameters the method estimated.
     pub estimated: Vec<usize>,

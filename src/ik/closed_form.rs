@@ -346,7 +346,9 @@ fn q_home(model: &Model, l: usize, j: usize) -> f64 {
 /// structure has one, else Newton on the nominal robot.
 #[derive(Debug, Clone)]
 pub enum NominalIk {
+    /// The closed form of a Tricept + spherical wrist (the paper's 3UPS&UP + RRR), dimensions read from the model.
     ClosedForm(Box<TriceptWristIk>),
+    /// Newton on the nominal robot ([`crate::ik::inverse_kinematics`]), for any other structure.
     Newton,
 }
 

@@ -580,7 +580,9 @@ pub fn read_commands(model: &Model, path: &Path) -> Result<Vec<CommandRow>> {
 /// What a measurements file held: the usable rows and the warnings (lost reflectors).
 #[derive(Debug, Clone)]
 pub struct Measurements {
+    /// The usable rows, in file order; every row of a pose that lost a reflector is left out.
     pub rows: Vec<MeasurementRow>,
+    /// One warning per lost reflector (`file:line`, the pose left out, the reflector).
     pub warnings: Vec<String>,
 }
 
@@ -721,7 +723,9 @@ pub fn read_measurements(model: &Model, path: &Path) -> Result<Measurements> {
 /// optional standard errors, and the parameters marked unidentifiable.
 #[derive(Debug, Clone)]
 pub struct ParameterFile {
+    /// Name of the robot the values belong to (checked against the model's when read).
     pub robot: String,
+    /// Every source error, canonical order (mm, rad inside; mm and deg in the file).
     pub values: Vec<f64>,
     /// Standard error of each identified parameter (mm, rad), None elsewhere.
     pub standard_errors: Vec<Option<f64>>,

@@ -20,6 +20,7 @@ pub const MAX_SOURCE_ERROR: (f64, f64) = (1e4, std::f64::consts::PI);
 /// A robot with one value of its source errors.
 #[derive(Debug, Clone)]
 pub struct Geometry<'m> {
+    /// The constant robot the source errors belong to.
     pub model: &'m Model,
     /// The source errors, canonical order (mm, rad).
     pub errors: Vec<f64>,

@@ -80,8 +80,11 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
 /// Thin SVD `A = U Σ Vᵀ` with singular values in nonincreasing order.
 #[derive(Debug, Clone)]
 pub struct ThinSvd {
+    /// `U` (m x r, r = min(m, n)): the left singular vectors, orthonormal columns.
     pub u: DMatrix<f64>,
+    /// `Σ`: the r singular values, nonincreasing.
     pub s: DVector<f64>,
+    /// `V` (n x r): the right singular vectors, orthonormal columns.
     pub v: DMatrix<f64>,
 }
 

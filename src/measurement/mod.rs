@@ -189,7 +189,9 @@ pub fn full_pose(
 /// One measured pose: the commands sent, every repeat's pose and their mean.
 #[derive(Debug, Clone)]
 pub struct MeasuredPose {
+    /// Identifier of the pose.
     pub id: String,
+    /// The commands sent, one per actuated joint in command order (mm, rad).
     pub commands: Vec<f64>,
     /// The mean of the repeats on SE(3).
     pub attained: Pose,

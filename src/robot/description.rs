@@ -28,8 +28,11 @@ use crate::se3::{pose_from_parts, Pose};
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct FrameDesc {
+    /// Origin of the frame (mm).
     pub origin: [f64; 3],
+    /// Unit x axis.
     pub x: [f64; 3],
+    /// Unit z axis, orthogonal to x (the joint axis for a joint frame).
     pub z: [f64; 3],
 }
 
@@ -37,9 +40,11 @@ pub struct FrameDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct JointDesc {
+    /// Joint name, unique in its limb (1-32 letters, digits or '_'); part of parameter and command-column names.
     pub name: String,
     /// `"revolute"` or `"prismatic"`.
     pub kind: String,
+    /// Driven by the controller (a command and an offset) or passive (decided by the closure).
     pub actuated: bool,
     /// Joint value at the reference configuration (mm or deg).
     #[serde(default)]
@@ -47,6 +52,7 @@ pub struct JointDesc {
     /// Optional `[min, max]` of the joint value (mm or deg).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limits: Option<[f64; 2]>,
+    /// The joint frame at the reference configuration, before the joint's own displacement (`z` along the axis), in `{R_0}`.
     pub frame: FrameDesc,
 }
 
@@ -54,10 +60,14 @@ pub struct JointDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LimbDesc {
+    /// Limb name, unique in the robot (1-32 letters, digits or '_').
     pub name: String,
+    /// Whether the limb's end frame closes on the platform (a parallel limb; default false).
     #[serde(default)]
     pub closes_on_platform: bool,
+    /// The joints, from the base outward.
     pub joints: Vec<JointDesc>,
+    /// The end frame (frame n+1) in `{R_0}`; the tool frame `{R_t}` for the main limb.
     pub end: FrameDesc,
 }
 
@@ -65,7 +75,9 @@ pub struct LimbDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PlatformDesc {
+    /// Name of the main limb, the one that carries the platform.
     pub limb: String,
+    /// Name of the joint of that limb after which the platform frame sits.
     pub after_joint: String,
 }
 
@@ -83,14 +95,19 @@ pub struct MeasurementDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Description {
+    /// Robot name (1-64 characters), written into parameter files.
     pub name: String,
+    /// One line on what the robot is (optional).
     #[serde(default)]
     pub summary: String,
     /// The base frame `{R_0}` in the workpiece frame `{R_w}`.
     pub base_in_world: FrameDesc,
+    /// Where the platform of a hybrid robot is; None for a serial robot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub platform: Option<PlatformDesc>,
+    /// The measurement frame `{R_m}` and the tracker reflectors.
     pub measurement: MeasurementDesc,
+    /// The limbs; the main one carries the platform (hybrid) or is the only one (serial).
     pub limbs: Vec<LimbDesc>,
 }
 

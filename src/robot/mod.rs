@@ -23,7 +23,9 @@ pub use description::Description;
 /// Revolute (about local z) or prismatic (along local z).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {
+    /// Turns about local z (value in rad).
     Revolute,
+    /// Slides along local z (value in mm).
     Prismatic,
 }
 
@@ -46,7 +48,9 @@ impl JointKind {
 /// One joint of a limb.
 #[derive(Debug, Clone)]
 pub struct Joint {
+    /// Joint name, unique in its limb.
     pub name: String,
+    /// Revolute or prismatic.
     pub kind: JointKind,
     /// Driven by the controller (carries an offset) or passive (decided by closure).
     pub actuated: bool,
@@ -91,7 +95,9 @@ impl Joint {
 /// A chain of joints from the base.
 #[derive(Debug, Clone)]
 pub struct Limb {
+    /// Limb name, unique in the robot.
     pub name: String,
+    /// The joints `J1 … Jn` of the chain, Eq. (1), from the base outward.
     pub joints: Vec<Joint>,
     /// `T_{j,j+1}`, j = 0..n: n+1 fixed transforms (nominal).
     pub transforms: Vec<Pose>,
@@ -105,13 +111,16 @@ pub struct Limb {
 /// count of joints) of the main limb.
 #[derive(Debug, Clone, Copy)]
 pub struct Platform {
+    /// Number of main-limb joints before the platform frame (1-based count).
     pub joint: usize,
 }
 
 /// Unit of a parameter inside the code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unit {
+    /// Millimetres (lengths, prismatic offsets).
     Mm,
+    /// Radians (angles, revolute offsets).
     Rad,
 }
 
@@ -119,11 +128,19 @@ pub enum Unit {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParameterKind {
     /// Offset of actuated joint `joint` (0-based) of `limb`.
-    Offset { limb: usize, joint: usize },
+    Offset {
+        /// Limb index (0-based).
+        limb: usize,
+        /// Joint index in the limb (0-based).
+        joint: usize,
+    },
     /// Component `component` (0..6: dx dy dz dα dβ dγ) of transform `T_{k,k+1}` of `limb`.
     Structural {
+        /// Limb index (0-based).
         limb: usize,
+        /// k of the transform `T_{k,k+1}` (0-based; k = 0 leaves the base).
         transform: usize,
+        /// 0..6: dx dy dz (mm) dα dβ dγ (rad) of `δζ`, in frame k.
         component: usize,
     },
 }
@@ -135,7 +152,9 @@ pub struct Parameter {
     pub name: String,
     /// The paper's notation, e.g. `δς_{3,1}`, `^2δx_{3,4}`.
     pub paper: String,
+    /// A joint offset or a structural error, and where.
     pub kind: ParameterKind,
+    /// Its unit inside the code (mm or rad).
     pub unit: Unit,
 }
 
@@ -158,6 +177,7 @@ const PAPER_COMPONENTS: [&str; 6] = ["δx", "δy", "δz", "δα", "δβ", "δγ"
 /// The constant description of a robot (Pinocchio's `Model`).
 #[derive(Debug, Clone)]
 pub struct Model {
+    /// Robot name (from the description).
     pub name: String,
     /// `{R_0}` in `{R_w}`.
     pub base_in_world: Pose,
@@ -165,9 +185,11 @@ pub struct Model {
     pub tool_in_measurement: Pose,
     /// Reference points of the measurement tool in `{R_m}`, mm.
     pub points: Vec<Vector3<f64>>,
+    /// The limbs, in description order.
     pub limbs: Vec<Limb>,
     /// Index of the main limb (carries the tool).
     pub main: usize,
+    /// The platform of a hybrid robot; None for a serial robot.
     pub platform: Option<Platform>,
     /// `(limb, joint)` of each actuated joint, in command order.
     pub actuated: Vec<(usize, usize)>,

@@ -17,7 +17,9 @@ use crate::se3::{log_so3, rotation_matrix, Pose, Twist};
 /// One pose's result.
 #[derive(Debug, Clone)]
 pub struct PoseResult {
+    /// Identifier of the pose.
     pub id: String,
+    /// The target pose of `{R_m}` in `{R_w}`.
     pub target: Pose,
     /// The attained pose (mean of the repeats on SE(3)).
     pub attained: Pose,
@@ -30,12 +32,19 @@ pub struct PoseResult {
 /// Summary statistics of a set of poses.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Stats {
+    /// Number of poses.
     pub poses: usize,
+    /// Largest position error |dr| (mm).
     pub pos_max_mm: f64,
+    /// Mean position error |dr| (mm).
     pub pos_mean_mm: f64,
+    /// RMS of the position errors |dr| (mm).
     pub pos_rms_mm: f64,
+    /// Largest orientation error |dθ| (deg).
     pub ori_max_deg: f64,
+    /// Mean orientation error |dθ| (deg).
     pub ori_mean_deg: f64,
+    /// RMS of the orientation errors |dθ| (deg).
     pub ori_rms_deg: f64,
     /// ISO 9283 pose accuracy AP_p: largest distance of a pose's mean from its target (mm).
     pub ap_mm: f64,
@@ -54,8 +63,11 @@ pub struct Stats {
 /// Per-layer and overall statistics.
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
+    /// Statistics over all poses.
     pub all: Stats,
+    /// Statistics per layer, keyed by the targets' z in `{R_w}` (mm, to 0.1 mm; [`layer_key`]).
     pub layers: BTreeMap<String, Stats>,
+    /// Every pose's result, in order (not serialised).
     #[serde(skip)]
     pub poses: Vec<PoseResult>,
 }

@@ -92,15 +92,21 @@ pub fn accuracy(
 /// One estimator on one truth seed.
 #[derive(Debug, Clone, Serialize)]
 pub struct MethodRun {
+    /// Estimator name (`ls`, `wls`, `stepwise-pca`, …).
     pub method: &'static str,
+    /// Seed of the simulated robot's source errors (and of its measurement noise).
     pub seed: u64,
     /// max |x - x_true| over the estimated parameters, mm and deg.
     pub param_err_mm: f64,
+    /// max |x - x_true| over the estimated angular parameters (deg).
     pub param_err_deg: f64,
     /// Prediction error on the 72 verification poses (noise-free).
     pub pred_pos_max_mm: f64,
+    /// Mean position error on the 72 verification poses (mm).
     pub pred_pos_mean_mm: f64,
+    /// Largest orientation error on the 72 verification poses (deg).
     pub pred_ori_max_deg: f64,
+    /// Mean orientation error on the 72 verification poses (deg).
     pub pred_ori_mean_deg: f64,
 }
 
@@ -185,11 +191,15 @@ pub fn median(v: &[f64]) -> f64 {
 /// Settings of the paper's experiment on the virtual robot.
 #[derive(Debug, Clone)]
 pub struct ExperimentSettings {
+    /// Seed of the virtual robot's source errors (the truth).
     pub truth_seed: u64,
     /// Seed of the measurement noise (loop k uses seed + k).
     pub seed: u64,
+    /// Measure-identify-compensate loops (1..=100; the paper ran three).
     pub loops: usize,
+    /// The estimator of every loop (default `lm`).
     pub method: Method,
+    /// The virtual tracker and the robot's repeatability.
     pub tracker: TrackerSettings,
 }
 
@@ -241,7 +251,9 @@ pub struct LoopResult {
 /// The whole experiment (paper Section 5.2, Tables 2-6, Figures 6-7).
 #[derive(Debug, Clone)]
 pub struct ExperimentResult {
+    /// The settings it ran with.
     pub settings: ExperimentSettings,
+    /// The virtual robot's source errors, canonical order (mm, rad).
     pub truth: Vec<f64>,
     /// Identifiability at the 108 poses (Table 2).
     pub identifiability: crate::identification::identifiability::Identifiability,
@@ -251,6 +263,7 @@ pub struct ExperimentResult {
     pub identification_before: Evaluation,
     /// Verification before calibration (nominal commands, noise-free).
     pub before: Evaluation,
+    /// Every loop, in order.
     pub loops: Vec<LoopResult>,
 }
 
