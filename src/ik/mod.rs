@@ -7,4 +7,6 @@ pub mod closed_form;
 pub mod newton;
 
 pub use closed_form::NominalIk;
-pub use newton::{inverse_kinematics, inverse_kinematics_from, solve_command_step, IK_TOL};
+pub use newton::{
+    inverse_kinematics, inverse_kinematics_from, solve_command_step, IK_MAX_ITERATIONS, IK_TOL,
+};

@@ -28,6 +28,9 @@ pub fn solve_command_step(
     }
 }
 
+/// Newton iterations of [`inverse_kinematics_from`] before it gives up.
+pub const IK_MAX_ITERATIONS: usize = 40;
+
 /// Position (mm) and orientation (rad) tolerances of [`inverse_kinematics`].
 pub const IK_TOL: (f64, f64) = (1e-10, 1e-13);
 
@@ -68,7 +71,7 @@ pub fn inverse_kinematics_from(
     let mut cmd = initial.map_or_else(|| model.home_commands(), |c| c.to_vec());
     let mut warm: Option<State> = warm.cloned();
     let mut best = f64::INFINITY;
-    for it in 0..40 {
+    for it in 0..IK_MAX_ITERATIONS {
         let s = forward_kinematics(geom, &cmd, warm.as_ref())
             .map_err(|e| unreachable(e.to_string()))?;
         let e = pose_error(&s.measurement, target);
@@ -99,6 +102,6 @@ pub fn inverse_kinematics_from(
         warm = Some(s);
     }
     Err(unreachable(format!(
-        "no convergence in 40 Newton iterations (best error {best:.3e})"
+        "no convergence in {IK_MAX_ITERATIONS} Newton iterations (best error {best:.3e})"
     )))
 }

@@ -28,6 +28,8 @@ pub struct Geometry<'m> {
     pub transforms: Vec<Vec<Pose>>,
     /// `J_l(δζ)` of every transform (the error model's left Jacobian), per limb.
     pub left_jacobians: Vec<Vec<Matrix6<f64>>>,
+    /// Newton options of the loop closure (defaults: 50 iterations, 1e-9).
+    pub closure: ClosureOptions,
 }
 
 impl<'m> Geometry<'m> {
@@ -87,6 +89,7 @@ impl<'m> Geometry<'m> {
             errors: errors.to_vec(),
             transforms,
             left_jacobians,
+            closure: ClosureOptions::default(),
         })
     }
 
@@ -179,10 +182,24 @@ fn closure_residual(model: &Model, s: &State) -> DVector<f64> {
     r
 }
 
-/// Newton options of the closure.
-const CLOSURE_MAX_ITER: usize = 50;
-/// Residual (mm / rad) below which the closure counts as solved.
-const CLOSURE_TOL: f64 = 1e-9;
+/// Newton options of the loop closure, part of every [`Geometry`]
+/// (`geom.closure`): change them there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosureOptions {
+    /// Newton iterations before the closure counts as failed (default 50).
+    pub max_iterations: usize,
+    /// Largest residual component (mm / rad) of a solved closure (default 1e-9).
+    pub tolerance: f64,
+}
+
+impl Default for ClosureOptions {
+    fn default() -> Self {
+        ClosureOptions {
+            max_iterations: 50,
+            tolerance: 1e-9,
+        }
+    }
+}
 
 /// Forward kinematics of the actual robot at `commands` (command order of
 /// [`Model::actuated`], mm and rad): applies the offsets, solves the passive
@@ -252,13 +269,14 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     // chord Newton: the LU of the closure Jacobian is reused while the
     // residual keeps falling tenfold per step, refactored otherwise
     let mut lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
-    for it in 0..CLOSURE_MAX_ITER {
+    let opts = geom.closure;
+    for it in 0..opts.max_iterations {
         let r = closure_residual(model, state);
         let norm = r.amax();
         if !norm.is_finite() {
             break;
         }
-        if norm < CLOSURE_TOL && (norm > 0.5 * prev || norm < 1e-13) {
+        if norm < opts.tolerance && (norm > 0.5 * prev || norm < 1e-13) {
             state.closure_iterations = it;
             return Ok(());
         }
@@ -318,7 +336,8 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     }
     Err(Error::Closure {
         reason: format!(
-            "no convergence in {CLOSURE_MAX_ITER} Newton iterations (residual {prev:.3e})"
+            "no convergence in {} Newton iterations (residual {prev:.3e})",
+            opts.max_iterations
         ),
     })
 }
