@@ -3,8 +3,9 @@
 
 mod util;
 
-use kinecal::identification::{identify_ls, MeasuredPose};
+use kinecal::identification::identify_ls;
 use kinecal::kinematics::{forward_kinematics, Geometry};
+use kinecal::measurement::MeasuredPose;
 use kinecal::plan::excitation_poses;
 use kinecal::robot::builtin::load_robot;
 use kinecal::study::simulation::{draw_truth, TruthSigmas};

@@ -1,9 +1,9 @@
 //! The virtual robot and tracker are seeded and deterministic, and what the
 //! tracker sees agrees with the kinematics it simulates.
 
-use kinecal::identification::measured_poses;
 use kinecal::io::{format_measurements, parse_measurements};
 use kinecal::kinematics::{forward_kinematics, pose_error, Geometry};
+use kinecal::measurement::measured_poses;
 use kinecal::plan::{excitation_poses, identification_plan};
 use kinecal::robot::builtin::load_robot;
 use kinecal::study::simulation::{draw_truth, simulate_measurements, TrackerSettings, TruthSigmas};

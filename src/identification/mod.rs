@@ -24,7 +24,7 @@ use crate::plan::excitation_poses;
 use crate::robot::Model;
 use crate::se3::{hat3, rotation_matrix, Pose};
 
-pub use crate::measurement::{measured_poses, MeasuredPose};
+use crate::measurement::MeasuredPose;
 
 /// `δP` about `geom` at the measured poses, by forward kinematics only.
 pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
@@ -188,6 +188,13 @@ pub struct Identification {
     pub values: Vec<f64>,
     /// Standard error of each irreducible parameter (of the unbiased LS/GLS
     /// estimate on the irreducible set; biased estimators trade some for bias).
+    ///
+    /// `σ² (Hᵀ W H)⁻¹` with `σ²` the residual variance per degree of
+    /// freedom. For the weighted methods (`wls`, `lm`) the rows are whitened
+    /// by the tracker's stated noise, so `σ² ≈ 1` when the model fits; `σ²`
+    /// is then floored at 1: residuals may widen the standard errors, never
+    /// narrow them below what the stated noise implies (checked against the
+    /// Monte Carlo scatter in `tests/independent.rs`).
     pub standard_errors: Vec<Option<f64>>,
     /// The rank and irreducible set the estimate is on (the robot's excitation-plan set when the data supports it).
     pub identifiability: Identifiability,
@@ -234,7 +241,21 @@ pub fn registration_covariance(
         let a = hat3(&(r * (p - c)));
         info += a.transpose() * a;
     }
-    let cov_th = info.try_inverse().unwrap_or_else(Matrix3::identity);
+    // invertible for any validated reflector layout (three or more points,
+    // not on one line: `robot::Description::build` refuses the others); for
+    // a hand-made model with collinear points the rotation about their line
+    // is unmeasured: it gets a variance of 1e12 rad², i.e. no weight
+    let cov_th = info.try_inverse().unwrap_or_else(|| {
+        let e = info.symmetric_eigen();
+        let var = e.eigenvalues.map(|l| {
+            if l > 1e-12 * e.eigenvalues.max() {
+                1.0 / l
+            } else {
+                1e12
+            }
+        });
+        e.eigenvectors * Matrix3::from_diagonal(&var) * e.eigenvectors.transpose()
+    });
     let m = hat3(&(r * (-c)));
     let cov_p = Matrix3::identity() / n + m * cov_th * m.transpose();
     let cross = -m * cov_th;

@@ -5,10 +5,11 @@
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::identification::{identify, measured_poses, MeasuredPose, Method, Options};
+use crate::identification::{identify, Method, Options};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::measurement::MeasurementRow;
+use crate::measurement::{measured_poses, MeasuredPose};
 use crate::plan::{identification_plan, verification_plan};
 use crate::robot::{Model, Unit};
 use crate::study::evaluation::{pose_result, summarise, Evaluation};
