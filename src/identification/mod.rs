@@ -10,6 +10,7 @@
 //! measure-identify-compensate loop.
 
 pub mod diagnosis;
+pub mod general;
 pub mod identifiability;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};

@@ -6,6 +6,8 @@
 //! evaluated configuration (Pinocchio's `Data`): joint values, the pose of
 //! every joint frame and the spatial unit twist of every joint, all in `{R_0}`.
 
+pub mod nongeometric;
+
 use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};

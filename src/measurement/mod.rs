@@ -3,6 +3,9 @@
 //! plane method (eqs. 18-23, singular when the tool plane passes through the
 //! origin of `{R_w}`), and the average of repeated poses on SE(3).
 
+pub mod handeye;
+pub mod kinds;
+
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};

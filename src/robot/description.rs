@@ -98,6 +98,11 @@ pub struct Description {
 /// CSV column names.
 const NAME_RULE: &str = "names are 1-32 characters of letters, digits and '_'";
 
+/// [`NAME_RULE`] for the other description formats.
+pub(crate) fn is_name_pub(s: &str) -> bool {
+    is_name(s)
+}
+
 fn is_name(s: &str) -> bool {
     !s.is_empty() && s.len() <= 32 && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }

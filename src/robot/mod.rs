@@ -12,6 +12,9 @@
 
 pub mod builtin;
 pub mod description;
+pub mod dh;
+pub mod setup;
+pub mod urdf;
 
 use nalgebra::{Matrix6, Vector3};
 
@@ -19,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::se3::{prismatic_twist, Pose, Twist};
 
 pub use description::Description;
+pub use setup::{LinkMass, MeasurementKind, Setup};
 
 /// Revolute (about local z) or prismatic (along local z).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -169,6 +173,8 @@ pub struct Model {
     /// Index of the main limb (carries the tool).
     pub main: usize,
     pub platform: Option<Platform>,
+    /// Measurement kind, which frames are to be estimated, link masses.
+    pub setup: Setup,
     /// `(limb, joint)` of each actuated joint, in command order.
     pub actuated: Vec<(usize, usize)>,
     /// `(limb, joint)` of each passive joint, in closure-unknown order.
@@ -251,10 +257,12 @@ impl Model {
             }
             structural_start.push(starts);
         }
+        let setup = Setup::for_points(points.len());
         let mut model = Model {
             name,
             base_in_world,
             tool_in_measurement,
+            setup,
             points,
             limbs: Vec::new(),
             main,

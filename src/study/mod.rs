@@ -5,4 +5,5 @@
 pub mod evaluation;
 pub mod experiment;
 pub mod plan;
+pub mod predict;
 pub mod simulation;

@@ -1,0 +1,165 @@
+//! Non-geometric joint errors: terms that add to a joint's angle a value
+//! that depends on the configuration, `q_i' = q_i + Σ_e p_e f_e(q)`, linear
+//! in their parameters `p_e`.
+//!
+//! - **Joint compliance** (`compliance`, per joint i): `f = τ_i(q)`, the
+//!   gravity torque about joint i (N·m), so `p = 1/stiffness` (rad/N·m).
+//!   With the nominal joint frames at the commanded configuration, joint i's
+//!   axis `z_i` through `o_i` (`{R_0}`) and the centre of mass `c_j` (mm) of
+//!   every body j ≥ i carried by it:
+//!   `τ_i = z_i · Σ_{j≥i} ((c_j − o_i)/1000) × (m_j g)`, g in `{R_0}`.
+//! - **Cyclic error** (`cyclic`, per joint i, two parameters): `f = sin q_i`
+//!   and `f = cos q_i` — the once-per-turn error of a harmonic drive or an
+//!   eccentric encoder.
+
+use nalgebra::Point3;
+
+use crate::error::{Error, Result};
+use crate::kinematics::{forward_kinematics, Geometry};
+use crate::robot::Model;
+
+/// One non-geometric parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Term {
+    /// Gravity torque of joint `joint` (0-based command index), rad/(N·m).
+    Compliance { joint: usize },
+    /// `sin q` of joint `joint`, rad.
+    CyclicSin { joint: usize },
+    /// `cos q` of joint `joint`, rad.
+    CyclicCos { joint: usize },
+}
+
+impl Term {
+    /// The command index the term acts on.
+    pub fn joint(self) -> usize {
+        match self {
+            Term::Compliance { joint } | Term::CyclicSin { joint } | Term::CyclicCos { joint } => {
+                joint
+            }
+        }
+    }
+
+    /// Name in parameter files, e.g. `compliance.elbow`, `cyclic_sin.shoulder_pan`.
+    pub fn name(self, model: &Model) -> String {
+        let j = model
+            .actuated_joints()
+            .nth(self.joint())
+            .map_or("?", |j| j.name.as_str());
+        match self {
+            Term::Compliance { .. } => format!("compliance.{j}"),
+            Term::CyclicSin { .. } => format!("cyclic_sin.{j}"),
+            Term::CyclicCos { .. } => format!("cyclic_cos.{j}"),
+        }
+    }
+
+    /// Parses a name written by [`Term::name`].
+    pub fn parse(model: &Model, s: &str) -> Option<Term> {
+        let (kind, j) = s.split_once('.')?;
+        let joint = model.actuated_joints().position(|x| x.name == j)?;
+        match kind {
+            "compliance" => Some(Term::Compliance { joint }),
+            "cyclic_sin" => Some(Term::CyclicSin { joint }),
+            "cyclic_cos" => Some(Term::CyclicCos { joint }),
+            _ => None,
+        }
+    }
+}
+
+/// The terms selected by joint lists (1-based joint numbers), checked
+/// against the model: compliance needs link masses, both need a serial arm.
+pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[usize]) -> Result<Vec<Term>> {
+    let n = model.n_commands();
+    let check = |opt: &str, j: usize| -> Result<usize> {
+        if j == 0 || j > n {
+            return Err(Error::Option {
+                option: opt.into(),
+                reason: format!("joint {j}: the robot has joints 1..{n}"),
+            });
+        }
+        Ok(j - 1)
+    };
+    if (!compliance.is_empty() || !cyclic.is_empty())
+        && (model.limbs.len() != 1 || model.limbs[0].joints.iter().any(|j| !j.actuated))
+    {
+        return Err(Error::Option {
+            option: "--compliance/--cyclic".into(),
+            reason: "non-geometric terms are modelled for serial arms only".into(),
+        });
+    }
+    let mut out = Vec::new();
+    for &j in compliance {
+        if model.setup.links.len() != model.limbs[0].joints.len() {
+            return Err(Error::Option {
+                option: "--compliance".into(),
+                reason: format!(
+                    "robot '{}' gives no link masses (mass and com per joint in its description)",
+                    model.name
+                ),
+            });
+        }
+        out.push(Term::Compliance {
+            joint: check("--compliance", j)?,
+        });
+    }
+    for &j in cyclic {
+        let joint = check("--cyclic", j)?;
+        out.push(Term::CyclicSin { joint });
+        out.push(Term::CyclicCos { joint });
+    }
+    Ok(out)
+}
+
+/// Gravity torque (N·m) about every joint of a serial arm at the nominal
+/// robot and `commands`.
+pub fn gravity_torques(model: &Model, commands: &[f64]) -> Result<Vec<f64>> {
+    let geom = Geometry::nominal(model);
+    let s = forward_kinematics(&geom, commands, None)?;
+    let l = &model.limbs[0];
+    let n = l.joints.len();
+    let g = model.setup.gravity;
+    let coms: Vec<_> = (0..n)
+        .map(|j| (s.frames[0][j + 1] * Point3::from(model.setup.links[j].com)).coords)
+        .collect();
+    Ok((0..n)
+        .map(|i| {
+            let a = s.frames[0][i] * l.transforms[i];
+            let z = a.rotation * nalgebra::Vector3::z();
+            let o = a.translation.vector;
+            let m: nalgebra::Vector3<f64> = (i..n)
+                .map(|j| ((coms[j] - o) / 1000.0).cross(&(g * model.setup.links[j].mass)))
+                .sum();
+            z.dot(&m)
+        })
+        .collect())
+}
+
+/// The feature `f_e(q)` of every term at `commands`.
+pub fn features(model: &Model, terms: &[Term], commands: &[f64]) -> Result<Vec<f64>> {
+    let tau = if terms.iter().any(|t| matches!(t, Term::Compliance { .. })) {
+        Some(gravity_torques(model, commands)?)
+    } else {
+        None
+    };
+    Ok(terms
+        .iter()
+        .map(|t| match *t {
+            Term::Compliance { joint } => tau.as_ref().expect("computed")[joint],
+            Term::CyclicSin { joint } => commands[joint].sin(),
+            Term::CyclicCos { joint } => commands[joint].cos(),
+        })
+        .collect())
+}
+
+/// The commands the geometric model sees: `commands + Σ p_e f_e`.
+pub fn effective_commands(
+    terms: &[Term],
+    values: &[f64],
+    features: &[f64],
+    commands: &[f64],
+) -> Vec<f64> {
+    let mut q = commands.to_vec();
+    for ((t, v), f) in terms.iter().zip(values).zip(features) {
+        q[t.joint()] += v * f;
+    }
+    q
+}

@@ -1,0 +1,382 @@
+//! Serial arms from a Denavit-Hartenberg table, standard or modified (Craig).
+//!
+//! # File format (TOML, recognised by its `convention` key)
+//! ```toml
+//! name = "ur10"
+//! summary = "free text"
+//! convention = "standard"        # or "modified" (Craig)
+//! gravity = [0.0, 0.0, -9.81]    # optional, in the base frame, m/s²
+//!
+//! [base]                         # the robot base {R_0} in the tracker frame {R_w}
+//! origin = [0.0, 0.0, 0.0]       # mm
+//! rpy_deg = [0.0, 0.0, 0.0]      # URDF roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)
+//! estimate = true                # a guess: `identify` estimates it from the data
+//!
+//! [tool]                         # the measurement frame {R_m} (probe, reflector) in the flange frame
+//! origin = [0.0, 0.0, 93.0]
+//! rpy_deg = [0.0, 0.0, -90.0]
+//! estimate = true
+//!
+//! [measurement]
+//! kind = "pose"                  # "pose" (6-D probe), "position" (1-2 points), "points" (3+)
+//! points = []                    # reflector points in {R_m}, mm (position: 1-2, points: 3+)
+//!
+//! [[joints]]                     # one per joint, base to flange
+//! name = "shoulder_pan"
+//! theta = 0.0                    # deg, constant part of the joint angle
+//! d = 127.3                      # mm
+//! a = 0.0                        # mm
+//! alpha = 90.0                   # deg
+//! kind = "revolute"              # optional; "prismatic" makes d the variable
+//! home = 0.0                     # optional, deg (mm for prismatic)
+//! limits = [-360.0, 360.0]       # optional
+//! mass = 7.1                     # optional, kg, link i (after joint i)
+//! com = [21.0, 0.0, 27.0]        # optional, mm, in the convention's link frame i
+//! ```
+//!
+//! Standard: `A_i = Rz(θ_i + q_i) Tz(d_i) Tx(a_i) Rx(α_i)`, the flange is
+//! frame n. Modified (Craig): `A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i + q_i) Tz(d_i)`,
+//! row i holds `(α_{i-1}, a_{i-1}, θ_i, d_i)` and the flange is frame n.
+//!
+//! The table becomes the same [`Model`] as any description: joint frame i is
+//! the frame the joint turns about (z along its axis), every fixed transform
+//! between them carries its six source errors, so identifiability and the
+//! error layout do not depend on how the robot was written down.
+
+use nalgebra::{Matrix3, Vector3};
+use serde::Deserialize;
+
+use super::{Joint, JointKind, Limb, LinkMass, MeasurementKind, Model, Setup};
+use crate::error::{Error, Result};
+use crate::se3::{pose_from_parts, rot_x, rot_y, rot_z, Pose};
+
+/// A frame in a D-H file: origin (mm) and URDF roll-pitch-yaw (deg).
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RpyFrame {
+    #[serde(default)]
+    pub origin: [f64; 3],
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// The transform is a guess to be estimated from the data.
+    #[serde(default)]
+    pub estimate: bool,
+}
+
+impl RpyFrame {
+    pub fn to_pose(&self, field: &str) -> Result<Pose> {
+        if !self
+            .origin
+            .iter()
+            .chain(&self.rpy_deg)
+            .all(|v| v.is_finite())
+        {
+            return Err(Error::description(field, "non-finite number"));
+        }
+        let [r, p, y] = self.rpy_deg.map(f64::to_radians);
+        Ok(pose_from_parts(
+            &rpy_matrix(r, p, y),
+            &Vector3::from(self.origin),
+        ))
+    }
+}
+
+/// URDF's roll-pitch-yaw: `R = Rz(y) Ry(p) Rx(r)` (fixed axes x, y, z).
+pub fn rpy_matrix(r: f64, p: f64, y: f64) -> Matrix3<f64> {
+    rot_z(y) * rot_y(p) * rot_x(r)
+}
+
+/// One row of a D-H table.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DhJoint {
+    pub name: String,
+    #[serde(default)]
+    pub theta: f64,
+    #[serde(default)]
+    pub d: f64,
+    #[serde(default)]
+    pub a: f64,
+    #[serde(default)]
+    pub alpha: f64,
+    #[serde(default)]
+    pub kind: Option<String>,
+    #[serde(default)]
+    pub home: f64,
+    #[serde(default)]
+    pub limits: Option<[f64; 2]>,
+    #[serde(default)]
+    pub mass: Option<f64>,
+    #[serde(default)]
+    pub com: Option<[f64; 3]>,
+}
+
+/// The measurement block of a D-H file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DhMeasurement {
+    pub kind: String,
+    #[serde(default)]
+    pub points: Vec<[f64; 3]>,
+}
+
+/// A D-H description file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DhDescription {
+    pub name: String,
+    #[serde(default)]
+    pub summary: String,
+    pub convention: String,
+    #[serde(default)]
+    pub gravity: Option<[f64; 3]>,
+    #[serde(default)]
+    pub base: RpyFrame,
+    #[serde(default)]
+    pub tool: RpyFrame,
+    pub measurement: DhMeasurement,
+    pub joints: Vec<DhJoint>,
+}
+
+/// Whether a TOML text is a D-H table (has a top-level `convention` key).
+pub fn is_dh_toml(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .map(|t| t.contains_key("convention") && t.contains_key("joints"))
+        .unwrap_or(false)
+}
+
+/// The parts shared by D-H and URDF robots once the chain is known.
+pub(crate) struct SerialParts {
+    pub name: String,
+    pub joints: Vec<Joint>,
+    /// `T_{j,j+1}`, n + 1 of them; the last ends on the flange.
+    pub transforms: Vec<Pose>,
+    pub links: Vec<LinkMass>,
+    pub gravity: Vector3<f64>,
+    pub base: Pose,
+    pub tool: Pose,
+    pub estimate_base: bool,
+    pub estimate_tool: bool,
+    pub kind: MeasurementKind,
+    pub points: Vec<Vector3<f64>>,
+}
+
+/// Checks the measurement block and returns its kind and points.
+pub(crate) fn measurement_block(
+    kind: &str,
+    points: &[[f64; 3]],
+    field: &str,
+) -> Result<(MeasurementKind, Vec<Vector3<f64>>)> {
+    let k = MeasurementKind::parse(kind).ok_or_else(|| {
+        Error::description(
+            format!("{field}.kind"),
+            format!("'{kind}' is not a measurement kind (pose, position, points)"),
+        )
+    })?;
+    let pts: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
+    if pts.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
+        return Err(Error::description(
+            format!("{field}.points"),
+            "non-finite coordinate",
+        ));
+    }
+    let ok = match k {
+        MeasurementKind::Pose => true,
+        MeasurementKind::Position => (1..=2).contains(&pts.len()),
+        MeasurementKind::Points => pts.len() >= 3,
+    };
+    if !ok {
+        return Err(Error::description(
+            format!("{field}.points"),
+            format!(
+                "kind '{}' needs {} points, {} given",
+                k.name(),
+                match k {
+                    MeasurementKind::Position => "1 or 2",
+                    _ => "3 or more",
+                },
+                pts.len()
+            ),
+        ));
+    }
+    Ok((k, pts))
+}
+
+impl SerialParts {
+    pub(crate) fn build(self) -> Result<Model> {
+        let limb = Limb {
+            name: "L1".into(),
+            joints: self.joints,
+            transforms: self.transforms,
+            closes_on_platform: false,
+            attach: Pose::identity(),
+        };
+        let mut model = Model::assemble(
+            self.name,
+            self.base,
+            self.tool.inverse(),
+            self.points,
+            vec![limb],
+            0,
+            None,
+        )?;
+        model.setup = Setup {
+            kind: self.kind,
+            estimate_base: self.estimate_base,
+            estimate_tool: self.estimate_tool,
+            links: self.links,
+            gravity: self.gravity,
+        };
+        Ok(model)
+    }
+}
+
+fn tz(d: f64) -> Pose {
+    Pose::translation(0.0, 0.0, d)
+}
+fn tx(a: f64) -> Pose {
+    Pose::translation(a, 0.0, 0.0)
+}
+fn rz(t: f64) -> Pose {
+    pose_from_parts(&rot_z(t), &Vector3::zeros())
+}
+fn rx(t: f64) -> Pose {
+    pose_from_parts(&rot_x(t), &Vector3::zeros())
+}
+
+impl DhDescription {
+    /// Parses a D-H TOML file; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| Error::Toml {
+            file: file.to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// Builds the [`Model`].
+    pub fn build(&self) -> Result<Model> {
+        let modified = match self.convention.as_str() {
+            "standard" | "dh" => false,
+            "modified" | "craig" | "mdh" => true,
+            other => {
+                return Err(Error::description(
+                    "convention",
+                    format!("'{other}' is not a D-H convention (standard, modified)"),
+                ))
+            }
+        };
+        if self.joints.is_empty() {
+            return Err(Error::description(
+                "joints",
+                "a D-H table needs at least one joint",
+            ));
+        }
+        let n = self.joints.len();
+        let mut joints = Vec::with_capacity(n);
+        // transforms[0] = before joint 1; transforms[i] = between joint i and i+1
+        let mut transforms = vec![Pose::identity(); n + 1];
+        let mut links = Vec::new();
+        let with_mass = self.joints.iter().filter(|j| j.mass.is_some()).count();
+        if with_mass != 0 && with_mass != n {
+            return Err(Error::description(
+                "joints[].mass",
+                "give a mass (and com) for every joint or for none",
+            ));
+        }
+        for (i, j) in self.joints.iter().enumerate() {
+            let f = format!("joints[{i}] ({})", j.name);
+            if ![j.theta, j.d, j.a, j.alpha, j.home]
+                .iter()
+                .all(|v| v.is_finite())
+            {
+                return Err(Error::description(&f, "non-finite number"));
+            }
+            let kind = match j.kind.as_deref().unwrap_or("revolute") {
+                "revolute" => JointKind::Revolute,
+                "prismatic" => JointKind::Prismatic,
+                other => {
+                    return Err(Error::description(
+                        format!("{f}.kind"),
+                        format!("'{other}' is not a joint kind (revolute, prismatic)"),
+                    ))
+                }
+            };
+            let conv = |v: f64| {
+                if kind == JointKind::Revolute {
+                    v.to_radians()
+                } else {
+                    v
+                }
+            };
+            let limits = match j.limits {
+                None => None,
+                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
+                    Some((conv(lo), conv(hi)))
+                }
+                Some(_) => {
+                    return Err(Error::description(
+                        format!("{f}.limits"),
+                        "need finite min < max",
+                    ))
+                }
+            };
+            if !super::description::is_name_pub(&j.name) {
+                return Err(Error::description(
+                    format!("{f}.name"),
+                    "names are 1-32 characters of letters, digits and '_'",
+                ));
+            }
+            joints.push(Joint {
+                name: j.name.clone(),
+                kind,
+                actuated: true,
+                home: conv(j.home),
+                limits,
+            });
+            let (theta, alpha) = (j.theta.to_radians(), j.alpha.to_radians());
+            // the constant part after the joint's own displacement
+            let (before, after) = if modified {
+                (rx(alpha) * tx(j.a), rz(theta) * tz(j.d))
+            } else {
+                (Pose::identity(), rz(theta) * tz(j.d) * tx(j.a) * rx(alpha))
+            };
+            transforms[i] *= before;
+            transforms[i + 1] = after;
+            if let Some(m) = j.mass {
+                let com = j.com.ok_or_else(|| {
+                    Error::description(format!("{f}.com"), "a mass needs its centre of mass")
+                })?;
+                if !(m.is_finite() && m >= 0.0 && com.iter().all(|v| v.is_finite())) {
+                    return Err(Error::description(
+                        format!("{f}.mass"),
+                        "need a finite mass >= 0",
+                    ));
+                }
+                links.push(LinkMass {
+                    mass: m,
+                    com: (after * nalgebra::Point3::from(Vector3::from(com))).coords,
+                });
+            }
+        }
+        let (kind, points) = measurement_block(
+            &self.measurement.kind,
+            &self.measurement.points,
+            "measurement",
+        )?;
+        let gravity = Vector3::from(self.gravity.unwrap_or([0.0, 0.0, -9.81]));
+        SerialParts {
+            name: self.name.clone(),
+            joints,
+            transforms,
+            links,
+            gravity,
+            base: self.base.to_pose("base")?,
+            tool: self.tool.to_pose("tool")?,
+            estimate_base: self.base.estimate,
+            estimate_tool: self.tool.estimate,
+            kind,
+            points,
+        }
+        .build()
+    }
+}
