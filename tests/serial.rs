@@ -1,0 +1,317 @@
+//! Serial arms from D-H tables and URDF, measurement kinds, registration and
+//! non-geometric terms, each against an independent computation or the
+//! truth of a virtual robot.
+
+use std::path::Path;
+
+use kinecal::identification::general::{
+    calibrate, data_identifiability, predict_poses, register_base, set_base, set_tool,
+    CalibrateOptions, Calibration,
+};
+use kinecal::kinematics::nongeometric::{gravity_torques, select_terms};
+use kinecal::linalg::rng::Rng;
+use kinecal::measurement::kinds::{Measured, Observation};
+use kinecal::nalgebra::{Matrix4, Point3, Vector3};
+use kinecal::se3::{exp_se3, pose_from_parts, rotation_matrix, Pose, Twist};
+use kinecal::{load_robot, Model};
+
+fn example(f: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples/ur10")
+        .join(f)
+        .display()
+        .to_string()
+}
+
+/// Random joint vectors in ±π (deterministic).
+fn configs(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| (0..6).map(|_| (rng.uniform() * 2.0 - 1.0) * 3.0).collect())
+        .collect()
+}
+
+/// The UR10's standard D-H forward kinematics written out with 4x4 matrices.
+fn dh_fk(q: &[f64]) -> Matrix4<f64> {
+    dh_fk_upto(q, 6)
+}
+
+fn fk(model: &Model, q: &[Vec<f64>]) -> Vec<Pose> {
+    predict_poses(model, &Calibration::nominal(model), q).unwrap()
+}
+
+#[test]
+fn dh_modified_dh_and_urdf_give_the_same_forward_kinematics() {
+    let std = load_robot("ur10").unwrap();
+    let mdh = load_robot(&example("ur10_modified_dh.toml")).unwrap();
+    let urdf = load_robot(&example("ur10.urdf")).unwrap();
+    let q = configs(200, 7);
+    let a = fk(&std, &q);
+    for (name, m) in [("modified", &mdh), ("urdf", &urdf)] {
+        assert_eq!(m.n_parameters(), std.n_parameters(), "{name}");
+        for (p, r) in fk(m, &q).iter().zip(&a) {
+            let d = (p.translation.vector - r.translation.vector).norm();
+            let o = (rotation_matrix(p) - rotation_matrix(r)).amax();
+            assert!(d < 1e-9 && o < 1e-12, "{name}: {d:e} mm, {o:e}");
+        }
+    }
+    for (p, qk) in a.iter().zip(&q) {
+        let t = dh_fk(qk);
+        assert!(
+            (p.to_homogeneous() - t).amax() < 1e-9,
+            "standard D-H vs matrices"
+        );
+    }
+}
+
+fn pose_obs(q: &[Vec<f64>], poses: &[Pose]) -> Vec<Observation> {
+    q.iter()
+        .zip(poses)
+        .enumerate()
+        .map(|(k, (c, p))| Observation {
+            id: format!("p{k}"),
+            commands: c.clone(),
+            measured: Measured::Pose(*p),
+            std: None,
+        })
+        .collect()
+}
+
+#[test]
+fn identifiability_is_4r_2p_6_in_full_pose_and_4r_2p_3_with_one_point() {
+    for spec in [
+        "ur10".to_string(),
+        example("ur10.urdf"),
+        example("ur10_modified_dh.toml"),
+    ] {
+        let mut m = load_robot(&spec).unwrap();
+        let q = configs(60, 3);
+        let obs = pose_obs(&q, &fk(&m, &q));
+        let id = data_identifiability(&m, &obs, &CalibrateOptions::default()).unwrap();
+        assert_eq!(id.rank, 30, "{spec} full pose");
+        m.setup.kind = kinecal::robot::MeasurementKind::Position;
+        // a reflector off the last joint's axis (on it, that joint's offset is lost)
+        m.points = vec![Vector3::new(60.0, 40.0, 100.0)];
+        let one: Vec<Observation> = obs.iter().map(Observation::position_only).collect();
+        let id = data_identifiability(&m, &one, &CalibrateOptions::default()).unwrap();
+        assert_eq!(id.rank, 27, "{spec} one point");
+    }
+}
+
+/// A virtual UR10: every source error drawn, the base 3 m away and turned,
+/// the probe 93 mm out and turned -90°, joint compliance on joints 2-4.
+fn truth(model: &Model, seed: u64) -> Calibration {
+    let mut rng = Rng::new(seed);
+    let mut values: Vec<f64> = model
+        .parameters
+        .iter()
+        .map(|p| {
+            let s = if p.unit == kinecal::robot::Unit::Mm {
+                0.5
+            } else {
+                1e-3
+            };
+            (rng.uniform() * 2.0 - 1.0) * s
+        })
+        .collect();
+    let x = exp_se3(&Twist::new(380.0, -3240.0, 200.0, 0.003, -0.002, 0.35));
+    let y = pose_from_parts(
+        &kinecal::se3::rot_z(-std::f64::consts::FRAC_PI_2),
+        &Vector3::new(-0.31, 0.62, 93.09),
+    );
+    set_base(model, &mut values, &x);
+    set_tool(model, &mut values, &y);
+    let terms = select_terms(model, &[2, 3, 4], &[]).unwrap();
+    Calibration {
+        values,
+        terms,
+        extra: vec![1.3e-5, 1.5e-5, -6.0e-5],
+    }
+}
+
+/// The UR10 with both frames to estimate and a probe guess 180° and 16 mm off.
+fn guess_model(kind: kinecal::robot::MeasurementKind) -> Model {
+    let mut m = load_robot("ur10").unwrap();
+    m.setup.estimate_base = true;
+    m.setup.estimate_tool = true;
+    m.setup.kind = kind;
+    m.tool_in_measurement = pose_from_parts(
+        &kinecal::se3::rot_z(std::f64::consts::FRAC_PI_2),
+        &Vector3::new(0.0, 0.0, 109.0),
+    )
+    .inverse();
+    m
+}
+
+fn max_prediction_error(
+    model: &Model,
+    cal: &Calibration,
+    truth: &Calibration,
+    q: &[Vec<f64>],
+) -> f64 {
+    let a = predict_poses(model, cal, q).unwrap();
+    let b = predict_poses(model, truth, q).unwrap();
+    a.iter()
+        .zip(&b)
+        .map(|(p, r)| {
+            // a point 100 mm out in every direction of {R_m}: position and orientation at once
+            [
+                Vector3::zeros(),
+                Vector3::x() * 100.0,
+                Vector3::y() * 100.0,
+                Vector3::z() * 100.0,
+            ]
+            .iter()
+            .map(|v| ((p * Point3::from(*v)) - (r * Point3::from(*v))).norm())
+            .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn full_pose_identification_recovers_the_virtual_robot_from_far_guesses() {
+    let model = guess_model(kinecal::robot::MeasurementKind::Pose);
+    let t = truth(&model, 11);
+    let q = configs(150, 5);
+    let obs = pose_obs(&q, &predict_poses(&model, &t, &q).unwrap());
+    let opts = CalibrateOptions {
+        terms: t.terms.clone(),
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(&model, &obs, &opts).unwrap();
+    assert_eq!(cal.estimated.len(), 30);
+    assert!(cal.initial_rms.0 > 1.0, "the start is off");
+    let held = configs(100, 99);
+    let e = max_prediction_error(&model, &cal.calibration, &t, &held);
+    assert!(e < 1e-6, "held-out prediction {e:e} mm");
+    for (a, b) in cal.calibration.extra.iter().zip(&t.extra) {
+        assert!(
+            (a - b).abs() < 1e-9 * b.abs().max(1e-5),
+            "compliance {a:e} vs {b:e}"
+        );
+    }
+}
+
+#[test]
+fn position_only_identification_recovers_the_virtual_robot() {
+    let mut model = guess_model(kinecal::robot::MeasurementKind::Position);
+    let point = Vector3::new(60.0, 40.0, 0.0);
+    model.points = vec![point];
+    let t = truth(&model, 12);
+    let q = configs(150, 6);
+    let obs: Vec<Observation> = q
+        .iter()
+        .zip(predict_poses(&model, &t, &q).unwrap())
+        .enumerate()
+        .map(|(k, (c, p))| Observation {
+            id: format!("p{k}"),
+            commands: c.clone(),
+            measured: Measured::Points(vec![(p * Point3::from(point)).coords]),
+            std: None,
+        })
+        .collect();
+    let cal = calibrate(
+        &model,
+        &obs,
+        &CalibrateOptions {
+            terms: t.terms.clone(),
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(cal.estimated.len(), 27);
+    // the reflector is predicted exactly; the orientation of {R_m} is not observable
+    let held = configs(100, 98);
+    let a = predict_poses(&model, &cal.calibration, &held).unwrap();
+    let b = predict_poses(&model, &t, &held).unwrap();
+    for (p, r) in a.iter().zip(&b) {
+        let d = ((p * Point3::from(point)) - (r * Point3::from(point))).norm();
+        assert!(d < 1e-6, "{d:e} mm");
+    }
+}
+
+#[test]
+fn register_base_recovers_a_moved_tracker_and_keeps_the_robot() {
+    let model = guess_model(kinecal::robot::MeasurementKind::Pose);
+    let t = truth(&model, 13);
+    let mut moved = t.clone();
+    let x2 = exp_se3(&Twist::new(-2500.0, 900.0, -300.0, 0.01, 0.02, -2.5));
+    set_base(&model, &mut moved.values, &x2);
+    let q = configs(40, 8);
+    let obs = pose_obs(&q, &predict_poses(&model, &moved, &q).unwrap());
+    let r = register_base(&model, &t, &obs, &CalibrateOptions::default()).unwrap();
+    let e = max_prediction_error(&model, &r, &moved, &configs(50, 77));
+    assert!(e < 1e-6, "{e:e}");
+    let s = model.structural_index(0, 0);
+    for i in 0..model.n_parameters() {
+        if !(s..s + 6).contains(&i) {
+            assert_eq!(r.values[i], t.values[i]);
+        }
+    }
+}
+
+#[test]
+fn gravity_torques_match_a_direct_sum_over_the_dh_links() {
+    let m = load_robot("ur10").unwrap();
+    let masses = [7.1, 12.7, 4.27, 2.0, 2.0, 0.365];
+    let com = [
+        [21.0, 0.0, 27.0],
+        [380.0, 0.0, 158.0],
+        [240.0, 0.0, 68.0],
+        [0.0, 7.0, 18.0],
+        [0.0, 7.0, 18.0],
+        [0.0, 0.0, -26.0],
+    ];
+    for q in configs(20, 4) {
+        let tau = gravity_torques(&m, &q).unwrap();
+        // frames F_0 = I, F_j = A_1 … A_j from the D-H matrices
+        let mut frames = vec![Matrix4::identity()];
+        for j in 1..=6 {
+            frames.push(dh_fk_upto(&q, j));
+        }
+        for i in 0..6 {
+            let z = frames[i].fixed_view::<3, 1>(0, 2).into_owned();
+            let o = frames[i].fixed_view::<3, 1>(0, 3).into_owned();
+            let mut t = 0.0;
+            for j in i..6 {
+                let c = frames[j + 1]
+                    * kinecal::nalgebra::Vector4::new(com[j][0], com[j][1], com[j][2], 1.0);
+                let r = (Vector3::new(c.x, c.y, c.z) - o) / 1000.0;
+                t += z.dot(&r.cross(&Vector3::new(0.0, 0.0, -9.81 * masses[j])));
+            }
+            assert!((t - tau[i]).abs() < 1e-9, "joint {i}: {t} vs {}", tau[i]);
+        }
+    }
+}
+
+/// `A_1 … A_j` of the UR10's standard D-H table.
+fn dh_fk_upto(q: &[f64], j: usize) -> Matrix4<f64> {
+    let d = [127.3, 0.0, 0.0, 163.941, 115.7, 92.2];
+    let a = [0.0, -612.0, -572.3, 0.0, 0.0, 0.0];
+    let h = std::f64::consts::FRAC_PI_2;
+    let al = [h, 0.0, 0.0, h, -h, 0.0];
+    let mut t = Matrix4::identity();
+    for i in 0..j {
+        let (st, ct) = q[i].sin_cos();
+        let (sa, ca) = al[i].sin_cos();
+        t *= Matrix4::new(
+            ct,
+            -st * ca,
+            st * sa,
+            a[i] * ct,
+            st,
+            ct * ca,
+            -ct * sa,
+            a[i] * st,
+            0.0,
+            sa,
+            ca,
+            d[i],
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+    }
+    t
+}
