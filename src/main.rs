@@ -64,10 +64,88 @@ struct IdentifyArgs {
     force: bool,
     #[arg(long)]
     json: bool,
+    /// Serial arms: K-fold cross-validation (folds by index mod K); the held-out figures are printed.
+    #[arg(long)]
+    cross_validate: Option<usize>,
+    /// Serial arms: joint compliance on these joints (1-based, comma-separated; needs link masses).
+    #[arg(long)]
+    compliance: Option<String>,
+    /// Serial arms: cyclic (sin q, cos q) error on these joints (1-based, comma-separated).
+    #[arg(long)]
+    cyclic: Option<String>,
+    /// Serial arms: identify on N configurations spread evenly over the file (round(k (n-1)/(N-1))).
+    #[arg(long)]
+    train_subset: Option<usize>,
+    /// Serial arms: weight rows by the file's standard-deviation columns.
+    #[arg(long)]
+    use_std: bool,
+    /// Serial arms: mm per rad of orientation residual.
+    #[arg(long, default_value_t = 1000.0)]
+    rot_weight: f64,
+}
+
+/// Arguments of `kinecal predict`.
+#[derive(clap::Args)]
+struct PredictArgs {
+    /// The robot (default: the one the params file names).
+    #[arg(long)]
+    robot: Option<String>,
+    #[arg(long)]
+    params: PathBuf,
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Refit the 6 base parameters on these measurements first (another tracker station).
+    #[arg(long)]
+    register_base: bool,
+    /// Per-pose errors (CSV).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long)]
+    force: bool,
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `kinecal register`.
+#[derive(clap::Args)]
+struct RegisterArgs {
+    #[arg(long)]
+    robot: Option<String>,
+    #[arg(long)]
+    params: PathBuf,
+    #[arg(long)]
+    measurements: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    force: bool,
+}
+
+/// Arguments of `kinecal import`.
+#[derive(clap::Args)]
+struct ImportArgs {
+    #[arg(long)]
+    profile: PathBuf,
+    #[arg(long)]
+    input: PathBuf,
+    /// Output folder: measurements.csv, and poses.csv when the export has goal poses.
+    #[arg(long)]
+    out: PathBuf,
+    /// Pose id prefix (overrides the profile's).
+    #[arg(long)]
+    id_prefix: Option<String>,
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Predicts measured poses from their joint values with identified parameters and compares.
+    Predict(PredictArgs),
+    /// Refits only the 6 base parameters of a params file for a new tracker station.
+    Register(RegisterArgs),
+    /// Reads a tracker export with a profile into measurements.csv (and poses.csv).
+    Import(ImportArgs),
     /// The robot, its source errors, the irreducible set and the error-model check.
     Model {
         /// Built-in robot (paper, 6r) or a description FILE.toml.
@@ -198,6 +276,9 @@ enum Command {
         method: String,
         #[arg(long)]
         force: bool,
+        /// Serial arms: seed commands per pose (commands.csv; default: UR closed form or home).
+        #[arg(long)]
+        seed_commands: Option<PathBuf>,
     },
     /// The paper's experiment on the virtual robot: measure-identify-compensate loops,
     /// verification on two held-out layers, tables and an HTML report.
@@ -356,7 +437,23 @@ fn run(cli: Cli) -> Result<()> {
             out,
             method,
             force,
-        } => cmd_compensate(&robot, &params, &poses, &out, &method, force),
+            seed_commands,
+        } => {
+            if seed_commands.is_some() || self::robot(&robot)?.setup.serial {
+                return cmd_compensate_serial(
+                    &robot,
+                    &params,
+                    &poses,
+                    seed_commands.as_deref(),
+                    &out,
+                    force,
+                );
+            }
+            cmd_compensate(&robot, &params, &poses, &out, &method, force)
+        }
+        Command::Predict(a) => cmd_predict(&a),
+        Command::Register(a) => cmd_register(&a),
+        Command::Import(a) => cmd_import(&a),
         Command::Experiment {
             robot,
             truth_seed,
@@ -670,6 +767,13 @@ fn parse_scaling(s: &str) -> Result<kinecal::identification::diagnosis::Scaling>
 fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
     use kinecal::identification::{identify, measured_poses, Method, Options};
     let model = robot(&a.robot)?;
+    if model.setup.serial
+        || a.cross_validate.is_some()
+        || a.compliance.is_some()
+        || a.cyclic.is_some()
+    {
+        return cmd_identify_serial(a, &model);
+    }
     if a.out.exists() && !a.force {
         bail!("{} exists; pass --force to overwrite it", a.out.display());
     }
@@ -1177,5 +1281,398 @@ fn print_evaluation(eval: &Evaluation, json: bool) -> Result<()> {
         line(k, s);
     }
     line("all", &eval.all);
+    Ok(())
+}
+
+// ------------------------------------------------------------- serial arms
+
+fn joint_list(opt: &str, s: &Option<String>) -> Result<Vec<usize>> {
+    match s {
+        None => Ok(Vec::new()),
+        Some(s) if s.trim().is_empty() => Ok(Vec::new()),
+        Some(s) => s
+            .split(',')
+            .map(|x| {
+                x.trim()
+                    .parse::<usize>()
+                    .with_context(|| format!("{opt} '{s}': expected joint numbers like 2,3,4"))
+            })
+            .collect(),
+    }
+}
+
+fn summary_json(s: &kinecal::study::predict::PredictionSummary) -> serde_json::Value {
+    json!({
+        "poses": s.poses,
+        "pos_mean_mm": s.pos_mean_mm,
+        "pos_rms_mm": s.pos_rms_mm,
+        "pos_max_mm": s.pos_max_mm,
+        "ori_mean_deg": s.ori_mean_deg,
+        "ori_rms_deg": s.ori_rms_deg,
+        "ori_max_deg": s.ori_max_deg,
+        "worst": s.worst.iter().map(|(id, e)| json!({"pose": id, "pos_mm": e})).collect::<Vec<_>>(),
+    })
+}
+
+fn summary_line(s: &kinecal::study::predict::PredictionSummary) -> String {
+    let ori = match (s.ori_mean_deg, s.ori_rms_deg, s.ori_max_deg) {
+        (Some(a), Some(b), Some(c)) => {
+            format!("; orientation mean/RMS/max {a:.4}/{b:.4}/{c:.4} deg")
+        }
+        _ => String::new(),
+    };
+    let worst: Vec<String> = s
+        .worst
+        .iter()
+        .map(|(id, e)| format!("{id} ({e:.3} mm)"))
+        .collect();
+    format!(
+        "{} poses: position mean/RMS/max {:.3}/{:.3}/{:.3} mm{ori}\nworst: {}",
+        s.poses,
+        s.pos_mean_mm,
+        s.pos_rms_mm,
+        s.pos_max_mm,
+        worst.join(", ")
+    )
+}
+
+fn cmd_identify_serial(a: &IdentifyArgs, model: &Model) -> Result<()> {
+    use kinecal::identification::general::{calibrate, CalibrateOptions};
+    use kinecal::kinematics::nongeometric::select_terms;
+    use kinecal::study::predict::{cross_validate, even_subset};
+    if a.method != "lm" {
+        bail!("--method '{}': serial arms are identified by lm (Levenberg-Marquardt on the nonlinear model)", a.method);
+    }
+    if !(a.rot_weight.is_finite() && a.rot_weight > 0.0) {
+        bail!(
+            "--rot-weight {}: must be a positive number (mm per rad)",
+            a.rot_weight
+        );
+    }
+    if a.out.exists() && !a.force {
+        bail!("{} exists; pass --force to overwrite it", a.out.display());
+    }
+    let terms = select_terms(
+        model,
+        &joint_list("--compliance", &a.compliance)?,
+        &joint_list("--cyclic", &a.cyclic)?,
+    )?;
+    let opts = CalibrateOptions {
+        rot_weight: a.rot_weight,
+        use_std: a.use_std,
+        terms,
+        ..CalibrateOptions::default()
+    };
+    let all = kinecal::io::observations::read_observations(model, &a.measurements)?;
+    let obs: Vec<_> = match a.train_subset {
+        Some(0) => bail!("--train-subset 0: at least one configuration"),
+        Some(n) => even_subset(all.len(), n)
+            .into_iter()
+            .map(|i| all[i].clone())
+            .collect(),
+        None => all,
+    };
+    if let Some(k) = a.cross_validate {
+        if k < 2 || k > obs.len() {
+            bail!(
+                "--cross-validate {k}: between 2 and the number of poses ({})",
+                obs.len()
+            );
+        }
+        let (folds, total) = cross_validate(model, &obs, k, &opts)?;
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(
+                    &json!({"folds": folds.iter().map(summary_json).collect::<Vec<_>>(), "held_out": summary_json(&total)})
+                )?
+            );
+        } else {
+            for (i, f) in folds.iter().enumerate() {
+                println!("fold {}: {}", i + 1, summary_line(f).replace('\n', "; "));
+            }
+            println!("all held out: {}", summary_line(&total));
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let cal = calibrate(model, &obs, &opts)?;
+    let secs = t0.elapsed().as_secs_f64();
+    let names: Vec<String> = cal
+        .calibration
+        .terms
+        .iter()
+        .map(|t| t.name(model))
+        .collect();
+    let comment = format!(
+        "kinecal identify --robot {} --measurements {}{}\n{} poses; {} irreducible source errors + {} non-geometric ({}); residual RMS {:.4} mm / {:.5} deg (after registration {:.4} mm / {:.5} deg)",
+        a.robot,
+        a.measurements.display(),
+        a.train_subset.map(|n| format!(" --train-subset {n}")).unwrap_or_default(),
+        obs.len(),
+        cal.estimated.len(),
+        names.len(),
+        if names.is_empty() { "none".to_string() } else { names.join(", ") },
+        cal.residual_rms.0,
+        cal.residual_rms.1.to_degrees(),
+        cal.initial_rms.0,
+        cal.initial_rms.1.to_degrees(),
+    );
+    let text = kinecal::io::calibration::format_calibration(
+        model,
+        &cal.calibration,
+        &cal.estimated,
+        &a.robot,
+        &comment,
+    );
+    write_out(&a.out, &text, a.force)?;
+    let x = kinecal::identification::general::base_of(model, &cal.calibration.values);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "method": "lm",
+                "poses": obs.len(),
+                "irreducible": cal.estimated.len(),
+                "nongeometric": names,
+                "nongeometric_values": cal.calibration.extra,
+                "residual_rms_mm": cal.residual_rms.0,
+                "residual_rms_deg": cal.residual_rms.1.to_degrees(),
+                "seconds": secs,
+            }))?
+        );
+    } else {
+        println!(
+            "lm: {} poses, {} irreducible source errors + {} non-geometric, residual RMS {:.4} mm / {:.5} deg ({} iterations, {:.2} s)",
+            obs.len(),
+            cal.estimated.len(),
+            names.len(),
+            cal.residual_rms.0,
+            cal.residual_rms.1.to_degrees(),
+            cal.iterations,
+            secs
+        );
+        let t = x.translation.vector;
+        println!(
+            "base in tracker: origin ({:.3}, {:.3}, {:.3}) mm",
+            t.x, t.y, t.z
+        );
+        for (n, v) in names.iter().zip(&cal.calibration.extra) {
+            println!("  {n} = {v:.4e} rad per unit");
+        }
+    }
+    Ok(())
+}
+
+/// The robot and calibration of a params file (`--robot` or the file's own).
+fn load_calibration(
+    spec: &Option<String>,
+    params: &Path,
+) -> Result<(
+    Model,
+    String,
+    kinecal::kinematics::nongeometric::Calibration,
+)> {
+    let text =
+        std::fs::read_to_string(params).with_context(|| format!("reading {}", params.display()))?;
+    let spec = match spec {
+        Some(s) => s.clone(),
+        None => kinecal::io::calibration::robot_of(&text, &params.display().to_string())?,
+    };
+    let model = robot(&spec)?;
+    let cal =
+        kinecal::io::calibration::parse_calibration(&model, &text, &params.display().to_string())?;
+    Ok((model, spec, cal))
+}
+
+fn cmd_predict(a: &PredictArgs) -> Result<()> {
+    use kinecal::study::predict::{format_predictions, predict, summarise};
+    let (model, _, mut cal) = load_calibration(&a.robot, &a.params)?;
+    if let Some(o) = &a.out {
+        if o.exists() && !a.force {
+            bail!("{} exists; pass --force to overwrite it", o.display());
+        }
+    }
+    let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    if a.register_base {
+        cal = kinecal::identification::general::register_base(
+            &model,
+            &cal,
+            &obs,
+            &Default::default(),
+        )?;
+    }
+    let p = predict(&model, &cal, &obs)?;
+    let s = summarise(&p);
+    if let Some(o) = &a.out {
+        write_out(o, &format_predictions(&p), a.force)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary_json(&s))?);
+    } else {
+        println!("{}", summary_line(&s));
+    }
+    Ok(())
+}
+
+fn cmd_register(a: &RegisterArgs) -> Result<()> {
+    let (model, spec, cal) = load_calibration(&a.robot, &a.params)?;
+    if a.out.exists() && !a.force {
+        bail!("{} exists; pass --force to overwrite it", a.out.display());
+    }
+    let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    let opts = kinecal::identification::general::CalibrateOptions::default();
+    let before = kinecal::identification::general::residual_rms(&model, &cal, &obs)?;
+    let out = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
+    let after = kinecal::identification::general::residual_rms(&model, &out, &obs)?;
+    let text = std::fs::read_to_string(&a.params)?;
+    let estimated: Vec<usize> = (0..model.n_parameters())
+        .filter(|i| !unidentifiable_in(&text, &model.parameters[*i].name))
+        .collect();
+    let comment = format!(
+        "kinecal register --params {} --measurements {}\nbase (6 parameters) refitted on {} poses: RMS {:.4} -> {:.4} mm, {:.5} -> {:.5} deg; everything else from {}",
+        a.params.display(),
+        a.measurements.display(),
+        obs.len(),
+        before.0,
+        after.0,
+        before.1.to_degrees(),
+        after.1.to_degrees(),
+        a.params.display()
+    );
+    write_out(
+        &a.out,
+        &kinecal::io::calibration::format_calibration(&model, &out, &estimated, &spec, &comment),
+        a.force,
+    )?;
+    println!(
+        "base refitted on {} poses: residual RMS {:.4} -> {:.4} mm, {:.5} -> {:.5} deg",
+        obs.len(),
+        before.0,
+        after.0,
+        before.1.to_degrees(),
+        after.1.to_degrees()
+    );
+    Ok(())
+}
+
+/// Whether a params file lists `name` as unidentifiable.
+fn unidentifiable_in(text: &str, name: &str) -> bool {
+    text.lines()
+        .find(|l| l.starts_with("unidentifiable"))
+        .is_some_and(|l| l.contains(&format!("\"{name}\"")))
+}
+
+fn cmd_import(a: &ImportArgs) -> Result<()> {
+    use kinecal::io::import::import_text;
+    use kinecal::io::profile::Profile;
+    let ptext = std::fs::read_to_string(&a.profile)
+        .with_context(|| format!("reading {}", a.profile.display()))?;
+    let mut profile = Profile::from_toml(&ptext, &a.profile.display().to_string())?;
+    if let Some(p) = &a.id_prefix {
+        profile.id_prefix = Some(p.clone());
+    }
+    let input = std::fs::read_to_string(&a.input)
+        .with_context(|| format!("reading {}", a.input.display()))?;
+    let imp = import_text(&profile, &input, &a.input.display().to_string())?;
+    let meas = a.out.join("measurements.csv");
+    let poses = a.out.join("poses.csv");
+    for f in [&meas, &poses] {
+        if f.exists() && !a.force {
+            bail!("{} exists; pass --force to overwrite it", f.display());
+        }
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    write_out(
+        &meas,
+        &kinecal::io::observations::format_observations(
+            &imp.joint_names,
+            imp.revolute,
+            &imp.observations,
+        ),
+        a.force,
+    )?;
+    if !imp.goals.is_empty() {
+        write_out(
+            &poses,
+            &io::format_poses(&imp.goals, &kinecal::se3::Pose::identity()),
+            a.force,
+        )?;
+    }
+    println!(
+        "{} poses imported from {}",
+        imp.observations.len(),
+        a.input.display()
+    );
+    Ok(())
+}
+
+fn cmd_compensate_serial(
+    spec: &str,
+    params: &Path,
+    poses: &Path,
+    seeds: Option<&Path>,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
+    let (model, _, cal) = load_calibration(&Some(spec.to_string()), params)?;
+    if out.exists() && !force {
+        bail!("{} exists; pass --force to overwrite it", out.display());
+    }
+    let targets = io::read_poses(poses, &kinecal::se3::Pose::identity())?;
+    let seed_rows = match seeds {
+        None => None,
+        Some(p) => {
+            let rows = io::read_commands(&model, p)?;
+            let by_id: std::collections::HashMap<&str, &Vec<f64>> =
+                rows.iter().map(|r| (r.id.as_str(), &r.commands)).collect();
+            let v: Vec<Vec<f64>> = targets
+                .iter()
+                .map(|t| {
+                    by_id
+                        .get(t.id.as_str())
+                        .map(|c| (*c).clone())
+                        .with_context(|| {
+                            format!("{}: no seed commands for pose '{}'", p.display(), t.id)
+                        })
+                })
+                .collect::<Result<_>>()?;
+            Some(v)
+        }
+    };
+    let res = kinecal::compensation::serial::compensate_serial(
+        &model,
+        &cal,
+        &targets,
+        seed_rows.as_deref(),
+    )?;
+    let mut rows = Vec::new();
+    let mut failed = Vec::new();
+    for (t, r) in targets.iter().zip(res) {
+        match r {
+            Ok(c) => rows.push(CommandRow {
+                id: t.id.clone(),
+                commands: c,
+            }),
+            Err(e) => failed.push(e.to_string()),
+        }
+    }
+    write_out(out, &io::format_commands(&model, &rows), force)?;
+    for f in &failed {
+        eprintln!("failed: {f}");
+    }
+    println!(
+        "{} of {} poses compensated; {} failed{}",
+        rows.len(),
+        targets.len(),
+        failed.len(),
+        if failed.is_empty() {
+            String::new()
+        } else {
+            " (listed above, left out of the file)".into()
+        }
+    );
+    if !failed.is_empty() {
+        std::process::exit(2);
+    }
     Ok(())
 }

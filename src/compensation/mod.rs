@@ -4,6 +4,8 @@
 //! identified model's kinematics) until the predicted pose error is below
 //! 1e-6 mm / 1e-9 rad.
 
+pub mod serial;
+
 use crate::error::{Error, Result};
 use crate::error_model::{command_jacobian, pose_error_jacobian};
 use crate::ik::closed_form::NominalIk;

@@ -36,34 +36,14 @@ use nalgebra::{DMatrix, DVector, Matrix3, Point3, Vector3};
 use crate::error::{Error, Result};
 use crate::error_model::pose_error_jacobian;
 use crate::identification::identifiability::{analyse, Identifiability};
-use crate::kinematics::nongeometric::{effective_commands, features, Term};
-use crate::kinematics::{forward_kinematics, pose_error, Geometry, State};
+use crate::kinematics::nongeometric::Term;
+pub use crate::kinematics::nongeometric::{predict_poses, predict_state, Calibration};
+use crate::kinematics::{forward_kinematics, pose_error, Geometry};
 use crate::linalg::unit_columns;
 use crate::measurement::handeye::{base_and_point_from_points, base_and_tool_from_poses};
 use crate::measurement::kinds::{Measured, Observation};
 use crate::robot::Model;
 use crate::se3::{exp_se3, hat3, log_se3, rotation_matrix, Pose, Twist};
-
-/// A calibrated robot: source errors and non-geometric terms.
-#[derive(Debug, Clone)]
-pub struct Calibration {
-    /// Source errors, canonical order (mm, rad).
-    pub values: Vec<f64>,
-    pub terms: Vec<Term>,
-    /// One value per term.
-    pub extra: Vec<f64>,
-}
-
-impl Calibration {
-    /// The nominal robot, no terms.
-    pub fn nominal(model: &Model) -> Self {
-        Calibration {
-            values: vec![0.0; model.n_parameters()],
-            terms: Vec::new(),
-            extra: Vec::new(),
-        }
-    }
-}
 
 /// Options of [`calibrate`].
 #[derive(Debug, Clone)]
@@ -107,28 +87,6 @@ pub struct Calibrated {
     /// The same before the LM (after the closed-form registration).
     pub initial_rms: (f64, f64),
     pub iterations: usize,
-}
-
-/// Predicted measurement frame `{R_m}` in `{R_w}` at `commands`.
-pub fn predict_state(
-    model: &Model,
-    geom: &Geometry,
-    cal: &Calibration,
-    commands: &[f64],
-) -> Result<(State, Vec<f64>)> {
-    let f = features(model, &cal.terms, commands)?;
-    let q = effective_commands(&cal.terms, &cal.extra, &f, commands);
-    let s = forward_kinematics(geom, &q, None)?;
-    Ok((s, f))
-}
-
-/// Predicted pose of `{R_m}` for each command vector.
-pub fn predict_poses(model: &Model, cal: &Calibration, commands: &[Vec<f64>]) -> Result<Vec<Pose>> {
-    let geom = Geometry::new(model, &cal.values)?;
-    commands
-        .iter()
-        .map(|c| predict_state(model, &geom, cal, c).map(|(s, _)| s.measurement))
-        .collect()
 }
 
 fn row_weights(o: &Observation, opts: &CalibrateOptions) -> Vec<f64> {

@@ -4,7 +4,9 @@
 //! picks the closed form when the description has that structure.
 
 pub mod closed_form;
+pub mod damped;
 pub mod newton;
+pub mod ur_closed_form;
 
 pub use closed_form::NominalIk;
 pub use newton::{inverse_kinematics, inverse_kinematics_from, IK_TOL};

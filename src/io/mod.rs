@@ -5,6 +5,7 @@
 //! comment line; blank lines are skipped; columns match by name in any order.
 //! Every bad input is an [`Error::Data`] naming file, line and column.
 
+pub mod calibration;
 pub mod import;
 pub mod observations;
 pub mod profile;

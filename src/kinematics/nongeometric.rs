@@ -15,8 +15,9 @@
 use nalgebra::Point3;
 
 use crate::error::{Error, Result};
-use crate::kinematics::{forward_kinematics, Geometry};
+use crate::kinematics::{forward_kinematics, Geometry, State};
 use crate::robot::Model;
+use crate::se3::Pose;
 
 /// One non-geometric parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -162,4 +163,47 @@ pub fn effective_commands(
         q[t.joint()] += v * f;
     }
     q
+}
+
+/// A calibrated robot: source errors and non-geometric terms.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// Source errors, canonical order (mm, rad).
+    pub values: Vec<f64>,
+    pub terms: Vec<Term>,
+    /// One value per term.
+    pub extra: Vec<f64>,
+}
+
+impl Calibration {
+    /// The nominal robot, no terms.
+    pub fn nominal(model: &Model) -> Self {
+        Calibration {
+            values: vec![0.0; model.n_parameters()],
+            terms: Vec::new(),
+            extra: Vec::new(),
+        }
+    }
+}
+
+/// Predicted measurement frame `{R_m}` in `{R_w}` at `commands`.
+pub fn predict_state(
+    model: &Model,
+    geom: &Geometry,
+    cal: &Calibration,
+    commands: &[f64],
+) -> Result<(State, Vec<f64>)> {
+    let f = features(model, &cal.terms, commands)?;
+    let q = effective_commands(&cal.terms, &cal.extra, &f, commands);
+    let s = forward_kinematics(geom, &q, None)?;
+    Ok((s, f))
+}
+
+/// Predicted pose of `{R_m}` for each command vector.
+pub fn predict_poses(model: &Model, cal: &Calibration, commands: &[Vec<f64>]) -> Result<Vec<Pose>> {
+    let geom = Geometry::new(model, &cal.values)?;
+    commands
+        .iter()
+        .map(|c| predict_state(model, &geom, cal, c).map(|(s, _)| s.measurement))
+        .collect()
 }

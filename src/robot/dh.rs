@@ -226,6 +226,7 @@ impl SerialParts {
             estimate_tool: self.estimate_tool,
             links: self.links,
             gravity: self.gravity,
+            serial: true,
         };
         Ok(model)
     }

@@ -306,6 +306,38 @@ impl Model {
         self.offset_index[limb][joint]
     }
 
+    /// A fingerprint of the nominal geometry, the frames and the measurement
+    /// points (FNV-1a of their values rounded to 1e-9): a parameter file
+    /// records it, and a file made for another robot is refused.
+    pub fn fingerprint(&self) -> String {
+        let mut h: u64 = 0xcbf29ce484222325;
+        let mut feed = |v: f64| {
+            let q = (v * 1e9).round() as i64;
+            for b in q.to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        };
+        let pose = |g: &crate::se3::Pose, feed: &mut dyn FnMut(f64)| {
+            for v in g.to_homogeneous().iter() {
+                feed(*v);
+            }
+        };
+        pose(&self.base_in_world, &mut feed);
+        pose(&self.tool_in_measurement, &mut feed);
+        for l in &self.limbs {
+            for t in &l.transforms {
+                pose(t, &mut feed);
+            }
+        }
+        for p in &self.points {
+            for v in p.iter() {
+                feed(*v);
+            }
+        }
+        format!("{h:016x}")
+    }
+
     /// Index of a parameter by canonical name.
     pub fn parameter_index(&self, name: &str) -> Option<usize> {
         self.parameters.iter().position(|p| p.name == name)

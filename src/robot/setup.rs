@@ -69,6 +69,9 @@ pub struct Setup {
     pub links: Vec<LinkMass>,
     /// Gravity in `{R_0}` (m/s²).
     pub gravity: Vector3<f64>,
+    /// Built from a D-H table or a URDF (a serial arm calibrated by
+    /// [`crate::identification::general`]).
+    pub serial: bool,
 }
 
 impl Setup {
@@ -80,6 +83,7 @@ impl Setup {
             estimate_tool: false,
             links: Vec::new(),
             gravity: Vector3::new(0.0, 0.0, -9.81),
+            serial: false,
         }
     }
 }
