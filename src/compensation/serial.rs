@@ -33,6 +33,39 @@ fn tool_of(model: &Model, cal: &Calibration) -> Pose {
         * model.tool_in_measurement.inverse()
 }
 
+/// Fixed-point iteration on the nominal closed form: the flange target
+/// `F` is corrected by what the calibrated robot misses,
+/// `F ← F · G(q)⁻¹ · G*` (G the calibrated pose as a flange pose, G* the
+/// target's), `q = UrIk(F)` on the branch nearest `start`. Near a wrist
+/// singularity this moves joints 4 and 6 as far as needed, which a local
+/// descent from a singular seed cannot.
+#[allow(clippy::too_many_arguments)]
+fn closed_form_seed(
+    model: &Model,
+    geom: &Geometry,
+    cal: &Calibration,
+    ur: &UrIk,
+    x: &Pose,
+    y: &Pose,
+    target: &Pose,
+    start: &[f64],
+) -> Option<Vec<f64>> {
+    let goal = x.inverse() * target * y.inverse();
+    let mut f = goal;
+    let mut q = ur.solve_near(&f, start)?.to_vec();
+    for _ in 0..30 {
+        let (s, _) = crate::kinematics::nongeometric::predict_state(model, geom, cal, &q).ok()?;
+        let e = crate::kinematics::pose_error(target, &s.measurement);
+        if e.fixed_rows::<3>(0).norm() < 1e-7 && e.fixed_rows::<3>(3).norm() < 1e-10 {
+            break;
+        }
+        let g = x.inverse() * s.measurement * y.inverse();
+        f = f * g.inverse() * goal;
+        q = ur.solve_near(&f, &q)?.to_vec();
+    }
+    Some(q)
+}
+
 /// The commands for every target; `seeds[k]` seeds target k when given.
 pub fn compensate_serial(
     model: &Model,
@@ -49,15 +82,11 @@ pub fn compensate_serial(
         .par_iter()
         .enumerate()
         .map(|(k, t)| {
-            let seed: Vec<f64> = match (seeds, &ur) {
-                (Some(s), _) => s[k].clone(),
-                (None, Some(ur)) => {
-                    let flange = x.inverse() * t.pose * y.inverse();
-                    ur.solve_near(&flange, &home)
-                        .map(|q| q.to_vec())
-                        .unwrap_or_else(|| home.clone())
-                }
-                (None, None) => home.clone(),
+            let start = seeds.map_or(&home, |s| &s[k]);
+            let seed = match &ur {
+                Some(ur) => closed_form_seed(model, &geom, cal, ur, &x, &y, &t.pose, start)
+                    .unwrap_or_else(|| start.clone()),
+                None => start.clone(),
             };
             damped_ik(model, &geom, cal, &t.pose, &seed, &t.id)
         })

@@ -23,8 +23,57 @@ pub const POS_TOL: f64 = 1e-6;
 pub const ROT_TOL: f64 = 1e-9;
 const W: f64 = 1000.0;
 
-/// Commands reaching `target` from `seed`.
+/// Commands reaching `target` from `seed`; when the descent stalls (a
+/// singular seed is a saddle: the first-order step to bend out of it is
+/// zero), it restarts from the seed moved by ±0.1 rad on every joint in turn,
+/// then with the last and third-last joints turned by ±0.3, ±1, ±2 rad in
+/// opposite senses and the second-last by ±0.01 rad (a wrist singularity),
+/// in this fixed order, and reports the first stall when none succeeds.
 pub fn damped_ik(
+    model: &Model,
+    geom: &Geometry,
+    cal: &Calibration,
+    target: &Pose,
+    seed: &[f64],
+    pose: &str,
+) -> Result<Vec<f64>> {
+    let first = match damped_ik_from(model, geom, cal, target, seed, pose) {
+        Ok(q) => return Ok(q),
+        Err(e) => e,
+    };
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    for j in 0..seed.len() {
+        for d in [0.1, -0.1] {
+            let mut s = seed.to_vec();
+            s[j] += d;
+            starts.push(s);
+        }
+    }
+    // a wrist near its singularity (two parallel wrist axes, e.g. UR q5 = 0)
+    // reaches an orientation off the singular set only by turning the two
+    // aligned joints far in opposite senses while the middle one leaves zero
+    let n = seed.len();
+    if n >= 3 {
+        for d in [0.3, -0.3, 1.0, -1.0, 2.0, -2.0] {
+            for e in [0.01, -0.01] {
+                let mut s = seed.to_vec();
+                s[n - 3] += d;
+                s[n - 1] -= d;
+                s[n - 2] += e;
+                starts.push(s);
+            }
+        }
+    }
+    for s in &starts {
+        if let Ok(q) = damped_ik_from(model, geom, cal, target, s, pose) {
+            return Ok(q);
+        }
+    }
+    Err(first)
+}
+
+/// One damped descent from `seed`.
+pub fn damped_ik_from(
     model: &Model,
     geom: &Geometry,
     cal: &Calibration,

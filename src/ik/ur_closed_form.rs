@@ -126,7 +126,8 @@ impl UrIk {
                 let phi = r14[(1, 0)].atan2(r14[(0, 0)]);
                 let c3 = (p.x * p.x + p.y * p.y - self.a2 * self.a2 - self.a3 * self.a3)
                     / (2.0 * self.a2 * self.a3);
-                if c3.abs() > 1.0 + 1e-9 {
+                // a stretched arm just beyond reach still seeds the damped IK
+                if c3.abs() > 1.0 + 1e-3 {
                     continue;
                 }
                 let c3 = c3.clamp(-1.0, 1.0);
