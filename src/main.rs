@@ -97,6 +97,9 @@ struct PredictArgs {
     /// Refit the 6 base parameters on these measurements first (another tracker station).
     #[arg(long)]
     register_base: bool,
+    /// mm per rad of orientation residual in the base refit (0 = positions only).
+    #[arg(long, default_value_t = 1000.0)]
+    register_rot_weight: f64,
     /// Per-pose errors (CSV).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -119,6 +122,9 @@ struct RegisterArgs {
     out: PathBuf,
     #[arg(long)]
     force: bool,
+    /// mm per rad of orientation residual in the base refit (0 = positions only).
+    #[arg(long, default_value_t = 1000.0)]
+    rot_weight: f64,
 }
 
 /// Arguments of `kinecal import`.
@@ -1494,12 +1500,8 @@ fn cmd_predict(a: &PredictArgs) -> Result<()> {
     }
     let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
     if a.register_base {
-        cal = kinecal::identification::general::register_base(
-            &model,
-            &cal,
-            &obs,
-            &Default::default(),
-        )?;
+        let opts = register_opts(a.register_rot_weight, "--register-rot-weight")?;
+        cal = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
     }
     let p = predict(&model, &cal, &obs)?;
     let s = summarise(&p);
@@ -1520,7 +1522,7 @@ fn cmd_register(a: &RegisterArgs) -> Result<()> {
         bail!("{} exists; pass --force to overwrite it", a.out.display());
     }
     let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
-    let opts = kinecal::identification::general::CalibrateOptions::default();
+    let opts = register_opts(a.rot_weight, "--rot-weight")?;
     let before = kinecal::identification::general::residual_rms(&model, &cal, &obs)?;
     let out = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
     let after = kinecal::identification::general::residual_rms(&model, &out, &obs)?;
@@ -1553,6 +1555,18 @@ fn cmd_register(a: &RegisterArgs) -> Result<()> {
         after.1.to_degrees()
     );
     Ok(())
+}
+
+/// Options of a base refit with orientation weight `w` (0: positions only).
+fn register_opts(w: f64, opt: &str) -> Result<kinecal::identification::general::CalibrateOptions> {
+    if !(w.is_finite() && w >= 0.0) {
+        bail!("{opt} {w}: must be a non-negative number (mm per rad)");
+    }
+    Ok(kinecal::identification::general::CalibrateOptions {
+        // a zero weight would leave the rotation rows empty; 1e-6 keeps them defined
+        rot_weight: w.max(1e-6),
+        ..Default::default()
+    })
 }
 
 /// Whether a params file lists `name` as unidentifiable.

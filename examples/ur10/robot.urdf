@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- UR10 from the published standard D-H values: link i is the D-H frame i-1 turned by joint i. -->
-<robot name="ur10">
+<robot name="ur10_tmac">
   <!-- kinecal: chain, measurement kind and the two frames to estimate.
        tool = the T-Mac probe frame in the flange frame, a rough guess (the
        dataset's Trafo_TM_F_init is about this, 180 deg / 16 mm off). -->

@@ -449,3 +449,57 @@ impl Profile {
         Ok(p)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Unit, UnitQuaternion};
+
+    fn q(axis: usize, a: f64) -> UnitQuaternion<f64> {
+        let v = [Vector3::x(), Vector3::y(), Vector3::z()][axis];
+        UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), a)
+    }
+
+    #[test]
+    fn euler_conventions_match_quaternion_products() {
+        let (a, b, c) = (0.3, -1.1, 2.4);
+        let orders = [[0, 1, 2], [2, 1, 0], [2, 0, 2], [1, 0, 1], [0, 2, 1]];
+        for o in orders {
+            let intr = (q(o[0], a) * q(o[1], b) * q(o[2], c))
+                .to_rotation_matrix()
+                .into_inner();
+            let extr = (q(o[2], c) * q(o[1], b) * q(o[0], a))
+                .to_rotation_matrix()
+                .into_inner();
+            assert!((euler_rotation(true, o, [a, b, c]) - intr).amax() < 1e-14);
+            assert!((euler_rotation(false, o, [a, b, c]) - extr).amax() < 1e-14);
+        }
+        // extrinsic ZYX of (c, b, a) is intrinsic XYZ of (a, b, c)
+        let e = euler_rotation(false, [2, 1, 0], [c, b, a]);
+        assert!((e - euler_rotation(true, [0, 1, 2], [a, b, c])).amax() < 1e-14);
+        // URDF roll-pitch-yaw is extrinsic XYZ
+        let rpy = crate::robot::dh::rpy_matrix(a, b, c);
+        assert!((rpy - euler_rotation(false, [0, 1, 2], [a, b, c])).amax() < 1e-14);
+    }
+
+    #[test]
+    fn euler_orders_are_parsed_and_bad_ones_refused() {
+        assert_eq!(
+            parse_euler("intrinsic zyx", "f", "e").unwrap(),
+            (true, [2, 1, 0])
+        );
+        assert_eq!(
+            parse_euler("extrinsic ZXZ", "f", "e").unwrap(),
+            (false, [2, 0, 2])
+        );
+        for bad in [
+            "XYZ",
+            "intrinsic XY",
+            "intrinsic XXY",
+            "intrinsic XYW",
+            "outer XYZ",
+        ] {
+            assert!(parse_euler(bad, "f", "e").is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,408 @@
+//! The binary on serial arms and real exports: the UR10 example as its
+//! README runs it (import, identify, predict, register, compensate), and the
+//! refusals of bad URDF, bad profiles, mismatched measurement kinds and
+//! parameter files of another robot.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kinecal(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kinecal"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn fails(dir: &Path, args: &[&str]) -> String {
+    let o = kinecal(dir, args);
+    assert!(!o.status.success(), "{args:?} should fail");
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(!e.contains("panicked"), "{e}");
+    e
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kinecal-serial-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/ur10")
+}
+
+#[test]
+fn the_ur10_example_runs_as_its_readme_says() {
+    let d = tempdir("ur10");
+    let ex = example();
+    let p = |s: &str| ex.join(s).display().to_string();
+    let robot = p("robot.urdf");
+    for (s, f) in [
+        ("B", "data/Series_B/measurements_joint_configurations.csv"),
+        ("D", "data/Series_D/measurements_iso_cubes.csv"),
+    ] {
+        ok(
+            &d,
+            &[
+                "import",
+                "--profile",
+                &p("profile.toml"),
+                "--input",
+                &p(f),
+                "--out",
+                s,
+                "--id-prefix",
+                s,
+            ],
+        );
+        assert!(
+            d.join(s).join("measurements.csv").exists() && d.join(s).join("poses.csv").exists()
+        );
+    }
+    let out = ok(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            "B/measurements.csv",
+            "--train-subset",
+            "200",
+            "--compliance",
+            "2,3,4",
+            "--cyclic",
+            "1",
+            "--out",
+            "params.toml",
+        ],
+    );
+    assert!(
+        out.contains("30 irreducible source errors + 5 non-geometric"),
+        "{out}"
+    );
+    let js = ok(
+        &d,
+        &[
+            "predict",
+            "--params",
+            "params.toml",
+            "--robot",
+            &robot,
+            "--measurements",
+            "D/measurements.csv",
+            "--register-base",
+            "--json",
+            "--out",
+            "D_pred.csv",
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_str(&js).unwrap();
+    for k in [
+        "poses",
+        "pos_mean_mm",
+        "pos_rms_mm",
+        "pos_max_mm",
+        "ori_mean_deg",
+        "ori_rms_deg",
+        "ori_max_deg",
+    ] {
+        assert!(v.get(k).is_some(), "{k} missing in {js}");
+    }
+    assert_eq!(v["poses"], 632);
+    assert!(v["pos_rms_mm"].as_f64().unwrap() < 0.6);
+    let per_pose = std::fs::read_to_string(d.join("D_pred.csv")).unwrap();
+    assert_eq!(per_pose.lines().count(), 633);
+    // register writes a params file for the new station; predicting with it needs no refit
+    ok(
+        &d,
+        &[
+            "register",
+            "--robot",
+            &robot,
+            "--params",
+            "params.toml",
+            "--measurements",
+            "D/measurements.csv",
+            "--out",
+            "params_D.toml",
+        ],
+    );
+    let js2 = ok(
+        &d,
+        &[
+            "predict",
+            "--params",
+            "params_D.toml",
+            "--robot",
+            &robot,
+            "--measurements",
+            "D/measurements.csv",
+            "--json",
+        ],
+    );
+    let v2: serde_json::Value = serde_json::from_str(&js2).unwrap();
+    assert!((v2["pos_rms_mm"].as_f64().unwrap() - v["pos_rms_mm"].as_f64().unwrap()).abs() < 1e-6);
+    // K-fold cross-validation
+    let cv = ok(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            "B/measurements.csv",
+            "--train-subset",
+            "200",
+            "--cross-validate",
+            "4",
+            "--out",
+            "cv.toml",
+        ],
+    );
+    assert!(
+        cv.contains("fold 4") && cv.contains("all held out: 200 poses"),
+        "{cv}"
+    );
+    // a params file of this robot is refused for another one
+    let e = fails(
+        &d,
+        &[
+            "predict",
+            "--robot",
+            "ur10",
+            "--params",
+            "params.toml",
+            "--measurements",
+            "B/measurements.csv",
+        ],
+    );
+    assert!(e.contains("ur10_tmac"), "{e}");
+}
+
+#[test]
+fn compensation_reports_failures_one_by_one_and_writes_the_rest() {
+    let d = tempdir("comp");
+    let ex = example();
+    let p = |s: &str| ex.join(s).display().to_string();
+    let robot = p("robot.urdf");
+    ok(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &p("profile.toml"),
+            "--input",
+            &p("data/Series_B/measurements_joint_configurations.csv"),
+            "--out",
+            "B",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            "B/measurements.csv",
+            "--train-subset",
+            "200",
+            "--out",
+            "params.toml",
+        ],
+    );
+    // targets: the goal poses of the export are in the controller's frame;
+    // use a few reachable tracker-frame targets and one far away
+    let targets = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\nfar,99999,0,0,0,0,0\n";
+    std::fs::write(d.join("targets.csv"), targets).unwrap();
+    let o = kinecal(
+        &d,
+        &[
+            "compensate",
+            "--robot",
+            &robot,
+            "--params",
+            "params.toml",
+            "--poses",
+            "targets.csv",
+            "--out",
+            "cmd.csv",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("'far'"), "{err}");
+    assert!(d.join("cmd.csv").exists(), "the rest is still written");
+}
+
+fn write(d: &Path, name: &str, text: &str) -> String {
+    std::fs::write(d.join(name), text).unwrap();
+    name.to_string()
+}
+
+const URDF_HEAD: &str = r#"<robot name="r"><kinecal base_link="a" tip_link="c" kind="pose"/>
+<link name="a"/><link name="b"/><link name="c"/>
+<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+"#;
+
+#[test]
+fn bad_urdf_is_refused_by_name() {
+    let d = tempdir("urdf");
+    let f = write(&d, "float.urdf", &format!("{URDF_HEAD}<joint name=\"j2\" type=\"floating\"><parent link=\"b\"/><child link=\"c\"/></joint></robot>"));
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("'j2'") && e.contains("floating"), "{e}");
+    let f = write(
+        &d,
+        "tip.urdf",
+        &(URDF_HEAD.replace("tip_link=\"c\"", "tip_link=\"zz\"") + "</robot>"),
+    );
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("'zz'"), "{e}");
+    let f = write(&d, "notxml.urdf", "<robot");
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("not XML"), "{e}");
+    let f = write(&d, "kind.urdf", &(URDF_HEAD.replace("kind=\"pose\"", "kind=\"laser\"") + "<joint name=\"j2\" type=\"fixed\"><parent link=\"b\"/><child link=\"c\"/></joint></robot>"));
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("laser"), "{e}");
+}
+
+#[test]
+fn bad_dh_tables_are_refused_by_field() {
+    let d = tempdir("dh");
+    let base =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
+            .unwrap();
+    let f = write(
+        &d,
+        "conv.toml",
+        &base.replace("convention = \"standard\"", "convention = \"sideways\""),
+    );
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("convention") && e.contains("sideways"), "{e}");
+    let f = write(
+        &d,
+        "kind.toml",
+        &base.replace("kind = \"pose\"", "kind = \"position\""),
+    );
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(
+        e.contains("measurement.points") && e.contains("1 or 2"),
+        "{e}"
+    );
+    let f = write(&d, "key.toml", &base.replace("d = 127.3", "dd = 127.3"));
+    let e = fails(&d, &["model", "--robot", &f]);
+    assert!(e.contains("dd"), "{e}");
+}
+
+#[test]
+fn bad_profiles_and_mismatched_kinds_are_refused() {
+    let d = tempdir("profile");
+    let ex = example();
+    let prof = std::fs::read_to_string(ex.join("profile.toml")).unwrap();
+    let input = ex
+        .join("data/Series_D/measurements_iso_cubes.csv")
+        .display()
+        .to_string();
+    for (name, from, to, expect) in [
+        (
+            "order",
+            "euler = \"intrinsic XYZ\"",
+            "euler = \"intrinsic XXZ\"",
+            "XXZ",
+        ),
+        (
+            "frame",
+            "euler = \"intrinsic XYZ\"",
+            "euler = \"sideways XYZ\"",
+            "sideways",
+        ),
+        (
+            "column",
+            "\"measurement_rz\"]",
+            "\"measurement_rw\"]",
+            "measurement_rw",
+        ),
+        (
+            "decimal",
+            "delimiter = \";\"",
+            "delimiter = \",\"",
+            "decimal",
+        ),
+        (
+            "angles",
+            "angles = \"euler\"\neuler = \"intrinsic XYZ\"",
+            "angles = \"gimbal\"\neuler = \"intrinsic XYZ\"",
+            "gimbal",
+        ),
+        (
+            "unit",
+            "position_unit = \"mm\"",
+            "position_unit = \"inch\"",
+            "inch",
+        ),
+        ("key", "id_prefix =", "id_prefixx =", "id_prefixx"),
+    ] {
+        let f = write(&d, &format!("{name}.toml"), &prof.replacen(from, to, 1));
+        let e = fails(
+            &d,
+            &["import", "--profile", &f, "--input", &input, "--out", name],
+        );
+        assert!(e.contains(expect), "{name}: {e}");
+        assert!(
+            !d.join(name).join("measurements.csv").exists(),
+            "{name}: nothing written"
+        );
+    }
+    // a 6-D pose file given to a robot that declares one reflector point
+    ok(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &ex.join("profile.toml").display().to_string(),
+            "--input",
+            &input,
+            "--out",
+            "D",
+        ],
+    );
+    let dh =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
+            .unwrap();
+    let f = write(
+        &d,
+        "point.toml",
+        &dh.replace(
+            "kind = \"pose\"",
+            "kind = \"position\"\npoints = [[0.0, 0.0, 50.0]]",
+        ),
+    );
+    let e = fails(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            &f,
+            "--measurements",
+            "D/measurements.csv",
+            "--out",
+            "p.toml",
+        ],
+    );
+    assert!(
+        e.contains("declares measurement kind 'position'") && e.contains("measurements.csv"),
+        "{e}"
+    );
+}
