@@ -100,6 +100,9 @@ struct PredictArgs {
     /// mm per rad of orientation residual in the base refit (0 = positions only).
     #[arg(long, default_value_t = 1000.0)]
     register_rot_weight: f64,
+    /// Leave out the configurations `identify --train-subset N` trains on (the held-out rest).
+    #[arg(long)]
+    exclude_train_subset: Option<usize>,
     /// Per-pose errors (CSV).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -285,6 +288,9 @@ enum Command {
         /// Serial arms: seed commands per pose (commands.csv; default: UR closed form or home).
         #[arg(long)]
         seed_commands: Option<PathBuf>,
+        /// Serial arms: the targets are in the robot base frame (e.g. an export's goal poses), not the tracker's.
+        #[arg(long)]
+        in_base: bool,
     },
     /// The paper's experiment on the virtual robot: measure-identify-compensate loops,
     /// verification on two held-out layers, tables and an HTML report.
@@ -444,9 +450,11 @@ fn run(cli: Cli) -> Result<()> {
             method,
             force,
             seed_commands,
+            in_base,
         } => {
-            if seed_commands.is_some() || self::robot(&robot)?.setup.serial {
+            if seed_commands.is_some() || in_base || self::robot(&robot)?.setup.serial {
                 return cmd_compensate_serial(
+                    in_base,
                     &robot,
                     &params,
                     &poses,
@@ -1498,7 +1506,19 @@ fn cmd_predict(a: &PredictArgs) -> Result<()> {
             bail!("{} exists; pass --force to overwrite it", o.display());
         }
     }
-    let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    let mut obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    if let Some(n) = a.exclude_train_subset {
+        let idx = kinecal::study::predict::even_subset(obs.len(), n);
+        obs = obs
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| idx.binary_search(i).is_err())
+            .map(|(_, o)| o)
+            .collect();
+        if obs.is_empty() {
+            bail!("--exclude-train-subset {n}: no pose left");
+        }
+    }
     if a.register_base {
         let opts = register_opts(a.register_rot_weight, "--register-rot-weight")?;
         cal = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
@@ -1621,6 +1641,7 @@ fn cmd_import(a: &ImportArgs) -> Result<()> {
 }
 
 fn cmd_compensate_serial(
+    in_base: bool,
     spec: &str,
     params: &Path,
     poses: &Path,
@@ -1632,7 +1653,13 @@ fn cmd_compensate_serial(
     if out.exists() && !force {
         bail!("{} exists; pass --force to overwrite it", out.display());
     }
-    let targets = io::read_poses(poses, &kinecal::se3::Pose::identity())?;
+    let mut targets = io::read_poses(poses, &kinecal::se3::Pose::identity())?;
+    if in_base {
+        let x = kinecal::identification::general::base_of(&model, &cal.values);
+        for t in &mut targets {
+            t.pose = x * t.pose;
+        }
+    }
     let seed_rows = match seeds {
         None => None,
         Some(p) => {
