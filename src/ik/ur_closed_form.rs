@@ -91,8 +91,12 @@ impl UrIk {
 
     /// All branches (up to 8) for the flange pose `t06` in the base; `seed6`
     /// gives θ6 where the wrist is singular.
+    /// When no branch reaches the pose exactly but the arm is stretched
+    /// just beyond reach (|cos θ3| ≤ 1 + 1e-3), the clamped branches are
+    /// returned instead, as seeds for a local solver.
     pub fn solve_all(&self, t06: &Pose, seed6: f64) -> Vec<[f64; 6]> {
         let mut out = Vec::new();
+        let mut near = Vec::new();
         let r = rotation_matrix(t06);
         let p6 = t06.translation.vector;
         let z6 = r.column(2).into_owned();
@@ -130,17 +134,27 @@ impl UrIk {
                 if c3.abs() > 1.0 + 1e-3 {
                     continue;
                 }
+                let exact = c3.abs() <= 1.0;
                 let c3 = c3.clamp(-1.0, 1.0);
                 for sign3 in [1.0, -1.0] {
                     let th3 = sign3 * c3.acos();
                     let th2 =
                         p.y.atan2(p.x) - (self.a3 * th3.sin()).atan2(self.a2 + self.a3 * th3.cos());
                     let th4 = phi - th2 - th3;
-                    out.push([th1, th2, th3, th4, th5, th6]);
+                    let q = [th1, th2, th3, th4, th5, th6];
+                    if exact {
+                        out.push(q);
+                    } else {
+                        near.push(q);
+                    }
                 }
             }
         }
-        out
+        if out.is_empty() {
+            near
+        } else {
+            out
+        }
     }
 
     /// The branch nearest `seed`, each joint moved by whole turns to the value nearest the seed's.
