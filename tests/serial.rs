@@ -315,3 +315,99 @@ fn dh_fk_upto(q: &[f64], j: usize) -> Matrix4<f64> {
     }
     t
 }
+
+#[test]
+fn noisy_full_pose_identification_predicts_within_the_noise() {
+    let model = guess_model(kinecal::robot::MeasurementKind::Pose);
+    let t = truth(&model, 21);
+    let q = configs(200, 15);
+    let mut rng = Rng::new(5);
+    let noisy: Vec<Pose> = predict_poses(&model, &t, &q)
+        .unwrap()
+        .into_iter()
+        .map(|p| {
+            let n = Twist::new(
+                0.02 * rng.normal(),
+                0.02 * rng.normal(),
+                0.02 * rng.normal(),
+                2e-5 * rng.normal(),
+                2e-5 * rng.normal(),
+                2e-5 * rng.normal(),
+            );
+            p * exp_se3(&n)
+        })
+        .collect();
+    let opts = CalibrateOptions {
+        terms: t.terms.clone(),
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(&model, &pose_obs(&q, &noisy), &opts).unwrap();
+    assert!(cal.residual_rms.0 < 0.05, "{:?}", cal.residual_rms);
+    let e = max_prediction_error(&model, &cal.calibration, &t, &configs(100, 97));
+    assert!(e < 0.1, "held-out prediction {e} mm with 0.02 mm noise");
+}
+
+#[test]
+fn measurement_files_of_every_kind_read_back_what_was_written() {
+    use kinecal::io::observations::{format_observations, parse_observations};
+    let mut model = load_robot("ur10").unwrap();
+    let q = configs(5, 2);
+    let poses = fk(&model, &q);
+    let mut obs = pose_obs(&q, &poses);
+    for o in &mut obs {
+        o.std = Some(vec![0.01, 0.02, 0.03, 1e-5, 2e-5, 3e-5]);
+    }
+    let names: Vec<String> = model.actuated_joints().map(|j| j.name.clone()).collect();
+    let text = format_observations(&names, true, &obs);
+    let back = parse_observations(&model, &text, "m.csv").unwrap();
+    for (a, b) in obs.iter().zip(&back) {
+        let (Measured::Pose(p), Measured::Pose(r)) = (&a.measured, &b.measured) else {
+            panic!("kind")
+        };
+        assert!((p.translation.vector - r.translation.vector).norm() < 1e-5);
+        assert!((rotation_matrix(p) - rotation_matrix(r)).amax() < 1e-11);
+        assert!(a
+            .commands
+            .iter()
+            .zip(&b.commands)
+            .all(|(x, y)| (x - y).abs() < 1e-11));
+        let (sa, sb) = (a.std.as_ref().unwrap(), b.std.as_ref().unwrap());
+        assert!(sa.iter().zip(sb).all(|(x, y)| (x - y).abs() < 1e-9));
+    }
+    // two reflectors: position kind
+    model.setup.kind = kinecal::robot::MeasurementKind::Position;
+    model.points = vec![Vector3::new(10.0, 0.0, 0.0), Vector3::new(0.0, 10.0, 0.0)];
+    let pts: Vec<Observation> = obs
+        .iter()
+        .map(|o| {
+            let Measured::Pose(p) = &o.measured else {
+                unreachable!()
+            };
+            Observation {
+                id: o.id.clone(),
+                commands: o.commands.clone(),
+                measured: Measured::Points(
+                    model
+                        .points
+                        .iter()
+                        .map(|v| (p * Point3::from(*v)).coords)
+                        .collect(),
+                ),
+                std: None,
+            }
+        })
+        .collect();
+    let text = format_observations(&names, true, &pts);
+    assert!(text.starts_with("pose,shoulder_pan_deg") && text.contains("m2z_mm"));
+    let back = parse_observations(&model, &text, "m.csv").unwrap();
+    assert!(matches!(&back[0].measured, Measured::Points(p) if p.len() == 2));
+    // the 6-D file is refused by the position robot, naming the kinds
+    let six = format_observations(&names, true, &obs);
+    let e = parse_observations(&model, &six, "six.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("six.csv") && e.contains("'pose'") && e.contains("'position'"),
+        "{e}"
+    );
+}
