@@ -534,6 +534,9 @@ fn write_out(path: &Path, content: &str, force: bool) -> Result<()> {
 
 fn cmd_model(spec: &str, json: bool) -> Result<()> {
     let model = robot(spec)?;
+    if model.setup.serial && !json {
+        print_serial_setup(&model)?;
+    }
     let poses = excitation_poses(&model).context("excitation poses")?;
     let geom = Geometry::nominal(&model);
     let (h, _) = identification_jacobian(&geom, &poses)?;
@@ -1715,5 +1718,52 @@ fn cmd_compensate_serial(
     if !failed.is_empty() {
         std::process::exit(2);
     }
+    Ok(())
+}
+
+/// The calibration setup of a D-H/URDF robot, for `kinecal model`.
+fn print_serial_setup(model: &Model) -> Result<()> {
+    let st = &model.setup;
+    let flag = |e: bool| if e { "to be estimated" } else { "known" };
+    println!(
+        "measurement kind: {} ({} point(s)); tracker-to-base: {}; flange-to-target: {}; link masses: {}",
+        st.kind.name(),
+        model.points.len(),
+        flag(st.estimate_base),
+        flag(st.estimate_tool),
+        if st.links.is_empty() { "none (no compliance model)".to_string() } else {
+            st.links.iter().map(|l| format!("{:.3} kg", l.mass)).collect::<Vec<_>>().join(", ")
+        }
+    );
+    if st.kind == kinecal::robot::MeasurementKind::Position {
+        // identifiability with point rows at the excitation commands
+        let poses = excitation_poses(model).context("excitation poses")?;
+        let obs: Vec<kinecal::measurement::kinds::Observation> = poses
+            .iter()
+            .enumerate()
+            .map(|(k, p)| kinecal::measurement::kinds::Observation {
+                id: format!("e{k}"),
+                commands: p.commands.clone(),
+                measured: kinecal::measurement::kinds::Measured::Points(vec![
+                    kinecal::nalgebra::Vector3::zeros();
+                    model.points.len()
+                ]),
+                std: None,
+            })
+            .collect();
+        if st.kind == kinecal::robot::MeasurementKind::Position {
+            let id = kinecal::identification::general::data_identifiability(
+                model,
+                &obs,
+                &Default::default(),
+            )?;
+            println!(
+                "irreducible source errors with {} point(s) per pose: {}",
+                model.points.len(),
+                id.rank
+            );
+        }
+    }
+    println!();
     Ok(())
 }
