@@ -20,16 +20,16 @@ use super::args::{
 #[derive(clap::Args)]
 pub struct IdentifyArgs {
     #[command(flatten)]
-    robot: RobotArg,
+    pub(super) robot: RobotArg,
     /// Tracker measurements (measurements.csv).
     #[arg(long)]
-    measurements: PathBuf,
+    pub(super) measurements: PathBuf,
     /// Current estimate (default: nominal); the result is initial + increment.
     #[arg(long)]
     initial: Option<PathBuf>,
     /// Estimator (lm: the best held-out prediction, see README).
     #[arg(long, value_enum, default_value = "lm")]
-    method: MethodArg,
+    pub(super) method: MethodArg,
     /// Gauss-Newton relinearisations of the linear methods (1 = the paper's linear estimator).
     #[arg(long, default_value_t = 1)]
     iterations: usize,
@@ -46,14 +46,24 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pca_drop: Option<usize>,
     #[command(flatten)]
-    out: OutArgs,
+    pub(super) out: OutArgs,
     #[command(flatten)]
-    json: JsonArg,
+    pub(super) json: JsonArg,
+    #[command(flatten)]
+    serial: super::serial::SerialFlags,
 }
 
 /// `kinecal identify`.
 pub fn identify(a: &IdentifyArgs) -> Result<()> {
     let model = a.robot.load()?;
+    let s = &a.serial;
+    if model.setup.serial
+        || s.cross_validate.is_some()
+        || s.compliance.is_some()
+        || s.cyclic.is_some()
+    {
+        return super::serial::identify_serial(a, s, &model);
+    }
     a.out.check()?;
     let opts = Options {
         method: a.method.into(),
@@ -125,6 +135,12 @@ pub struct CompensateArgs {
     method: CompensationArg,
     #[command(flatten)]
     out: OutArgs,
+    /// Serial arms: seed commands per pose (commands.csv; default: UR closed form or home).
+    #[arg(long)]
+    seed_commands: Option<PathBuf>,
+    /// Serial arms: the targets are in the robot base frame (e.g. an export's goal poses), not the tracker's.
+    #[arg(long)]
+    in_base: bool,
 }
 
 /// `kinecal compensate`: streams the poses through the compensator. An
@@ -133,6 +149,17 @@ pub struct CompensateArgs {
 /// partial file.
 pub fn compensate(a: &CompensateArgs) -> Result<()> {
     let model = a.robot.load()?;
+    if a.seed_commands.is_some() || a.in_base || model.setup.serial {
+        return super::serial::compensate_serial(
+            a.in_base,
+            &a.robot.robot,
+            &a.params,
+            &a.poses,
+            a.seed_commands.as_deref(),
+            &a.out.out,
+            a.out.force,
+        );
+    }
     a.out.check()?;
     let method = match a.method {
         CompensationArg::Linear => CompensationMethod::Linear,

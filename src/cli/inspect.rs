@@ -28,6 +28,9 @@ pub struct ModelArgs {
 /// `kinecal model`.
 pub fn model(a: &ModelArgs) -> Result<()> {
     let model = a.robot.load()?;
+    if model.setup.serial && !a.json.json {
+        super::serial::serial_setup(&model)?;
+    }
     let analysis = analyse_robot(&model)?;
     emit(
         a.json.json,

@@ -11,6 +11,7 @@ mod calibrate;
 mod experiment;
 mod files;
 mod inspect;
+mod serial;
 
 use std::process::ExitCode;
 
@@ -56,6 +57,12 @@ enum Command {
     CompareMethods(experiment::CompareArgs),
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate(inspect::EvaluateArgs),
+    /// Predicts measured poses from their joint values with identified parameters and compares.
+    Predict(serial::PredictArgs),
+    /// Refits only the 6 base parameters of a params file for a new tracker station.
+    Register(serial::RegisterArgs),
+    /// Reads a tracker export with a profile into measurements.csv (and poses.csv).
+    Import(serial::ImportArgs),
 }
 
 /// Parses the command line, runs the command, and maps the outcome to an
@@ -75,6 +82,9 @@ pub fn main() -> ExitCode {
         Command::Experiment(a) => experiment::experiment(&a),
         Command::CompareMethods(a) => experiment::compare(&a),
         Command::Evaluate(a) => inspect::evaluate(&a),
+        Command::Predict(a) => serial::predict(&a),
+        Command::Register(a) => serial::register(&a),
+        Command::Import(a) => serial::import(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

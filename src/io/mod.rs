@@ -5,8 +5,12 @@
 //! comment line; blank lines are skipped; columns match by name in any order.
 //! Every bad input is an [`Error::Data`] naming file, line and column.
 
+pub mod calibration;
+pub mod import;
 pub mod jacobian;
+pub mod observations;
 pub mod parameter_files;
+pub mod profile;
 pub mod stream;
 
 use std::collections::HashSet;

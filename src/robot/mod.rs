@@ -12,6 +12,9 @@
 
 pub mod builtin;
 pub mod description;
+pub mod dh;
+pub mod setup;
+pub mod urdf;
 
 use nalgebra::{Matrix6, Vector3};
 
@@ -19,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::se3::{prismatic_twist, Pose, Twist};
 
 pub use description::Description;
+pub use setup::{LinkMass, MeasurementKind, Setup};
 
 /// Revolute (about local z) or prismatic (along local z).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -191,6 +195,8 @@ pub struct Model {
     pub main: usize,
     /// The platform of a hybrid robot; None for a serial robot.
     pub platform: Option<Platform>,
+    /// Measurement kind, which frames are to be estimated, link masses.
+    pub setup: Setup,
     /// `(limb, joint)` of each actuated joint, in command order.
     pub actuated: Vec<(usize, usize)>,
     /// `(limb, joint)` of each passive joint, in closure-unknown order.
@@ -273,10 +279,12 @@ impl Model {
             }
             structural_start.push(starts);
         }
+        let setup = Setup::for_points(points.len());
         let mut model = Model {
             name,
             base_in_world,
             tool_in_measurement,
+            setup,
             points,
             limbs: Vec::new(),
             main,
@@ -328,6 +336,38 @@ impl Model {
     /// Index of the offset of `joint` of `limb`, if it is actuated.
     pub fn offset_index(&self, limb: usize, joint: usize) -> Option<usize> {
         self.offset_index[limb][joint]
+    }
+
+    /// A fingerprint of the nominal geometry, the frames and the measurement
+    /// points (FNV-1a of their values rounded to 1e-9): a parameter file
+    /// records it, and a file made for another robot is refused.
+    pub fn fingerprint(&self) -> String {
+        let mut h: u64 = 0xcbf29ce484222325;
+        let mut feed = |v: f64| {
+            let q = (v * 1e9).round() as i64;
+            for b in q.to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        };
+        let pose = |g: &crate::se3::Pose, feed: &mut dyn FnMut(f64)| {
+            for v in g.to_homogeneous().iter() {
+                feed(*v);
+            }
+        };
+        pose(&self.base_in_world, &mut feed);
+        pose(&self.tool_in_measurement, &mut feed);
+        for l in &self.limbs {
+            for t in &l.transforms {
+                pose(t, &mut feed);
+            }
+        }
+        for p in &self.points {
+            for v in p.iter() {
+                feed(*v);
+            }
+        }
+        format!("{h:016x}")
     }
 
     /// Index of a parameter by canonical name.

@@ -4,4 +4,5 @@
 
 pub mod evaluation;
 pub mod experiment;
+pub mod predict;
 pub mod simulation;
