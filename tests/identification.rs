@@ -191,3 +191,48 @@ fn residuals_far_above_the_repeat_noise_warn_naming_the_worst_poses() {
     .unwrap();
     assert!(clean.warnings.is_empty());
 }
+
+#[test]
+fn every_identification_reports_how_it_stopped() {
+    use kinecal::identification::{identify, Method, Options, Stop};
+    let m = load_robot("paper").unwrap();
+    let commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.commands)
+        .collect();
+    let truth = Geometry::new(&m, &vec![1e-3; m.n_parameters()]).unwrap();
+    let poses = noise_free(&truth, &commands);
+    let zero = vec![0.0; m.n_parameters()];
+    let ls = identify(
+        &m,
+        &poses,
+        &zero,
+        &Options {
+            iterations: 3,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        (ls.convergence.iterations, ls.convergence.stop),
+        (3, Stop::Steps)
+    );
+    let lm = identify(
+        &m,
+        &poses,
+        &zero,
+        &Options {
+            method: Method::Lm,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    // noise-free in-model data: lm converges, in a few steps, with a vanishing last step
+    assert!(
+        matches!(lm.convergence.stop, Stop::Converged | Stop::NoDescent),
+        "{:?}",
+        lm.convergence
+    );
+    assert!(lm.convergence.iterations < 20, "{:?}", lm.convergence);
+}

@@ -100,11 +100,13 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
         || report::json::identification_json(method, poses.len(), &est),
         || {
             format!(
-                "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg\n",
+                "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg; {} steps, stopped: {:?}\n",
                 poses.len(),
                 est.identifiability.rank,
                 est.residual_rms.0,
-                est.residual_rms.1.to_degrees()
+                est.residual_rms.1.to_degrees(),
+                est.convergence.iterations,
+                est.convergence.stop
             )
         },
     )

@@ -205,7 +205,42 @@ pub struct Identification {
     pub residual_rms: (f64, f64),
     /// Warnings (residual far above the repeat noise, naming the worst poses).
     pub warnings: Vec<String>,
+    /// How the estimator stopped.
+    pub convergence: Convergence,
 }
+
+/// Why an iterative estimator stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Stop {
+    /// The linear methods: the requested number of Gauss–Newton steps was taken.
+    Steps,
+    /// A step gained less than [`LM_MIN_GAIN`] of the cost: converged.
+    Converged,
+    /// No step reduced the cost, even damped to [`LM_MAX_DAMPING`]: at a minimum
+    /// to the precision of the model.
+    NoDescent,
+    /// [`LM_MAX_ITERATIONS`] steps without converging.
+    IterationLimit,
+}
+
+/// The convergence report of an identification.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Convergence {
+    /// Steps taken (Gauss–Newton or Levenberg–Marquardt).
+    pub iterations: usize,
+    /// Largest component of the last accepted step (mm or rad; for `lm`, in
+    /// the unit-scaled space the damping works in).
+    pub final_step: f64,
+    /// Why it stopped.
+    pub stop: Stop,
+}
+
+/// Largest number of Levenberg–Marquardt steps.
+pub const LM_MAX_ITERATIONS: usize = 50;
+/// A Levenberg–Marquardt step that lowers the cost by less than this fraction has converged.
+pub const LM_MIN_GAIN: f64 = 1e-6;
+/// Damping beyond which Levenberg–Marquardt stops looking for a descent step.
+pub const LM_MAX_DAMPING: f64 = 1e4;
 
 /// Least squares on the irreducible set, `iterations` Gauss-Newton steps
 /// (1 = the paper's linear estimator), about `initial`.
@@ -552,25 +587,37 @@ pub fn identify_with(
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
     // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
-    let irr_svd = if opts.method == Method::Lm {
+    let (irr_svd, convergence) = if opts.method == Method::Lm {
         estimated = id.irreducible.clone();
-        ScaledSvd::new(
-            &lm(&mut values, &id.irreducible, &linearise)?,
-            &id.irreducible,
-        )
+        let (h, convergence) = lm(&mut values, &id.irreducible, &linearise)?;
+        (ScaledSvd::new(&h, &id.irreducible), convergence)
     } else {
         let mut last = None;
-        for _ in 0..opts.iterations.max(1) {
+        let mut final_step = 0.0f64;
+        for _ in 0..opts.iterations {
             let (h, dp) = linearise(&values)?;
             let sv = ScaledSvd::new(&h, &id.irreducible);
             let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv);
             for (c, &i) in cols.iter().enumerate() {
                 values[i] += x[c];
             }
+            final_step = x.amax();
             estimated = cols;
             last = Some(sv);
         }
-        last.expect("at least one step")
+        let convergence = Convergence {
+            iterations: opts.iterations,
+            final_step,
+            stop: Stop::Steps,
+        };
+        // `opts.validate` guarantees at least one step
+        (
+            last.ok_or_else(|| Error::Option {
+                option: "iterations".into(),
+                reason: "0: at least one step".into(),
+            })?,
+            convergence,
+        )
     };
     // the nonlinear residual at the final estimate (forward kinematics only)
     let dp = pose_residuals(&Geometry::new(model, &values)?, poses)?;
@@ -604,6 +651,7 @@ pub fn identify_with(
         estimated,
         residual_rms,
         warnings,
+        convergence,
     })
 }
 
@@ -615,11 +663,21 @@ type Linearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a
 /// gains less than 1e-6 of the cost, or when the damping needed for any gain
 /// exceeds 1e4 (no progress left at the noise floor).
 /// Returns the (weighted) H at the final values.
-fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<DMatrix<f64>> {
+fn lm(
+    values: &mut [f64],
+    cols: &[usize],
+    linearise: &Linearise,
+) -> Result<(DMatrix<f64>, Convergence)> {
     let (mut h, mut dp) = linearise(values)?;
     let mut cost = dp.norm_squared();
     let mut mu = 1e-6;
-    for _ in 0..50 {
+    let mut report = Convergence {
+        iterations: 0,
+        final_step: 0.0,
+        stop: Stop::IterationLimit,
+    };
+    for it in 0..LM_MAX_ITERATIONS {
+        report.iterations = it + 1;
         let (j, scales) = unit_columns(&columns(&h, cols));
         let jtj = j.transpose() * &j;
         let jtr = j.transpose() * &dp;
@@ -639,11 +697,13 @@ fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<DMatr
         let accepted = match linearise(&trial) {
             Ok((ht, dt)) if dt.norm_squared() < cost => {
                 let tc = dt.norm_squared();
-                let converged = (cost - tc) < 1e-6 * cost.max(1e-300);
+                let converged = (cost - tc) < LM_MIN_GAIN * cost.max(1e-300);
                 values.copy_from_slice(&trial);
                 (h, dp, cost) = (ht, dt, tc);
                 mu = (mu / 3.0).max(1e-12);
+                report.final_step = step.amax();
                 if converged {
+                    report.stop = Stop::Converged;
                     break;
                 }
                 true
@@ -652,12 +712,13 @@ fn lm(values: &mut [f64], cols: &[usize], linearise: &Linearise) -> Result<DMatr
         };
         if !accepted {
             mu = (mu * 10.0).max(1e-9);
-            if mu > 1e4 {
+            if mu > LM_MAX_DAMPING {
+                report.stop = Stop::NoDescent;
                 break;
             }
         }
     }
-    Ok(h)
+    Ok((h, report))
 }
 
 /// RMS of the position and orientation residuals, and a warning when the

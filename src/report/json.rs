@@ -65,6 +65,7 @@ pub fn identification_json(method: &str, poses: usize, est: &Identification) -> 
         "estimated": est.estimated.len(),
         "residual_rms_mm": est.residual_rms.0,
         "residual_rms_deg": est.residual_rms.1.to_degrees(),
+        "convergence": est.convergence,
     })
 }
 
