@@ -78,7 +78,11 @@ impl Default for CalibrateOptions {
 /// The result of [`calibrate`].
 #[derive(Debug, Clone)]
 pub struct Calibrated {
+    /// The identified calibration: source errors (canonical order, mm, rad) with the registered
+    /// base and target, and the non-geometric term values.
     pub calibration: Calibration,
+    /// The identifiability analysis of the geometric source errors about the nominal robot at these
+    /// commands.
     pub identifiability: Identifiability,
     /// Canonical indices of the geometric parameters estimated.
     pub estimated: Vec<usize>,
@@ -86,6 +90,7 @@ pub struct Calibrated {
     pub residual_rms: (f64, f64),
     /// The same before the LM (after the closed-form registration).
     pub initial_rms: (f64, f64),
+    /// Levenberg-Marquardt iterations of the final run (all estimated parameters).
     pub iterations: usize,
 }
 

@@ -21,11 +21,17 @@ use crate::se3::{pose_from_parts, rot_x, rot_z, rotation_matrix, Pose};
 /// The D-H lengths of a UR arm (mm).
 #[derive(Debug, Clone, Copy)]
 pub struct UrIk {
+    /// D-H `d_1`: height of the shoulder above the base `{R_0}` along `z_0` (mm).
     pub d1: f64,
+    /// D-H `a_2`: upper-arm length along `x_2` (mm, negative on UR arms).
     pub a2: f64,
+    /// D-H `a_3`: forearm length along `x_3` (mm, negative on UR arms).
     pub a3: f64,
+    /// D-H `d_4`: offset of the wrist from the plane of the arm, along `z_3` (mm).
     pub d4: f64,
+    /// D-H `d_5`: wrist 1 to wrist 2 offset along `z_4` (mm).
     pub d5: f64,
+    /// D-H `d_6`: wrist 2 to the flange along `z_5` (mm).
     pub d6: f64,
 }
 

@@ -16,7 +16,11 @@ pub struct Imported {
     pub joint_names: Vec<String>,
     /// Whether the joints are revolute (rad inside) or prismatic (mm).
     pub revolute: bool,
+    /// The measured configurations: commands (mm, rad, profile order) and the tracker's measurement
+    /// in `{R_w}` (mm).
     pub observations: Vec<Observation>,
+    /// The commanded poses (`{R_m}` in `{R_w}`) from the profile's `goal` block, one per row; empty
+    /// without it.
     pub goals: Vec<TargetPose>,
 }
 

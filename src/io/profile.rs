@@ -46,8 +46,12 @@ use crate::se3::{exp_so3, pose_from_parts, rot_x, rot_y, rot_z, Pose};
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointMap {
+    /// Export column names of the joint commands, in the robot's command order.
     pub columns: Vec<String>,
+    /// The robot's joint names, one per column.
     pub names: Vec<String>,
+    /// Unit of the joint columns: `rad` (default) or `deg` for revolute, `mm` or `m` for prismatic
+    /// joints.
     #[serde(default = "default_rad")]
     pub unit: String,
 }
@@ -63,26 +67,40 @@ fn default_mm() -> String {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseMap {
+    /// `pose` (6-D probe, default) or `points` (reflectors).
     #[serde(default)]
     pub kind: Option<String>,
+    /// Column names of the x, y, z position (pose kind).
     #[serde(default)]
     pub position: Vec<String>,
+    /// Unit of the position and point columns: `mm` (default) or `m`.
     #[serde(default = "default_mm")]
     pub position_unit: String,
+    /// Orientation columns: 3 (euler, rotation_vector) or 4 (quaternion); empty: no orientation
+    /// (identity rotation).
     #[serde(default)]
     pub orientation: Vec<String>,
+    /// Orientation convention: `quaternion`, `rotation_vector` or `euler`.
     #[serde(default)]
     pub angles: Option<String>,
+    /// Euler convention: `intrinsic` or `extrinsic` and an axis order, e.g. `"intrinsic XYZ"`.
     #[serde(default)]
     pub euler: Option<String>,
+    /// Unit of the euler, rotation-vector and orientation standard-deviation columns: `deg`
+    /// (default) or `rad`.
     #[serde(default)]
     pub angle_unit: Option<String>,
+    /// Order of the quaternion columns: `wxyz` (default) or `xyzw`.
     #[serde(default)]
     pub quaternion_order: Option<String>,
+    /// Optional columns of the x, y, z position standard deviations (in `position_unit`).
     #[serde(default)]
     pub std_position: Vec<String>,
+    /// Optional columns of the rx, ry, rz orientation standard deviations (in `angle_unit`).
     #[serde(default)]
     pub std_orientation: Vec<String>,
+    /// Points kind: one `[x, y, z]` column triple per reflector (in `position_unit`), in the
+    /// model's point order.
     #[serde(default)]
     pub points: Vec<Vec<String>>,
 }
@@ -91,16 +109,23 @@ pub struct PoseMap {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Profile {
+    /// Field delimiter, one character (default `,`).
     #[serde(default)]
     pub delimiter: Option<String>,
+    /// Decimal mark: `.` (default) or `,` (then the delimiter must not be `,`).
     #[serde(default)]
     pub decimal: Option<String>,
+    /// Prefix of generated pose ids `{id_prefix}{row number, 5 digits}` (default `p`).
     #[serde(default)]
     pub id_prefix: Option<String>,
+    /// Column holding the pose ids, instead of generated ones.
     #[serde(default)]
     pub id_column: Option<String>,
+    /// The joint-command columns and their unit.
     pub joints: JointMap,
+    /// What the tracker measured, in `{R_w}`.
     pub measurement: PoseMap,
+    /// Optional commanded pose of `{R_m}` in `{R_w}`, written to `poses.csv`.
     #[serde(default)]
     pub goal: Option<PoseMap>,
 }
@@ -126,11 +151,17 @@ fn bad(file: &str, field: &str, reason: impl Into<String>) -> Error {
 /// A checked pose block.
 #[derive(Debug, Clone)]
 pub struct PoseSpec {
+    /// Column names of the x, y, z position (empty for points).
     pub position: [String; 3],
+    /// Millimetres per file unit of the position and point columns (1 for mm, 1000 for m).
     pub position_scale: f64,
+    /// Orientation columns and how they become a rotation; `None`: identity rotation.
     pub orientation: Option<(Vec<String>, Angles)>,
+    /// Columns of the position standard deviations (scaled by `position_scale` to mm).
     pub std_position: Option<[String; 3]>,
+    /// Columns of the orientation standard deviations and radians per unit.
     pub std_orientation: Option<([String; 3], f64)>,
+    /// Points kind: the `[x, y, z]` column triple of each reflector; empty for a pose.
     pub points: Vec<[String; 3]>,
 }
 

@@ -23,11 +23,20 @@ use crate::se3::Pose;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Term {
     /// Gravity torque of joint `joint` (0-based command index), rad/(N·m).
-    Compliance { joint: usize },
+    Compliance {
+        /// The joint's 0-based index in the command order.
+        joint: usize,
+    },
     /// `sin q` of joint `joint`, rad.
-    CyclicSin { joint: usize },
+    CyclicSin {
+        /// The joint's 0-based index in the command order.
+        joint: usize,
+    },
     /// `cos q` of joint `joint`, rad.
-    CyclicCos { joint: usize },
+    CyclicCos {
+        /// The joint's 0-based index in the command order.
+        joint: usize,
+    },
 }
 
 impl Term {
@@ -170,6 +179,7 @@ pub fn effective_commands(
 pub struct Calibration {
     /// Source errors, canonical order (mm, rad).
     pub values: Vec<f64>,
+    /// The non-geometric terms, in the order of `extra`.
     pub terms: Vec<Term>,
     /// One value per term.
     pub extra: Vec<f64>,

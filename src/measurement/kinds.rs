@@ -18,9 +18,11 @@ pub enum Measured {
 /// One measured configuration.
 #[derive(Debug, Clone)]
 pub struct Observation {
+    /// Identifier of the pose, as in the measurement file.
     pub id: String,
     /// The commands sent (mm, rad), command order.
     pub commands: Vec<f64>,
+    /// What the tracker measured at these commands.
     pub measured: Measured,
     /// Per-row standard deviations (pose: x y z mm, rx ry rz rad; points:
     /// x y z mm per point), when the file gives them.

@@ -54,8 +54,10 @@ use crate::se3::{pose_from_parts, rot_x, rot_y, rot_z, Pose};
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RpyFrame {
+    /// Origin of the frame (mm).
     #[serde(default)]
     pub origin: [f64; 3],
+    /// URDF roll-pitch-yaw (deg): `R = Rz(y) Ry(p) Rx(r)`.
     #[serde(default)]
     pub rpy_deg: [f64; 3],
     /// The transform is a guess to be estimated from the data.
@@ -64,6 +66,7 @@ pub struct RpyFrame {
 }
 
 impl RpyFrame {
+    /// The frame as a pose (mm, rad); `field` names it in errors.
     pub fn to_pose(&self, field: &str) -> Result<Pose> {
         if !self
             .origin
@@ -90,23 +93,33 @@ pub fn rpy_matrix(r: f64, p: f64, y: f64) -> Matrix3<f64> {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DhJoint {
+    /// Joint name: 1-32 letters, digits and `_`.
     pub name: String,
+    /// θ: constant part of the joint angle (deg in the file, rad once built).
     #[serde(default)]
     pub theta: f64,
+    /// d: offset along the joint axis z (mm).
     #[serde(default)]
     pub d: f64,
+    /// a: length along the common normal x (mm; `a_{i-1}` in the modified convention).
     #[serde(default)]
     pub a: f64,
+    /// α: twist about x (deg in the file, rad once built; `α_{i-1}` in the modified convention).
     #[serde(default)]
     pub alpha: f64,
+    /// `revolute` (default) or `prismatic` (d becomes the variable).
     #[serde(default)]
     pub kind: Option<String>,
+    /// Home command: deg for revolute, mm for prismatic (default 0).
     #[serde(default)]
     pub home: f64,
+    /// Joint limits `[min, max]`: deg for revolute, mm for prismatic.
     #[serde(default)]
     pub limits: Option<[f64; 2]>,
+    /// Mass of link i, carried after joint i (kg); all joints or none.
     #[serde(default)]
     pub mass: Option<f64>,
+    /// Centre of mass of link i in the convention's link frame i (mm).
     #[serde(default)]
     pub com: Option<[f64; 3]>,
 }
@@ -115,7 +128,9 @@ pub struct DhJoint {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DhMeasurement {
+    /// Measurement kind: `pose` (6-D probe), `position` (1-2 points) or `points` (3+).
     pub kind: String,
+    /// Reflector points in the measurement frame `{R_m}` (mm).
     #[serde(default)]
     pub points: Vec<[f64; 3]>,
 }
@@ -124,17 +139,25 @@ pub struct DhMeasurement {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DhDescription {
+    /// Robot name.
     pub name: String,
+    /// Free-text summary.
     #[serde(default)]
     pub summary: String,
+    /// D-H convention: `standard` (or `dh`) or `modified` (`craig`, `mdh`).
     pub convention: String,
+    /// Gravity in the base frame `{R_0}` (m/s²); default `[0, 0, -9.81]`.
     #[serde(default)]
     pub gravity: Option<[f64; 3]>,
+    /// The robot base `{R_0}` in the tracker frame `{R_w}`.
     #[serde(default)]
     pub base: RpyFrame,
+    /// The measurement frame `{R_m}` (probe, reflector) in the flange frame.
     #[serde(default)]
     pub tool: RpyFrame,
+    /// The measurement block: kind and reflector points.
     pub measurement: DhMeasurement,
+    /// One row per joint, base to flange.
     pub joints: Vec<DhJoint>,
 }
 

@@ -60,6 +60,7 @@ pub struct LinkMass {
 /// The calibration setup of a robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setup {
+    /// The kind of tracker measurement the robot expects.
     pub kind: MeasurementKind,
     /// The tracker-to-base transform `base_in_world` is a guess to be estimated.
     pub estimate_base: bool,

@@ -13,11 +13,15 @@ use crate::robot::Model;
 /// The prediction error of one pose.
 #[derive(Debug, Clone, Serialize)]
 pub struct PosePrediction {
+    /// Identifier of the pose.
     pub id: String,
     /// Measured minus predicted position of `{R_m}` (or of the worst point), mm.
     pub dx_mm: f64,
+    /// y component of the position error (mm).
     pub dy_mm: f64,
+    /// z component of the position error (mm).
     pub dz_mm: f64,
+    /// Norm of the position error (mm).
     pub pos_mm: f64,
     /// Orientation error (deg); None for point measurements.
     pub ori_deg: Option<f64>,
@@ -26,12 +30,19 @@ pub struct PosePrediction {
 /// The summary of a prediction (the `--json` of `kinecal predict`).
 #[derive(Debug, Clone, Serialize)]
 pub struct PredictionSummary {
+    /// Number of poses predicted.
     pub poses: usize,
+    /// Mean position error (mm).
     pub pos_mean_mm: f64,
+    /// RMS position error (mm).
     pub pos_rms_mm: f64,
+    /// Largest position error (mm).
     pub pos_max_mm: f64,
+    /// Mean orientation error (deg); None for point measurements.
     pub ori_mean_deg: Option<f64>,
+    /// RMS orientation error (deg); None for point measurements.
     pub ori_rms_deg: Option<f64>,
+    /// Largest orientation error (deg); None for point measurements.
     pub ori_max_deg: Option<f64>,
     /// The worst poses by position error, worst first (at most 5).
     pub worst: Vec<(String, f64)>,
