@@ -256,3 +256,111 @@ fn robot_descriptions_survive_mutation() {
         });
     }
 }
+
+/// The first `n` lines of a file of the repository.
+fn head_of(path: &str, n: usize) -> String {
+    let text = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path))
+        .unwrap();
+    text.lines().take(n).collect::<Vec<_>>().join("\n") + "\n"
+}
+
+#[test]
+fn serial_robot_formats_survive_mutation() {
+    use kinecal::robot::builtin::BUILTIN_DH;
+    use kinecal::robot::dh::DhDescription;
+    let home_closes = |m: &Model| {
+        assert!(
+            pose_finite(&m.reference_pose()),
+            "non-finite reference pose"
+        );
+        if let Ok(s) = forward_kinematics(&Geometry::nominal(m), &m.home_commands(), None) {
+            assert!(pose_finite(&s.measurement));
+        }
+        true
+    };
+    for (k, (name, text)) in BUILTIN_DH.iter().enumerate() {
+        campaign(&format!("{name} D-H table"), text, 2000 + k as u64, |t| {
+            match DhDescription::from_toml(t, "dh.toml").and_then(|d| d.build()) {
+                Ok(m) => home_closes(&m),
+                Err(_) => false,
+            }
+        });
+    }
+    let urdf = head_of("examples/ur10/robot.urdf", 1000);
+    campaign(
+        "ur10 robot.urdf",
+        &urdf,
+        2100,
+        |t| match kinecal::robot::urdf::from_urdf(t, "robot.urdf", None, None) {
+            Ok(m) => home_closes(&m),
+            Err(_) => false,
+        },
+    );
+}
+
+#[test]
+fn export_profiles_and_imports_survive_mutation() {
+    use kinecal::io::import::import_text;
+    use kinecal::io::profile::Profile;
+    let profile_text = head_of("examples/ur10/profile.toml", 1000);
+    let export = head_of("examples/ur10/data/Series_D/measurements_iso_cubes.csv", 12);
+    let profile = Profile::from_toml(&profile_text, "profile.toml").unwrap();
+    let imported_finite = |imp: &kinecal::io::import::Imported| {
+        imp.observations.iter().all(|o| finite(&o.commands))
+            && imp.goals.iter().all(|g| pose_finite(&g.pose))
+    };
+    campaign(
+        "ur10 profile.toml",
+        &profile_text,
+        2200,
+        |t| match Profile::from_toml(t, "p.toml") {
+            Ok(p) => {
+                if let Ok(imp) = import_text(&p, &export, "export.csv") {
+                    assert!(imported_finite(&imp), "non-finite import accepted");
+                }
+                true
+            }
+            Err(_) => false,
+        },
+    );
+    campaign(
+        "ur10 tracker export",
+        &export,
+        2300,
+        |t| match import_text(&profile, t, "export.csv") {
+            Ok(imp) => {
+                assert!(imported_finite(&imp), "non-finite import accepted");
+                true
+            }
+            Err(_) => false,
+        },
+    );
+    // and the measurements file kinecal writes from an import, read back
+    let m = load_robot(
+        "examples/ur10/robot.urdf"
+            .replace(
+                "examples",
+                &format!("{}/examples", env!("CARGO_MANIFEST_DIR")),
+            )
+            .as_str(),
+    )
+    .unwrap();
+    let imp = import_text(&profile, &export, "export.csv").unwrap();
+    let written = kinecal::io::observations::format_observations(
+        &imp.joint_names,
+        imp.revolute,
+        &imp.observations,
+    );
+    campaign("ur10 measurements.csv (6-D)", &written, 2400, |t| {
+        match kinecal::io::observations::parse_observations(&m, t, "m.csv") {
+            Ok(obs) => {
+                assert!(
+                    obs.iter().all(|o| finite(&o.commands)),
+                    "non-finite commands accepted"
+                );
+                true
+            }
+            Err(_) => false,
+        }
+    });
+}

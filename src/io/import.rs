@@ -132,6 +132,18 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
                     reason: "not finite".into(),
                 });
             }
+            if v.abs() > crate::io::MAX_VALUE {
+                return Err(Error::Data {
+                    file: file.into(),
+                    line: ln,
+                    column: c.into(),
+                    reason: format!(
+                        "{}: beyond ±{:e} (a corrupted field)",
+                        crate::io::shown(s),
+                        crate::io::MAX_VALUE
+                    ),
+                });
+            }
             Ok(v)
         };
         let id = match &profile.id_column {

@@ -76,6 +76,12 @@ impl RpyFrame {
         {
             return Err(Error::description(field, "non-finite number"));
         }
+        if self.origin.iter().any(|v| v.abs() > 1e5) || self.rpy_deg.iter().any(|v| v.abs() > 1e4) {
+            return Err(Error::description(
+                field,
+                "origin beyond 1e5 mm or an angle beyond 1e4 deg: a unit mistake?",
+            ));
+        }
         let [r, p, y] = self.rpy_deg.map(f64::to_radians);
         Ok(pose_from_parts(
             &rpy_matrix(r, p, y),
@@ -314,6 +320,26 @@ impl DhDescription {
                 .all(|v| v.is_finite())
             {
                 return Err(Error::description(&f, "non-finite number"));
+            }
+            // lengths up to 100 m, angles up to 10^4 deg: beyond is a unit mistake
+            if j.d.abs() > 1e5 || j.a.abs() > 1e5 {
+                return Err(Error::description(
+                    &f,
+                    "d or a beyond 1e5 mm (100 m): a unit mistake?",
+                ));
+            }
+            if [j.theta, j.alpha, j.home].iter().any(|v| v.abs() > 1e4)
+                || j.limits
+                    .is_some_and(|l| l.iter().any(|v| !v.is_finite() || v.abs() > 1e5))
+                || j.com
+                    .is_some_and(|c| c.iter().any(|v| !v.is_finite() || v.abs() > 1e5))
+                || j.mass
+                    .is_some_and(|m| !(m.is_finite() && (0.0..=1e4).contains(&m)))
+            {
+                return Err(Error::description(
+                    &f,
+                    "a number out of range (angles within ±1e4 deg, limits and com within ±1e5, mass 0 to 1e4 kg)",
+                ));
             }
             let kind = match j.kind.as_deref().unwrap_or("revolute") {
                 "revolute" => JointKind::Revolute,

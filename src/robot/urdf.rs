@@ -43,10 +43,10 @@ fn parse_vec(s: Option<&str>, file: &str, what: &str) -> Result<Vector3<f64>> {
         .map(|x| x.parse::<f64>())
         .collect::<std::result::Result<_, _>>()
         .map_err(|_| bad(file, format!("{what}: '{s}' is not three numbers")))?;
-    if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
+    if v.len() != 3 || !v.iter().all(|x| x.is_finite() && x.abs() <= 1e5) {
         return Err(bad(
             file,
-            format!("{what}: '{s}' is not three finite numbers"),
+            format!("{what}: '{s}' is not three finite numbers of at most 1e5"),
         ));
     }
     Ok(Vector3::new(v[0], v[1], v[2]))
