@@ -38,6 +38,11 @@ def joint(name, kind, actuated, home, origin, R, limits=None):
     return (f"[[limbs.joints]]\nname = \"{name}\"\nkind = \"{kind}\"\nactuated = {str(actuated).lower()}\n"
             f"home = {home!r}\n{lim}frame = {frame(origin, R)}\n")
 
+# Prior sizes of the source errors, 1 sigma, in the units of files (src/robot/priors.rs
+# gives the reasons): the manufacturing and assembly tolerances assumed before calibration.
+PRIORS = ["[priors]", "prismatic_offset_mm = 1.0", "revolute_offset_deg = 0.2",
+          "translation_mm = 0.2", "rotation_deg = 0.15", ""]
+
 def paper():
     g = math.pi / 6; h = 800.0
     Rz = lambda a: V([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
@@ -49,7 +54,7 @@ def paper():
            f"base_in_world = {frame(Ow, Rw0)}", "",
            "[platform]", 'limb = "L4"', 'after_joint = "q4"', "",
            "[measurement]", f"in_tool = {frame([0, 0, 120], eye(3))}",
-           "points = [[80.0, 0.0, 0.0], [0.0, -60.0, 0.0], [0.0, 60.0, 0.0]]", ""]
+           "points = [[80.0, 0.0, 0.0], [0.0, -60.0, 0.0], [0.0, 60.0, 0.0]]", ""] + PRIORS
     for i in (1, 2, 3):
         phi = math.pi / 2 + (i - 1) * 2 * math.pi / 3
         a = 350 * V([math.cos(phi), math.sin(phi), 0])
@@ -88,7 +93,7 @@ def six_r():
     out = ['name = "6r"', 'summary = "UR5-like 6R serial arm (UR5 D-H dimensions), full-pose measurement"',
            f"base_in_world = {frame([0, 0, 0], eye(3))}", "",
            "[measurement]", f"in_tool = {frame([0, 0, 100], eye(3))}",
-           "points = [[80.0, 0.0, 0.0], [0.0, -60.0, 0.0], [0.0, 60.0, 0.0]]", "",
+           "points = [[80.0, 0.0, 0.0], [0.0, -60.0, 0.0], [0.0, 60.0, 0.0]]", ""] + PRIORS + [
            "[[limbs]]", 'name = "L1"']
     T = eye(4); frames = []
     for k in range(6):

@@ -91,6 +91,9 @@ pub struct Description {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub platform: Option<PlatformDesc>,
     pub measurement: MeasurementDesc,
+    /// Prior sizes of the source errors (`robot::priors`); defaults when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub priors: Option<super::priors::PriorsDesc>,
     pub limbs: Vec<LimbDesc>,
 }
 
@@ -264,7 +267,7 @@ impl Description {
                 }
             }
         }
-        Model::assemble(
+        let mut model = Model::assemble(
             self.name.clone(),
             base_in_world,
             tool_in_measurement,
@@ -272,7 +275,11 @@ impl Description {
             limbs,
             main,
             platform,
-        )
+        )?;
+        if let Some(p) = &self.priors {
+            model.prior_sigmas = p.sigmas(&model)?;
+        }
+        Ok(model)
     }
 }
 

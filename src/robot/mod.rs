@@ -12,6 +12,7 @@
 
 pub mod builtin;
 pub mod description;
+pub mod priors;
 
 use nalgebra::{Matrix6, Vector3};
 
@@ -175,6 +176,9 @@ pub struct Model {
     pub passive: Vec<(usize, usize)>,
     /// All source-error parameters, canonical order.
     pub parameters: Vec<Parameter>,
+    /// Prior standard deviation of every parameter (canonical order, mm and
+    /// rad): the description's `[priors]`, else the defaults of [`priors`].
+    pub prior_sigmas: Vec<f64>,
     /// Index of the first structural parameter of `T_{k,k+1}` of each limb.
     structural_start: Vec<Vec<usize>>,
     /// Index of the offset of each joint (None when passive).
@@ -262,6 +266,7 @@ impl Model {
             actuated,
             passive,
             parameters,
+            prior_sigmas: Vec::new(),
             structural_start,
             offset_index,
         };
@@ -274,6 +279,7 @@ impl Model {
             }
         }
         model.limbs = limbs;
+        model.prior_sigmas = priors::class_sigmas(&model, &priors::PriorClasses::default());
         check_platform_is_fixed(&model)?;
         Ok(model)
     }
