@@ -125,8 +125,17 @@ fn every_estimator_predicts_noise_free_in_model_data() {
         .unwrap();
         let g = Geometry::new(&m, &est.values).unwrap();
         let e = prediction_error(&truth, &g, &ver).unwrap();
-        // truth errors 1/1000 of the defaults: a few µm before, sub-nm after (ridge and PCA are biased)
-        let tol = if matches!(method, Method::Ridge | Method::StepwisePca) {
+        // truth errors 1/1000 of the defaults: a few µm before, sub-nm after (ridge and PCA are
+        // biased; tsvd's minimum-norm solution over all 90 live columns of the whitened H
+        // predicts to about 1.5e-6 mm; map is biased towards its prior by design)
+        let tol = if matches!(
+            method,
+            Method::Ridge
+                | Method::StepwisePca
+                | Method::StepwisePcaPaper
+                | Method::Tsvd
+                | Method::Map
+        ) {
             1e-4
         } else {
             1e-6
@@ -184,4 +193,58 @@ fn residuals_far_above_the_repeat_noise_warn_naming_the_worst_poses() {
     )
     .unwrap();
     assert!(clean.warnings.is_empty());
+}
+
+/// MAP on noise-free data of a full-size truth, from a tilted grid, told the
+/// tracker is nearly perfect (1e-6 mm): the model it identifies predicts the
+/// robot on every check set (the prior only decides the directions the data
+/// do not see, and as the noise vanishes those are only the structural ones).
+#[test]
+fn map_recovers_a_noise_free_robot_on_every_check_set() {
+    use kinecal::identification::{identify, Method, Options};
+    use kinecal::study::checks::check_sets;
+    use kinecal::study::experiment::{
+        experiment_identification_plan, plan_commands, prediction_error,
+    };
+    let m = load_robot("paper").unwrap();
+    let plan = experiment_identification_plan(&m, 10.0);
+    let commands: Vec<Vec<f64>> = plan_commands(&m, &plan)
+        .unwrap()
+        .into_iter()
+        .map(|c| c.1)
+        .collect();
+    let truth_values = draw_truth(&m, &TruthSigmas::default(), 3);
+    let truth = Geometry::new(&m, &truth_values).unwrap();
+    let data = noise_free(&truth, &commands);
+    let est = identify(
+        &m,
+        &data,
+        &vec![0.0; m.n_parameters()],
+        &Options {
+            method: Method::Map,
+            tracker_sigma: 1e-6,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(est.estimated.len(), m.n_parameters());
+    let g = Geometry::new(&m, &est.values).unwrap();
+    for set in check_sets(&m) {
+        let cmds = plan_commands(&m, &set.plan).unwrap();
+        let e = prediction_error(&truth, &g, &cmds).unwrap();
+        assert!(
+            e.all.pos_max_mm < 1e-5 && e.all.ori_max_deg < 1e-6,
+            "{}: {:.2e} mm {:.2e} deg",
+            set.name,
+            e.all.pos_max_mm,
+            e.all.ori_max_deg
+        );
+    }
+    // plausible values: the prior keeps the flat directions at their tolerance
+    let max_mm = (0..m.n_parameters())
+        .filter(|&i| m.parameters[i].unit == kinecal::robot::Unit::Mm)
+        .map(|i| est.values[i].abs())
+        .fold(0.0, f64::max);
+    assert!(max_mm < 3.0, "{max_mm}");
+    assert!(est.covariance.is_some());
 }

@@ -11,6 +11,8 @@
 
 pub mod diagnosis;
 pub mod identifiability;
+pub mod map;
+pub mod practical;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
@@ -73,17 +75,26 @@ pub enum Method {
     Tsvd,
     /// Levenberg-Marquardt on the nonlinear actual-robot model (weighted as `wls`).
     Lm,
+    /// Maximum a posteriori over every source error: Gaussian prior of each
+    /// parameter's tolerance (the robot description's `[priors]`), LM on the
+    /// nonlinear model with the prior as rows, rows whitened (see [`map`]).
+    Map,
+    /// The paper's two-step estimator exactly as published: unweighted rows
+    /// (1 mm counts as 1 rad), kept for fidelity.
+    StepwisePcaPaper,
 }
 
 impl Method {
     /// All methods, in the order reports list them.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 8] = [
         Method::Ls,
         Method::Wls,
         Method::StepwisePca,
         Method::Ridge,
         Method::Tsvd,
         Method::Lm,
+        Method::Map,
+        Method::StepwisePcaPaper,
     ];
 
     /// The `--method` name.
@@ -95,6 +106,8 @@ impl Method {
             Method::Ridge => "ridge",
             Method::Tsvd => "tsvd",
             Method::Lm => "lm",
+            Method::Map => "map",
+            Method::StepwisePcaPaper => "stepwise-pca-paper",
         }
     }
 
@@ -113,8 +126,11 @@ impl Method {
             })
     }
 
-    fn weighted(self) -> bool {
-        matches!(self, Method::Wls | Method::Lm)
+    /// Whether the rows are whitened by the covariance of each measured pose
+    /// (every estimator but the paper's own variant: mm and rad rows made
+    /// commensurable, no "1 mm = 1 rad" trap).
+    pub fn weighted(self) -> bool {
+        !matches!(self, Method::StepwisePcaPaper)
     }
 }
 
@@ -161,6 +177,13 @@ pub struct Identification {
     pub residual_rms: (f64, f64),
     /// Warnings (residual far above the repeat noise, naming the worst poses).
     pub warnings: Vec<String>,
+    /// Information (e.g. more directions identified than the reference set).
+    pub notes: Vec<String>,
+    /// Posterior covariance of every source error (n x n, mm and rad): `map` only.
+    pub covariance: Option<DMatrix<f64>>,
+    /// The practically unidentifiable directions of the irreducible set at
+    /// the measured noise ([`practical`]), worst first.
+    pub flat: Vec<practical::FlatDirection>,
 }
 
 /// Least squares on the irreducible set, `iterations` Gauss-Newton steps
@@ -307,7 +330,7 @@ fn linear_step(
     let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
     let unscale = |x: DVector<f64>, sc: &[f64]| DVector::from_fn(x.len(), |i, _| x[i] / sc[i]);
     match opts.method {
-        Method::Ls | Method::Wls | Method::Lm => (
+        Method::Ls | Method::Wls | Method::Lm | Method::Map => (
             irr.clone(),
             unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales),
         ),
@@ -330,7 +353,7 @@ fn linear_step(
                 ),
             )
         }
-        Method::StepwisePca => {
+        Method::StepwisePca | Method::StepwisePcaPaper => {
             // diagnosis on the irreducible set; χ2 = the parameters it flags
             let diag = diagnose(model, h, irr, opts.pca_scaling);
             let flagged = diag.collinear_parameters();
@@ -429,23 +452,45 @@ pub fn identify_with(
     // the same from loop to loop.
     let nominal = Geometry::nominal(model);
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
-    let id = {
+    let mut notes = Vec::new();
+    let data_id = analyse(model, &h0);
+    let id = if opts.method == Method::Map {
+        // MAP needs no irreducible set: this one only names the flat directions
+        data_id
+    } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+        // the data identify more directions than the excitation plan: use them all
+        let extra: Vec<&str> = data_id
+            .irreducible
+            .iter()
+            .filter(|i| !reference_rank.irreducible.contains(i))
+            .map(|&i| model.parameters[i].name.as_str())
+            .collect();
+        notes.push(format!(
+            "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); all {} are estimated (beyond the reference set: {})",
+            poses.len(),
+            data_id.rank,
+            reference_rank.rank,
+            n_excitation,
+            data_id.rank,
+            extra.join(", ")
+        ));
+        data_id
+    } else {
         let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
         let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
         if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
             reference_rank.clone()
         } else {
-            let id = analyse(model, &h0);
-            if id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
+            if data_id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
                 return Err(refusal(
                     model,
                     &h0,
                     (reference_rank, n_excitation),
-                    &id,
+                    &data_id,
                     poses.len(),
                 ));
             }
-            id
+            data_id
         }
     };
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
@@ -474,6 +519,39 @@ pub fn identify_with(
         }
         Ok((h, dp))
     };
+    if opts.method == Method::Map {
+        let residual = |x: &[f64]| -> Result<DVector<f64>> {
+            let mut dp = pose_residuals(&Geometry::new(model, x)?, poses)?;
+            for (k, w) in weights.iter().enumerate() {
+                let d = w * dp.fixed_rows::<6>(6 * k);
+                dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+            }
+            Ok(dp)
+        };
+        let mean = vec![0.0; model.n_parameters()];
+        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise, &residual)?;
+        let dp = pose_residuals(&Geometry::new(model, &fit.values)?, poses)?;
+        let (residual_rms, warnings) = residual_report(poses, &dp);
+        let flat = practical::flat_directions(
+            &fit.whitened_h,
+            &id.irreducible,
+            &model.prior_sigmas,
+            fit.noise_factor,
+        );
+        return Ok(Identification {
+            standard_errors: (0..model.n_parameters())
+                .map(|i| Some(fit.covariance[(i, i)].max(0.0).sqrt()))
+                .collect(),
+            values: fit.values,
+            identifiability: id,
+            estimated: (0..model.n_parameters()).collect(),
+            residual_rms,
+            warnings,
+            notes,
+            covariance: Some(fit.covariance),
+            flat,
+        });
+    }
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
     // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
@@ -522,6 +600,32 @@ pub fn identify_with(
         standard_errors[i] = Some(var.sqrt() / scales[c]);
     }
     let (residual_rms, warnings) = residual_report(poses, &dp);
+    // the flat directions at the measured noise, from the nominal linearisation
+    let flat = {
+        let mut hw = h0.clone();
+        let mut d0 = dp0.clone();
+        if weights.is_empty() {
+            whiten(
+                &mut hw,
+                &mut d0,
+                &poses
+                    .iter()
+                    .map(|p| {
+                        whitening(&registration_covariance(
+                            model,
+                            &p.attained,
+                            opts.tracker_sigma,
+                            p.repeats.len(),
+                        ))
+                    })
+                    .collect::<Vec<_>>(),
+            );
+        } else {
+            whiten(&mut hw, &mut d0, &weights);
+        }
+        let nf = if weights.is_empty() { 1.0 } else { sigma2 };
+        practical::flat_directions(&hw, &id.irreducible, &model.prior_sigmas, nf)
+    };
     Ok(Identification {
         values,
         standard_errors,
@@ -529,6 +633,9 @@ pub fn identify_with(
         estimated,
         residual_rms,
         warnings,
+        notes,
+        covariance: None,
+        flat,
     })
 }
 

@@ -1,0 +1,313 @@
+//! The maximum a posteriori estimate of every source error (`--method map`).
+//!
+//! Each parameter has a zero-mean Gaussian prior of its manufacturing
+//! tolerance `σ_i` (`Model::prior_sigmas`, from the robot description); each
+//! pose's six residual rows are whitened by the covariance of its measured
+//! pose error (`registration_covariance`). The estimate minimises
+//!
+//! `f(x) = Σ_k ‖W_k δP_k(x)‖² + Σ_i (x_i / σ_i)²`
+//!
+//! over all parameters (174 for the paper robot) by Levenberg-Marquardt on
+//! the nonlinear actual-robot model, with the prior as extra rows. It needs no
+//! irreducible set: the data decide the directions they determine and the
+//! prior the rest (structurally zero columns stay at the prior mean, the
+//! nearly flat directions are pinned at their tolerance), so the estimate means
+//! the same thing in every loop and stays physically plausible.
+//!
+//! # Equations
+//! In the prior-scaled coordinates `z = S⁻¹ x` (`S = diag σ`), with the whitened
+//! Jacobian `J = W H S` and residual `r = W δP`, each step solves
+//! `(JᵀJ + I + μI) Δz = Jᵀ r − z`; for a linear model the fixed point is the
+//! closed form `x̂ = (Hᵀ W H + P⁻¹)⁻¹ Hᵀ W y` (`P = S²`, tested). The posterior
+//! covariance is `Σ_x = s² S (JᵀJ + I)⁻¹ S`, with `s² = max(1, ‖r‖² / (m − p_eff))`
+//! and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ)` (the noise is not assumed smaller than
+//! the tracker's; joint noise shows up as `s² > 1`).
+
+use nalgebra::{DMatrix, DVector, Matrix6};
+
+use crate::error::{Error, Result};
+use crate::error_model::pose_rows;
+use crate::kinematics::{forward_kinematics, Geometry};
+use crate::robot::Model;
+
+/// The whitened `J = W H S` (or the unscaled `W H`) and `r = W δP` at a parameter vector.
+pub type WhitenedLinearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+/// The whitened residual `W δP` only (forward kinematics), for trial steps.
+pub type WhitenedResidual<'a> = dyn Fn(&[f64]) -> Result<DVector<f64>> + 'a;
+
+/// A MAP fit.
+#[derive(Debug, Clone)]
+pub struct MapFit {
+    /// Every source error (mm, rad).
+    pub values: Vec<f64>,
+    /// Posterior covariance (n x n, mm and rad).
+    pub covariance: DMatrix<f64>,
+    /// The whitened `W H` at the estimate (unscaled columns).
+    pub whitened_h: DMatrix<f64>,
+    /// The noise scale factor `s²` applied to the covariance.
+    pub noise_factor: f64,
+    /// Gauss-Newton / LM iterations taken.
+    pub iterations: usize,
+}
+
+/// Iteration limits of [`map_solve`].
+pub const MAX_ITERATIONS: usize = 30;
+
+/// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
+/// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
+/// parameters), `residual` the whitened residual only.
+pub fn map_solve(
+    initial: &[f64],
+    mean: &[f64],
+    sigmas: &[f64],
+    linearise: &WhitenedLinearise,
+    residual: &WhitenedResidual,
+) -> Result<MapFit> {
+    let n = initial.len();
+    if mean.len() != n || sigmas.len() != n || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(Error::Identification {
+            reason: format!(
+                "the prior needs a positive sigma for each of the {n} parameters ({} given)",
+                sigmas.len()
+            ),
+        });
+    }
+    let mut x = initial.to_vec();
+    let z_of = |x: &[f64]| DVector::from_fn(n, |i, _| (x[i] - mean[i]) / sigmas[i]);
+    let (mut h, mut r) = linearise(&x)?;
+    let mut cost = r.norm_squared() + z_of(&x).norm_squared();
+    let mut mu = 0.0;
+    let mut iterations = 0;
+    while iterations < MAX_ITERATIONS {
+        iterations += 1;
+        let j = scale_columns(&h, sigmas);
+        let z = z_of(&x);
+        let mut a = j.transpose() * &j;
+        for i in 0..n {
+            a[(i, i)] += 1.0 + mu;
+        }
+        let g = j.transpose() * &r - &z;
+        let Some(chol) = a.cholesky() else {
+            mu = (mu * 10.0).max(1e-6);
+            continue;
+        };
+        let dz = chol.solve(&g);
+        let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
+        let tc = match residual(&trial) {
+            Ok(rt) => rt.norm_squared() + z_of(&trial).norm_squared(),
+            Err(_) => f64::INFINITY,
+        };
+        if tc <= cost {
+            let gain = cost - tc;
+            x = trial;
+            cost = tc;
+            (h, r) = linearise(&x)?;
+            mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
+            // the predicted and the actual decrease agree at the optimum; stop
+            // when the step changes the cost by less than 1e-10 of it
+            if gain <= 1e-10 * cost.max(1e-300) || dz.norm() < 1e-9 {
+                break;
+            }
+        } else {
+            mu = (mu * 10.0).max(1e-3);
+            if mu > 1e8 {
+                break;
+            }
+        }
+    }
+    // posterior at the final linearisation
+    let j = scale_columns(&h, sigmas);
+    let mut a = j.transpose() * &j;
+    for i in 0..n {
+        a[(i, i)] += 1.0;
+    }
+    let inv = a
+        .clone()
+        .cholesky()
+        .map(|c| c.inverse())
+        .ok_or_else(|| Error::Identification {
+            reason: "the posterior information matrix is not positive definite".into(),
+        })?;
+    let p_eff = (&j * &inv).component_mul(&j).sum();
+    let m = r.len() as f64;
+    let noise_factor = if m > p_eff + 1.0 {
+        (r.norm_squared() / (m - p_eff)).max(1.0)
+    } else {
+        1.0
+    };
+    let covariance = DMatrix::from_fn(n, n, |a, b| {
+        sigmas[a] * inv[(a, b)] * sigmas[b] * noise_factor
+    });
+    Ok(MapFit {
+        values: x,
+        covariance,
+        whitened_h: h,
+        noise_factor,
+        iterations,
+    })
+}
+
+/// `h diag(s)`.
+pub(crate) fn scale_columns(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
+    let mut j = h.clone();
+    for (c, sc) in s.iter().enumerate() {
+        j.column_mut(c).scale_mut(*sc);
+    }
+    j
+}
+
+/// The MAP fit of `model` to measured poses from `initial`, rows whitened by
+/// `weights` (one 6x6 per pose, `Σ⁻¹ᐟ²`), each pose's rows also multiplied
+/// by `pose_weights[k]` (1 without robust reweighting).
+pub fn map_fit(
+    model: &Model,
+    poses: &[super::MeasuredPose],
+    initial: &[f64],
+    weights: &[Matrix6<f64>],
+    pose_weights: &[f64],
+) -> Result<MapFit> {
+    let mean = vec![0.0; model.n_parameters()];
+    let apply = |mut dp: DVector<f64>| {
+        for (k, w) in weights.iter().enumerate() {
+            let d = w * dp.fixed_rows::<6>(6 * k) * pose_weights[k];
+            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+        }
+        dp
+    };
+    let linearise = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let (mut h, dp) = super::jacobian_and_residual(&Geometry::new(model, x)?, poses)?;
+        for (k, w) in weights.iter().enumerate() {
+            let hk = w * h.rows(6 * k, 6) * pose_weights[k];
+            h.rows_mut(6 * k, 6).copy_from(&hk);
+        }
+        Ok((h, apply(dp)))
+    };
+    let residual = |x: &[f64]| -> Result<DVector<f64>> {
+        Ok(apply(super::pose_residuals(
+            &Geometry::new(model, x)?,
+            poses,
+        )?))
+    };
+    map_solve(initial, &mean, &model.prior_sigmas, &linearise, &residual)
+}
+
+/// Predicted uncertainty of the measurement frame's pose at some commands.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct PoseUncertainty {
+    /// `sqrt(tr Σ_pp)`: RMS length of the position error (mm).
+    pub pos_rms_mm: f64,
+    /// `sqrt(tr Σ_θθ)`: RMS angle of the orientation error (deg).
+    pub ori_rms_deg: f64,
+    /// 1σ along the worst position axis (mm).
+    pub pos_worst_axis_mm: f64,
+}
+
+/// `B Σ_x Bᵀ` at `commands` about the estimate `geom`: the covariance
+/// (6x6, mm and rad) of the model's predicted pose, from the posterior
+/// covariance `cov` of the source errors.
+pub fn predicted_pose_covariance(
+    geom: &Geometry,
+    commands: &[f64],
+    cov: &DMatrix<f64>,
+) -> Result<Matrix6<f64>> {
+    let s = forward_kinematics(geom, commands, None)?;
+    let refs = [commands];
+    let rows = pose_rows(geom, &refs, Some(&[s.measurement]))?;
+    let b = &rows[0].b;
+    let c = b * cov * b.transpose();
+    Ok(Matrix6::from_fn(|i, j| c[(i, j)]))
+}
+
+/// [`predicted_pose_covariance`] summarised.
+pub fn predicted_uncertainty(
+    geom: &Geometry,
+    commands: &[f64],
+    cov: &DMatrix<f64>,
+) -> Result<PoseUncertainty> {
+    let c = predicted_pose_covariance(geom, commands, cov)?;
+    let pp = c.fixed_view::<3, 3>(0, 0).into_owned();
+    let worst = pp
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .fold(0.0f64, |a, &b| a.max(b));
+    Ok(PoseUncertainty {
+        pos_rms_mm: pp.trace().max(0.0).sqrt(),
+        ori_rms_deg: c
+            .fixed_view::<3, 3>(3, 3)
+            .trace()
+            .max(0.0)
+            .sqrt()
+            .to_degrees(),
+        pos_worst_axis_mm: worst.max(0.0).sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::random_matrix;
+
+    /// For a linear model the MAP estimate is `(Hᵀ W H + P⁻¹)⁻¹ Hᵀ W y`:
+    /// computed here by a plain inverse, independently of the LM iteration.
+    #[test]
+    fn map_of_a_linear_model_is_the_closed_form() {
+        let (m, n) = (40, 12);
+        let h = random_matrix(m, n, 11);
+        let mut h = h;
+        // a nearly flat direction, as in the paper robot: column 5 ≈ column 2
+        for i in 0..m {
+            h[(i, 5)] = h[(i, 2)] + 1e-7 * h[(i, 7)];
+        }
+        let y = random_matrix(m, 1, 12).column(0).into_owned();
+        let wdiag: Vec<f64> = (0..m).map(|i| 0.5 + (i % 5) as f64).collect();
+        let sigmas: Vec<f64> = (0..n).map(|i| 0.1 + 0.05 * i as f64).collect();
+        let wsqrt =
+            DMatrix::from_diagonal(&DVector::from_iterator(m, wdiag.iter().map(|w| w.sqrt())));
+        let lin = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            let xv = DVector::from_column_slice(x);
+            Ok((&wsqrt * &h, &wsqrt * (&y - &h * xv)))
+        };
+        let res = |x: &[f64]| -> Result<DVector<f64>> { Ok(lin(x)?.1) };
+        let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin, &res).unwrap();
+        let w = DMatrix::from_diagonal(&DVector::from_column_slice(&wdiag));
+        let pinv = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            sigmas.iter().map(|s| 1.0 / (s * s)),
+        ));
+        let info = h.transpose() * &w * &h + &pinv;
+        let inv = info.clone().try_inverse().unwrap();
+        let closed = &inv * h.transpose() * &w * &y;
+        for i in 0..n {
+            assert!(
+                (fit.values[i] - closed[i]).abs() < 1e-9 * (1.0 + closed[i].abs()),
+                "{i}: {} vs {}",
+                fit.values[i],
+                closed[i]
+            );
+        }
+        // the covariance is the inverse information (times s² ≥ 1)
+        for a in 0..n {
+            for b in 0..n {
+                let c = inv[(a, b)] * fit.noise_factor;
+                assert!((fit.covariance[(a, b)] - c).abs() < 1e-9 * (1.0 + c.abs()));
+            }
+        }
+        // and from a start far away it lands on the same point
+        let far: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 - 5.0)).collect();
+        let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin, &res).unwrap();
+        for i in 0..n {
+            assert!((fit2.values[i] - closed[i]).abs() < 1e-8 * (1.0 + closed[i].abs()));
+        }
+    }
+
+    #[test]
+    fn a_bad_prior_is_refused() {
+        let lin = |_: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            Ok((DMatrix::zeros(2, 2), DVector::zeros(2)))
+        };
+        let res = |_: &[f64]| -> Result<DVector<f64>> { Ok(DVector::zeros(2)) };
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0, 0.0], &lin, &res).is_err());
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0], &lin, &res).is_err());
+    }
+}
