@@ -275,5 +275,33 @@ pub fn experiment_json(
         "identification_before": r.identification_before.all,
         "loops": loops,
         "identified": table5,
+        "checks": checks_json(&r.checks),
+        "checks_before": r.checks_before.iter().map(|(n, e)| (n.clone(), check_stats(&e.all))).collect::<serde_json::Map<_, _>>(),
+        "identification_notes": r.identification_notes,
+        "id_tilt_deg": r.settings.id_tilt_deg,
     })
+}
+
+/// `{pos_max_mm, pos_mean_mm, ori_max_deg, ori_mean_deg}` of a check set.
+pub fn check_stats(s: &crate::study::evaluation::Stats) -> serde_json::Value {
+    serde_json::json!({"pos_max_mm": s.pos_max_mm, "pos_mean_mm": s.pos_mean_mm,
+        "ori_max_deg": s.ori_max_deg, "ori_mean_deg": s.ori_mean_deg, "poses": s.poses})
+}
+
+/// The experiment's `"checks"` object: one entry per check set, with the
+/// count of poses the compensation could not reach when there are any.
+pub fn checks_json(
+    checks: &[(String, crate::study::evaluation::Evaluation, usize)],
+) -> serde_json::Value {
+    checks
+        .iter()
+        .map(|(n, e, lost)| {
+            let mut v = check_stats(&e.all);
+            if *lost > 0 {
+                v["unreachable"] = serde_json::json!(lost);
+            }
+            (n.clone(), v)
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into()
 }

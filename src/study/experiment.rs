@@ -181,6 +181,14 @@ pub struct ExperimentSettings {
     pub loops: usize,
     pub method: Method,
     pub tracker: TrackerSettings,
+    /// Tilt (deg) of the identification grid's tool orientation, about
+    /// x, -x, y, -y, z, -z in turn (`plan --tilt`); 0 = the paper's grid at the
+    /// reference orientation. Default 10: a grid at one orientation leaves the
+    /// wrist's errors that only orientation excites unidentified, and the
+    /// calibration then fails on tilted toolpaths (issue 9).
+    pub id_tilt_deg: f64,
+    /// Verify on the check sets of [`crate::study::checks`] after the last loop (default true).
+    pub checks: bool,
 }
 
 impl Default for ExperimentSettings {
@@ -191,8 +199,51 @@ impl Default for ExperimentSettings {
             loops: 3,
             method: Method::Lm,
             tracker: TrackerSettings::default(),
+            id_tilt_deg: 10.0,
+            checks: true,
         }
     }
+}
+
+/// The experiment's identification plan: the paper's 108-pose grid, tilted
+/// by `tilt_deg` (see [`ExperimentSettings::id_tilt_deg`]).
+pub fn experiment_identification_plan(model: &Model, tilt_deg: f64) -> Vec<TargetPose> {
+    if tilt_deg == 0.0 {
+        identification_plan(model)
+    } else {
+        crate::study::plan::tilted_grid_plan(
+            model,
+            &[60.0, 0.0, -60.0],
+            6,
+            500.0,
+            tilt_deg.to_radians(),
+        )
+    }
+}
+
+/// The compensated, noise-free accuracy of `truth` on `plan` with the
+/// estimate `estimate`; poses the compensation cannot reach are left out
+/// (their count is returned).
+pub fn compensated_accuracy(
+    truth: &Geometry,
+    estimate: &[f64],
+    plan: &[TargetPose],
+) -> Result<(Evaluation, usize)> {
+    let comp = crate::compensation::Compensator::new(
+        truth.model,
+        estimate,
+        crate::compensation::CompensationMethod::Iterated,
+    )?;
+    let mut kept = Vec::with_capacity(plan.len());
+    let mut cmds = Vec::with_capacity(plan.len());
+    for (p, r) in plan.iter().zip(comp.compensate_batch(plan, &|_| {})) {
+        if let Ok(c) = r {
+            kept.push(p.clone());
+            cmds.push((c.id, c.commands));
+        }
+    }
+    let lost = plan.len() - kept.len();
+    Ok((accuracy(truth, &kept, &cmds)?, lost))
 }
 
 /// One measure-identify-compensate loop.
@@ -222,6 +273,13 @@ pub struct ExperimentResult {
     /// Verification before calibration (nominal commands, noise-free).
     pub before: Evaluation,
     pub loops: Vec<LoopResult>,
+    /// After the last loop, on every check set: (name, compensated accuracy,
+    /// poses the compensation could not reach).
+    pub checks: Vec<(String, Evaluation, usize)>,
+    /// The same check sets before calibration (nominal commands).
+    pub checks_before: Vec<(String, Evaluation)>,
+    /// Notes and flat directions of the last identification, as text.
+    pub identification_notes: Vec<String>,
 }
 
 impl ExperimentResult {
@@ -255,7 +313,7 @@ pub fn compensated_commands(
 pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
     let truth = Geometry::new(model, &truth_values)?;
-    let id_plan = identification_plan(model);
+    let id_plan = experiment_identification_plan(model, settings.id_tilt_deg);
     let ver_plan = verification_plan(model);
     let nominal_id = plan_commands(model, &id_plan)?;
     let nominal_ver = plan_commands(model, &ver_plan)?;
@@ -278,6 +336,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let mut estimate = vec![0.0; model.n_parameters()];
     let mut commands = nominal_id.clone();
     let mut loops = Vec::with_capacity(settings.loops);
+    let mut identification_notes = Vec::new();
     for k in 0..settings.loops {
         let measured = simulate_measured(
             &truth,
@@ -299,6 +358,14 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         };
         let est =
             crate::identification::identify_with(model, &reference, &measured, &estimate, &opts)?;
+        identification_notes = est.notes.clone();
+        identification_notes.extend(est.flat.iter().map(|f| {
+            format!(
+                "practically unidentifiable: {} (data σ / prior σ = {:.1})",
+                f.name(model),
+                f.ratio
+            )
+        }));
         estimate = est.values;
         commands = compensated_commands(model, &estimate, &id_plan)?;
         let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;
@@ -310,6 +377,18 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             verification,
         });
     }
+    let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
+    if settings.checks {
+        for set in crate::study::checks::check_sets(model) {
+            let (eval, lost) = compensated_accuracy(&truth, &estimate, &set.plan)?;
+            let nominal_cmds = plan_commands(model, &set.plan)?;
+            checks_before.push((
+                set.name.clone(),
+                accuracy(&truth, &set.plan, &nominal_cmds)?,
+            ));
+            checks.push((set.name, eval, lost));
+        }
+    }
     Ok(ExperimentResult {
         settings: settings.clone(),
         truth: truth_values,
@@ -318,6 +397,9 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         identification_before,
         before,
         loops,
+        checks,
+        checks_before,
+        identification_notes,
     })
 }
 

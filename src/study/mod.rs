@@ -2,6 +2,7 @@
 //! tracker, accuracy statistics, and the paper's experiment
 //! (measure-identify-compensate loops, Monte Carlo, estimator comparison).
 
+pub mod checks;
 pub mod evaluation;
 pub mod experiment;
 pub mod plan;
