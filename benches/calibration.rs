@@ -1,6 +1,6 @@
 //! Speed of identification, compensation and the whole experiment on the
 //! paper robot. Targets (issues 4-5, 2-core machines): the whole `identify`
-//! for 108 poses (H, reduction, diagnosis, estimate) <= 5 ms, `lm` <= 100 ms,
+//! for 108 poses (H, reduction, diagnosis, estimate) <= 5 ms, `lm` <= 100 ms, `map` <= 20 ms (issue 9),
 //! iterated compensation <= 50 us per pose on one core, the default
 //! experiment <= 2 s. Baseline in the same run: one nominal closed-form IK.
 
@@ -36,7 +36,13 @@ fn benches(c: &mut Criterion) {
     let reference = Reference::new(&m).unwrap();
     let mut g = c.benchmark_group("identify 108 poses");
     g.sample_size(20);
-    for method in [Method::Ls, Method::Wls, Method::StepwisePca, Method::Lm] {
+    for method in [
+        Method::Ls,
+        Method::Wls,
+        Method::StepwisePca,
+        Method::Lm,
+        Method::Map,
+    ] {
         let opts = Options {
             method,
             ..Options::default()

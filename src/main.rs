@@ -40,8 +40,9 @@ struct IdentifyArgs {
     /// Current estimate (default: nominal); the result is initial + increment.
     #[arg(long)]
     initial: Option<PathBuf>,
-    /// Estimator: lm (default: best held-out prediction, see README), ls, wls, stepwise-pca, ridge, tsvd.
-    #[arg(long, default_value = "lm")]
+    /// Estimator: map (default: best held-out prediction on every check set, see README),
+    /// lm, ls, wls, stepwise-pca, ridge, tsvd, stepwise-pca-paper (unweighted, as published).
+    #[arg(long, default_value = "map")]
     method: String,
     /// Gauss-Newton relinearisations of the linear methods (1 = the paper's linear estimator).
     #[arg(long, default_value_t = 1)]
@@ -210,7 +211,7 @@ enum Command {
         seed: u64,
         #[arg(long, default_value_t = 3)]
         loops: usize,
-        /// Estimator: default (lm), ls, wls, stepwise-pca, ridge, tsvd, lm.
+        /// Estimator: default (map), lm, ls, wls, stepwise-pca, ridge, tsvd, stepwise-pca-paper.
         #[arg(long, default_value = "default")]
         method: String,
         /// Folder for report.html (created; an existing report is kept unless --force).
@@ -234,6 +235,17 @@ enum Command {
         seeds: String,
         #[arg(long)]
         json: bool,
+        /// Run the whole experiment (this many loops, truth seed s, noise seed 1000 + s)
+        /// per method and seed, and verify on every check set (paper, tilt10, tilt30,
+        /// wide, high, random).
+        #[arg(long)]
+        loops: Option<usize>,
+        /// With --loops: tilt (deg) of the identification grid.
+        #[arg(long, default_value_t = 10.0)]
+        tilt: f64,
+        /// With --loops: the methods to compare, comma-separated (default: all).
+        #[arg(long)]
+        methods: Option<String>,
     },
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate {
@@ -369,7 +381,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => {
             let method = if method == "default" {
-                kinecal::identification::Method::Lm
+                kinecal::identification::Method::Map
             } else {
                 kinecal::identification::Method::parse(&method)?
             };
@@ -388,9 +400,24 @@ fn run(cli: Cli) -> Result<()> {
                 None => cmd_experiment(&robot, &settings, &out, force, json),
             }
         }
-        Command::CompareMethods { robot, seeds, json } => {
-            cmd_compare(&robot, &parse_seeds(&seeds)?, json)
-        }
+        Command::CompareMethods {
+            robot,
+            seeds,
+            json,
+            loops,
+            tilt,
+            methods,
+        } => match loops {
+            Some(loops) => cmd_compare_experiments(
+                &robot,
+                &parse_seeds(&seeds)?,
+                loops,
+                tilt,
+                methods.as_deref(),
+                json,
+            ),
+            None => cmd_compare(&robot, &parse_seeds(&seeds)?, json),
+        },
         Command::Evaluate {
             robot,
             measurements,
@@ -1177,5 +1204,50 @@ fn print_evaluation(eval: &Evaluation, json: bool) -> Result<()> {
         line(k, s);
     }
     line("all", &eval.all);
+    Ok(())
+}
+
+/// `compare-methods --loops N`: the experiment per method and truth seed,
+/// every check set.
+fn cmd_compare_experiments(
+    spec: &str,
+    seeds: &[u64],
+    loops: usize,
+    tilt: f64,
+    methods: Option<&str>,
+    json: bool,
+) -> Result<()> {
+    use kinecal::identification::Method;
+    use kinecal::study::compare::{compare_experiments, comparison_table};
+    let model = robot(spec)?;
+    if loops == 0 {
+        bail!("--loops 0: at least one measure-identify-compensate loop");
+    }
+    if !(tilt.is_finite() && (0.0..90.0).contains(&tilt)) {
+        bail!("--tilt {tilt}: degrees, at least 0 and less than 90");
+    }
+    let methods: Vec<Method> = match methods {
+        None => Method::ALL.to_vec(),
+        Some(list) => list
+            .split(',')
+            .map(|m| Method::parse(m.trim()))
+            .collect::<kinecal::Result<_>>()?,
+    };
+    let base = kinecal::study::experiment::ExperimentSettings {
+        loops,
+        id_tilt_deg: tilt,
+        ..Default::default()
+    };
+    let pb = progress_bar((seeds.len() * methods.len()) as u64, "experiments");
+    let runs = compare_experiments(&model, seeds, &methods, &base, &|| pb.inc(1))?;
+    pb.finish_and_clear();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&runs)?);
+        return Ok(());
+    }
+    println!(
+        "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), identification grid tilted {tilt}°; compensated, noise-free, against the truth"
+    );
+    print!("{}", comparison_table(&runs, &methods));
     Ok(())
 }

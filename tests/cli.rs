@@ -89,7 +89,22 @@ fn a_rehearsed_calibration_from_files() {
         ],
     );
     let params = std::fs::read_to_string(d.join("params.toml")).unwrap();
-    assert!(params.contains("[standard_errors]") && params.contains("unidentifiable = [\""));
+    // map (the default) estimates every source error, each with its posterior standard error
+    assert!(params.contains("[standard_errors]"));
+    ok(
+        &d,
+        &[
+            "identify",
+            "--method",
+            "lm",
+            "--measurements",
+            "m.csv",
+            "--out",
+            "params-lm.toml",
+        ],
+    );
+    let params_lm = std::fs::read_to_string(d.join("params-lm.toml")).unwrap();
+    assert!(params_lm.contains("[standard_errors]") && params_lm.contains("unidentifiable = [\""));
     // the identified model predicts the virtual robot on the held-out layers
     let before: serde_json::Value = serde_json::from_str(&ok(
         &d,

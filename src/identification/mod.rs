@@ -454,8 +454,13 @@ pub fn identify_with(
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
     let mut notes = Vec::new();
     let data_id = analyse(model, &h0);
-    let id = if opts.method == Method::Map {
-        // MAP needs no irreducible set: this one only names the flat directions
+    let id = if opts.method == Method::Map
+        && data_id.rank >= reference_rank.rank
+        && poses.len() * 6 >= reference_rank.rank
+    {
+        // MAP needs no irreducible set (this one only names the flat
+        // directions), but data poorer than the excitation plan is refused as
+        // for every method: the prior would hide it behind a nominal-looking estimate
         data_id
     } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
         // the data identify more directions than the excitation plan: use them all

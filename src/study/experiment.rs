@@ -189,6 +189,11 @@ pub struct ExperimentSettings {
     pub id_tilt_deg: f64,
     /// Verify on the check sets of [`crate::study::checks`] after the last loop (default true).
     pub checks: bool,
+    /// Identify in loop k from the measurements of loops 1..k together
+    /// (default true): each loop measures the same robot with fresh noise, so
+    /// the estimate gathers information instead of forgetting it; ids of the
+    /// poses are prefixed `loop{k}/`.
+    pub pool_loops: bool,
 }
 
 impl Default for ExperimentSettings {
@@ -197,10 +202,11 @@ impl Default for ExperimentSettings {
             truth_seed: 5,
             seed: 1,
             loops: 3,
-            method: Method::Lm,
+            method: Method::Map,
             tracker: TrackerSettings::default(),
             id_tilt_deg: 10.0,
             checks: true,
+            pool_loops: true,
         }
     }
 }
@@ -337,6 +343,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let mut commands = nominal_id.clone();
     let mut loops = Vec::with_capacity(settings.loops);
     let mut identification_notes = Vec::new();
+    let mut pooled: Vec<MeasuredPose> = Vec::new();
     for k in 0..settings.loops {
         let measured = simulate_measured(
             &truth,
@@ -356,8 +363,16 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             method: settings.method,
             ..Options::default()
         };
-        let est =
-            crate::identification::identify_with(model, &reference, &measured, &estimate, &opts)?;
+        let data = if settings.pool_loops {
+            pooled.extend(measured.iter().cloned().map(|mut p| {
+                p.id = format!("loop{}/{}", k + 1, p.id);
+                p
+            }));
+            &pooled
+        } else {
+            &measured
+        };
+        let est = crate::identification::identify_with(model, &reference, data, &estimate, &opts)?;
         identification_notes = est.notes.clone();
         identification_notes.extend(est.flat.iter().map(|f| {
             format!(

@@ -3,6 +3,7 @@
 //! (measure-identify-compensate loops, Monte Carlo, estimator comparison).
 
 pub mod checks;
+pub mod compare;
 pub mod evaluation;
 pub mod experiment;
 pub mod plan;
