@@ -475,6 +475,7 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
             "rank_gap": id.gap,
             "poses": poses.len(),
             "fd_max_rel_dev": fd_dev,
+            "practically_unidentifiable": flat_json(&model, &plan_flat_directions(&model, &poses, 0.010, 3)?),
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
@@ -547,6 +548,13 @@ fn cmd_model(spec: &str, json: bool) -> Result<()> {
     }
     println!(
         "\nanalytic B vs finite differences, max relative deviation: {fd_dev:.2e} ({fd_where})"
+    );
+    print!(
+        "\nnoise-aware identifiability at these poses (tracker 0.010 mm, 3 repeats, priors of the description):\n{}",
+        kinecal::identification::practical::flat_directions_text(
+            &model,
+            &plan_flat_directions(&model, &poses, 0.010, 3)?
+        )
     );
     Ok(())
 }
@@ -727,6 +735,9 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
     for w in &est.warnings {
         eprintln!("warning: {w}");
     }
+    for n in &est.notes {
+        eprintln!("note: {n}");
+    }
     let estimated: std::collections::HashSet<usize> = est.estimated.iter().copied().collect();
     let file = ParameterFile {
         robot: model.name.clone(),
@@ -753,6 +764,8 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
         "estimated": est.estimated.len(),
         "residual_rms_mm": est.residual_rms.0,
         "residual_rms_deg": est.residual_rms.1.to_degrees(),
+        "notes": est.notes,
+        "practically_unidentifiable": flat_json(&model, &est.flat),
     });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -764,6 +777,10 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
             est.identifiability.rank,
             est.residual_rms.0,
             est.residual_rms.1.to_degrees()
+        );
+        print!(
+            "{}",
+            kinecal::identification::practical::flat_directions_text(&model, &est.flat)
         );
     }
     Ok(())
@@ -805,14 +822,27 @@ fn cmd_diagnose(
     let h = kinecal::error_model::stack(&rows, model.n_parameters());
     let id = analyse(&model, &h);
     let d = diagnose(&model, &h, &id.irreducible, scaling);
+    // noise-aware identifiability beside the CIVDP: the paper's tracker (0.010 mm, 3 repeats)
+    let pose_commands: Vec<PoseCommand> = rows
+        .iter()
+        .zip(&commands)
+        .map(|(r, c)| PoseCommand {
+            commands: c.clone(),
+            reference: r.state.measurement,
+        })
+        .collect();
+    let flat = plan_flat_directions(&model, &pose_commands, 0.010, 3)?;
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&diagnosis_json(&model, &d))?
-        );
+        let mut v = diagnosis_json(&model, &d);
+        v["practically_unidentifiable"] = flat_json(&model, &flat);
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     print!("{}", kinecal::report::diagnosis_text(&model, &d));
+    print!(
+        "\nnoise-aware identifiability (tracker 0.010 mm, 3 repeats, priors of the robot description):\n{}",
+        kinecal::identification::practical::flat_directions_text(&model, &flat)
+    );
     Ok(())
 }
 
@@ -963,6 +993,7 @@ fn cmd_experiment(
         ),
     );
     io::write_new(&report, &html, force)?;
+    write_experiment_files(&model, &r, spec, out, force)?;
     if json {
         println!(
             "{}",
@@ -1249,5 +1280,93 @@ fn cmd_compare_experiments(
         "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), identification grid tilted {tilt}°; compensated, noise-free, against the truth"
     );
     print!("{}", comparison_table(&runs, &methods));
+    Ok(())
+}
+
+/// The practically unidentifiable directions as JSON: name, members, ratio.
+fn flat_json(
+    model: &Model,
+    flat: &[kinecal::identification::practical::FlatDirection],
+) -> serde_json::Value {
+    flat.iter()
+        .map(|f| {
+            json!({
+                "name": f.name(model),
+                "parameters": f.parameters.iter().map(|&i| model.parameters[i].name.as_str()).collect::<Vec<_>>(),
+                "weights": f.weights,
+                "data_over_prior_sigma": f.ratio,
+            })
+        })
+        .collect::<Vec<_>>()
+        .into()
+}
+
+/// The flat directions of poses at given commands before any measurement
+/// (nominal robot, tracker noise `sigma` mm, `reps` repeats), on the data's
+/// irreducible set.
+fn plan_flat_directions(
+    model: &Model,
+    poses: &[PoseCommand],
+    sigma: f64,
+    reps: usize,
+) -> Result<Vec<kinecal::identification::practical::FlatDirection>> {
+    use kinecal::identification::practical::{flat_directions, whitened_plan_jacobian};
+    let wh = whitened_plan_jacobian(model, poses, sigma, reps)?;
+    let id = analyse(model, &wh);
+    Ok(flat_directions(
+        &wh,
+        &id.irreducible,
+        &model.prior_sigmas,
+        1.0,
+    ))
+}
+
+/// `experiment --out DIR`: DIR/truth.toml (the virtual robot) and
+/// DIR/params.toml (the final estimate), for `compensate` and `evaluate --truth`.
+fn write_experiment_files(
+    model: &Model,
+    r: &kinecal::study::experiment::ExperimentResult,
+    spec: &str,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
+    let s = &r.settings;
+    let truth = ParameterFile {
+        robot: model.name.clone(),
+        values: r.truth.clone(),
+        standard_errors: vec![None; model.n_parameters()],
+        unidentifiable: Vec::new(),
+        comment: format!(
+            "kinecal experiment --robot {spec} --truth-seed {}: the virtual robot's source errors",
+            s.truth_seed
+        ),
+    };
+    io::write_new(
+        &out.join("truth.toml"),
+        &io::format_parameters(model, &truth),
+        force,
+    )?;
+    let estimate = r
+        .loops
+        .last()
+        .map_or(vec![0.0; model.n_parameters()], |l| l.estimate.clone());
+    let params = ParameterFile {
+        robot: model.name.clone(),
+        values: estimate,
+        standard_errors: vec![None; model.n_parameters()],
+        unidentifiable: Vec::new(),
+        comment: format!(
+            "kinecal experiment --robot {spec} --truth-seed {} --seed {} --loops {} --method {}: the final estimate",
+            s.truth_seed,
+            s.seed,
+            s.loops,
+            s.method.name()
+        ),
+    };
+    io::write_new(
+        &out.join("params.toml"),
+        &io::format_parameters(model, &params),
+        force,
+    )?;
     Ok(())
 }

@@ -254,6 +254,69 @@ pub fn experiment_html(model: &Model, r: &ExperimentResult, command: &str) -> St
             writeln!(figs, "</div>").unwrap();
         }
     }
+    // the tilted check sets after calibration, layer by layer (the grids of the paper's layers)
+    for (name, eval, _) in r.checks.iter().filter(|c| c.0.starts_with("tilt")) {
+        writeln!(figs, "<div class=\"row\">").unwrap();
+        for (q, unit, label, vmax) in [
+            (Quantity::Position, "mm", "position", eval.all.pos_max_mm),
+            (
+                Quantity::Orientation,
+                "deg",
+                "orientation",
+                eval.all.ori_max_deg,
+            ),
+        ] {
+            let mut keys: Vec<&String> = eval.layers.keys().collect();
+            keys.reverse();
+            for layer in keys {
+                let title = format!("{label} error ({unit}), {name}, z = {layer} mm, after");
+                writeln!(
+                    figs,
+                    "<figure>{}<figcaption>{}</figcaption></figure>",
+                    error_map(eval, layer, q, &title, vmax),
+                    esc(&title)
+                )
+                .unwrap();
+            }
+        }
+        writeln!(figs, "</div>").unwrap();
+    }
+    let mut checks = String::from("<table><tr><th>check set</th><th>poses</th><th>pos max before (mm)</th><th>pos max after (mm)</th><th>pos mean after (mm)</th><th>ori max before (deg)</th><th>ori max after (deg)</th><th>ori mean after (deg)</th></tr>\n");
+    for (name, eval, lost) in &r.checks {
+        let before = r
+            .checks_before
+            .iter()
+            .find(|b| &b.0 == name)
+            .map(|b| &b.1.all);
+        let unreachable = if *lost > 0 {
+            format!(" ({lost} unreachable)")
+        } else {
+            String::new()
+        };
+        writeln!(
+            checks,
+            "<tr><td>{}{}</td><td>{}</td><td>{:.3}</td><td>{:.4}</td><td>{:.4}</td><td>{:.3}</td><td>{:.4}</td><td>{:.4}</td></tr>",
+            esc(name),
+            unreachable,
+            eval.all.poses,
+            before.map_or(f64::NAN, |b| b.pos_max_mm),
+            eval.all.pos_max_mm,
+            eval.all.pos_mean_mm,
+            before.map_or(f64::NAN, |b| b.ori_max_deg),
+            eval.all.ori_max_deg,
+            eval.all.ori_mean_deg
+        )
+        .unwrap();
+    }
+    checks.push_str("</table>");
+    let notes = if r.identification_notes.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "<h3>Last identification</h3><pre>{}</pre>",
+            esc(&r.identification_notes.join("\n"))
+        )
+    };
     let mut t6 = String::from("<table><tr><th></th><th>poses</th><th>pos max (mm)</th><th>pos mean (mm)</th><th>ori max (deg)</th><th>ori mean (deg)</th></tr>\n");
     for (k, v) in &r.before.layers {
         stats_row(&mut t6, &format!("before, z = {k}"), v);
@@ -328,6 +391,12 @@ after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estim
 {loops}
 <h2>Verification (paper Table 6)</h2>
 {t6}
+<h2>Check sets: the workspace and tilted tools, compensated, noise-free</h2>
+<p>paper: the layers z = ±30; tilt10 / tilt30: the same poses with the tool tilted; wide: the
+largest reachable grid at z = 0; high: the layers z = ±100; random: random poses of the task
+workspace tilted up to 30°. Identification grid tilted {tilt}°.</p>
+{checks}
+{notes}
 <h2>Irreducible source errors and the diagnosis (paper Tables 2-4)</h2>
 <p>{rank} irreducible source errors at the 108 identification poses.</p>
 <pre>{diagnosis}</pre>
@@ -365,5 +434,6 @@ tracker noise {sigma} mm per point and axis, {reps} repeats per pose, joint nois
         reps = s.tracker.reps,
         pn = s.tracker.prismatic_noise,
         rn = s.tracker.revolute_noise,
+        tilt = s.id_tilt_deg,
     )
 }

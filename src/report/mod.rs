@@ -232,6 +232,40 @@ pub fn experiment_text(model: &Model, r: &crate::study::experiment::ExperimentRe
         )
         .unwrap();
     }
+    if !r.checks.is_empty() {
+        writeln!(
+            s,
+            "\ncheck sets after the last loop (compensated, noise-free; identification grid tilted {}°)",
+            r.settings.id_tilt_deg
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "  {:>8} {:>6} {:>11} {:>12} {:>12} {:>13}",
+            "set", "poses", "pos max mm", "pos mean mm", "ori max deg", "ori mean deg"
+        )
+        .unwrap();
+        for (name, e, lost) in &r.checks {
+            writeln!(
+                s,
+                "  {name:>8} {:>6} {:>11.4} {:>12.4} {:>12.4} {:>13.4}{}",
+                e.all.poses,
+                e.all.pos_max_mm,
+                e.all.pos_mean_mm,
+                e.all.ori_max_deg,
+                e.all.ori_mean_deg,
+                if *lost > 0 {
+                    format!("  ({lost} unreachable)")
+                } else {
+                    String::new()
+                }
+            )
+            .unwrap();
+        }
+    }
+    for n in &r.identification_notes {
+        writeln!(s, "{n}").unwrap();
+    }
     s
 }
 
