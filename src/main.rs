@@ -59,6 +59,14 @@ struct IdentifyArgs {
     /// stepwise-pca: principal components to drop (default: one per relationship diagnosed).
     #[arg(long)]
     pca_drop: Option<usize>,
+    /// Robust identification (map only): reweights the poses (Huber, then a redescending
+    /// taper), names the outlying poses and their reflector.
+    #[arg(long)]
+    robust: bool,
+    /// Also write the posterior covariance of the source errors (map) as CSV, for
+    /// predict-uncertainty.
+    #[arg(long)]
+    covariance: Option<PathBuf>,
     #[arg(long)]
     out: PathBuf,
     #[arg(long)]
@@ -731,7 +739,14 @@ fn cmd_identify(a: &IdentifyArgs) -> Result<()> {
         None => vec![0.0; model.n_parameters()],
     };
     let poses = measured_poses(&model, &data.rows, parse_full_pose(&a.full_pose)?)?;
-    let est = identify(&model, &poses, &init, &opts)?;
+    let est = if a.robust {
+        identify_robust_cli(&model, &poses, &data.rows, &init, &opts)?
+    } else {
+        identify(&model, &poses, &init, &opts)?
+    };
+    if let Some(path) = &a.covariance {
+        write_covariance(&model, &est, path, a.force)?;
+    }
     for w in &est.warnings {
         eprintln!("warning: {w}");
     }
@@ -1369,4 +1384,64 @@ fn write_experiment_files(
         force,
     )?;
     Ok(())
+}
+
+/// `identify --robust`: reweighted MAP; prints each outlier with its reflector.
+fn identify_robust_cli(
+    model: &Model,
+    poses: &[kinecal::identification::MeasuredPose],
+    rows: &[kinecal::measurement::MeasurementRow],
+    init: &[f64],
+    opts: &kinecal::identification::Options,
+) -> Result<kinecal::identification::Identification> {
+    use kinecal::identification::robust::{identify_robust, name_reflectors};
+    let reference = kinecal::identification::Reference::new(model)?;
+    let mut r = identify_robust(model, &reference, poses, init, opts)?;
+    name_reflectors(
+        model,
+        &r.identification.values,
+        poses,
+        rows,
+        &mut r.outliers,
+    )?;
+    for o in &r.outliers {
+        let reflector = o.reflector.map_or(String::new(), |(i, e)| {
+            format!(
+                ", reflector m{} is {e:.3} mm from the model's prediction",
+                i + 1
+            )
+        });
+        eprintln!(
+            "outlier: pose {} residual {:.4} mm / {:.4} deg ({:.0}x the typical pose), weight {:.2}{reflector}",
+            o.pose, o.residual_mm, o.residual_deg, o.normalised / kinecal::identification::robust::CHI6_MEDIAN, o.weight
+        );
+    }
+    Ok(r.identification)
+}
+
+/// The posterior covariance (mm, rad) as CSV: a `parameter` column, then one
+/// column per source error, canonical names.
+fn write_covariance(
+    model: &Model,
+    est: &kinecal::identification::Identification,
+    path: &Path,
+    force: bool,
+) -> Result<()> {
+    let Some(cov) = &est.covariance else {
+        bail!("--covariance: only the map estimator has a posterior covariance (use --method map)");
+    };
+    let mut s = String::from("parameter");
+    for p in &model.parameters {
+        s.push(',');
+        s.push_str(&p.name);
+    }
+    s.push('\n');
+    for (i, p) in model.parameters.iter().enumerate() {
+        s.push_str(&p.name);
+        for j in 0..model.n_parameters() {
+            s.push_str(&format!(",{:.12e}", cov[(i, j)]));
+        }
+        s.push('\n');
+    }
+    write_out(path, &s, force)
 }

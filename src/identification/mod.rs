@@ -13,6 +13,7 @@ pub mod diagnosis;
 pub mod identifiability;
 pub mod map;
 pub mod practical;
+pub mod robust;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
@@ -454,6 +455,28 @@ pub fn identify_with(
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
     let mut notes = Vec::new();
     let data_id = analyse(model, &h0);
+    if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+        // the data identify more directions than the excitation plan: say so
+        let extra: Vec<&str> = data_id
+            .irreducible
+            .iter()
+            .filter(|i| !reference_rank.irreducible.contains(i))
+            .map(|&i| model.parameters[i].name.as_str())
+            .collect();
+        notes.push(format!(
+            "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); {} (its irreducible set has these outside the reference set: {})",
+            poses.len(),
+            data_id.rank,
+            reference_rank.rank,
+            n_excitation,
+            if opts.method == Method::Map {
+                "map estimates every source error, the data deciding all of these".to_string()
+            } else {
+                format!("all {} are estimated", data_id.rank)
+            },
+            extra.join(", ")
+        ));
+    }
     let id = if opts.method == Method::Map
         && data_id.rank >= reference_rank.rank
         && poses.len() * 6 >= reference_rank.rank
@@ -464,21 +487,6 @@ pub fn identify_with(
         data_id
     } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
         // the data identify more directions than the excitation plan: use them all
-        let extra: Vec<&str> = data_id
-            .irreducible
-            .iter()
-            .filter(|i| !reference_rank.irreducible.contains(i))
-            .map(|&i| model.parameters[i].name.as_str())
-            .collect();
-        notes.push(format!(
-            "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); all {} are estimated (beyond the reference set: {})",
-            poses.len(),
-            data_id.rank,
-            reference_rank.rank,
-            n_excitation,
-            data_id.rank,
-            extra.join(", ")
-        ));
         data_id
     } else {
         let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
