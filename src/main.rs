@@ -119,6 +119,17 @@ enum Command {
         /// (0: all at the reference orientation; a serial arm needs a tilt to be identified).
         #[arg(long, default_value_t = 0.0)]
         tilt: f64,
+        /// Choose this many poses by Bayesian D-optimality (greedy + exchange) among
+        /// reachable candidates instead of writing the grid.
+        #[arg(long)]
+        optimal: Option<usize>,
+        /// With --optimal: the candidate poses (a poses file); default: the 6 x 6 x 3 grid,
+        /// each position at the reference orientation and tilted by --tilt-max/2 and --tilt-max.
+        #[arg(long)]
+        candidates: Option<PathBuf>,
+        /// With --optimal and no --candidates: largest tilt of the candidates (deg).
+        #[arg(long, default_value_t = 20.0)]
+        tilt_max: f64,
         #[arg(long)]
         out: PathBuf,
         #[arg(long)]
@@ -228,6 +239,13 @@ enum Command {
         /// Repeat over N truth seeds (from --truth-seed; noise seed --seed + 1000 k) and report median / min / max.
         #[arg(long)]
         monte_carlo: Option<u64>,
+        /// Identification poses of one's own (a poses file, e.g. from plan --optimal)
+        /// instead of the grid tilted by --id-tilt.
+        #[arg(long)]
+        id_poses: Option<PathBuf>,
+        /// Tilt (deg) of the identification grid (0: the paper's grid at one orientation).
+        #[arg(long, default_value_t = 10.0)]
+        id_tilt: f64,
         #[arg(long)]
         force: bool,
         #[arg(long)]
@@ -254,6 +272,9 @@ enum Command {
         /// With --loops: the methods to compare, comma-separated (default: all).
         #[arg(long)]
         methods: Option<String>,
+        /// With --loops: identification poses of one's own (a poses file).
+        #[arg(long)]
+        id_poses: Option<PathBuf>,
     },
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate {
@@ -299,9 +320,15 @@ fn run(cli: Cli) -> Result<()> {
             grid,
             size,
             tilt,
+            optimal,
+            candidates,
+            tilt_max,
             out,
             force,
-        } => cmd_plan(&robot, &layers, grid, size, tilt, &out, force),
+        } => match optimal {
+            Some(n) => cmd_plan_optimal(&robot, n, candidates.as_deref(), tilt_max, &out, force),
+            None => cmd_plan(&robot, &layers, grid, size, tilt, &out, force),
+        },
         Command::Ik {
             robot,
             poses,
@@ -385,6 +412,8 @@ fn run(cli: Cli) -> Result<()> {
             method,
             out,
             monte_carlo,
+            id_poses,
+            id_tilt,
             force,
             json,
         } => {
@@ -401,6 +430,8 @@ fn run(cli: Cli) -> Result<()> {
                 seed,
                 loops,
                 method,
+                id_tilt_deg: id_tilt,
+                plan: experiment_plan(&robot, id_poses.as_deref(), id_tilt)?,
                 ..Default::default()
             };
             match monte_carlo {
@@ -415,6 +446,7 @@ fn run(cli: Cli) -> Result<()> {
             loops,
             tilt,
             methods,
+            id_poses,
         } => match loops {
             Some(loops) => cmd_compare_experiments(
                 &robot,
@@ -422,6 +454,7 @@ fn run(cli: Cli) -> Result<()> {
                 loops,
                 tilt,
                 methods.as_deref(),
+                id_poses.as_deref(),
                 json,
             ),
             None => cmd_compare(&robot, &parse_seeds(&seeds)?, json),
@@ -1261,6 +1294,7 @@ fn cmd_compare_experiments(
     loops: usize,
     tilt: f64,
     methods: Option<&str>,
+    id_poses: Option<&Path>,
     json: bool,
 ) -> Result<()> {
     use kinecal::identification::Method;
@@ -1282,6 +1316,7 @@ fn cmd_compare_experiments(
     let base = kinecal::study::experiment::ExperimentSettings {
         loops,
         id_tilt_deg: tilt,
+        plan: experiment_plan(spec, id_poses, tilt)?,
         ..Default::default()
     };
     let pb = progress_bar((seeds.len() * methods.len()) as u64, "experiments");
@@ -1444,4 +1479,63 @@ fn write_covariance(
         s.push('\n');
     }
     write_out(path, &s, force)
+}
+
+/// The identification plan of `--id-poses FILE` (None: the tilted grid);
+/// refuses a tilt outside [0, 90).
+fn experiment_plan(
+    spec: &str,
+    id_poses: Option<&Path>,
+    tilt: f64,
+) -> Result<Option<Vec<TargetPose>>> {
+    if !(tilt.is_finite() && (0.0..90.0).contains(&tilt)) {
+        bail!("--id-tilt {tilt}: degrees, at least 0 and less than 90");
+    }
+    match id_poses {
+        None => Ok(None),
+        Some(p) => {
+            let model = robot(spec)?;
+            let plan = read_targets(&model, p)?;
+            if plan.is_empty() {
+                bail!("{}: no identification pose", p.display());
+            }
+            Ok(Some(plan))
+        }
+    }
+}
+
+/// `plan --optimal N`: N poses chosen by Bayesian D-optimality among reachable candidates.
+fn cmd_plan_optimal(
+    spec: &str,
+    n: usize,
+    candidates: Option<&Path>,
+    tilt_max: f64,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
+    use kinecal::study::optimal::{optimal_plan, tilted_candidates};
+    let model = robot(spec)?;
+    let cands = match candidates {
+        Some(p) => read_targets(&model, p)?,
+        None => {
+            if !(tilt_max.is_finite() && (0.0..90.0).contains(&tilt_max)) {
+                bail!("--tilt-max {tilt_max}: degrees, at least 0 and less than 90");
+            }
+            tilted_candidates(&model, tilt_max.to_radians(), 1)
+        }
+    };
+    let (plan, design) = optimal_plan(&model, &cands, n, 0.010, 3)?;
+    write_out(
+        out,
+        &io::format_poses(&plan, &reference_pose(&model)),
+        force,
+    )?;
+    eprintln!(
+        "{} of {} candidates, log det of the posterior information {:.2} ({} exchange swaps after the greedy pass)",
+        plan.len(),
+        cands.len(),
+        design.log_det,
+        design.swaps
+    );
+    Ok(())
 }

@@ -235,6 +235,11 @@ pub fn registration_covariance(
     cov * (sigma * sigma / reps.max(1) as f64)
 }
 
+/// `Σ^{-1/2}` of a covariance (symmetric): the whitening of a pose's rows.
+pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
+    whitening(cov)
+}
+
 /// `Σ^{-1/2}` of a covariance (symmetric).
 fn whitening(cov: &Matrix6<f64>) -> Matrix6<f64> {
     let e = cov.symmetric_eigen();

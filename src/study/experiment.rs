@@ -194,6 +194,9 @@ pub struct ExperimentSettings {
     /// the estimate gathers information instead of forgetting it; ids of the
     /// poses are prefixed `loop{k}/`.
     pub pool_loops: bool,
+    /// An identification plan of one's own (e.g. `plan --optimal`), instead of
+    /// the tilted grid of `id_tilt_deg` (default None).
+    pub plan: Option<Vec<TargetPose>>,
 }
 
 impl Default for ExperimentSettings {
@@ -207,6 +210,7 @@ impl Default for ExperimentSettings {
             id_tilt_deg: 10.0,
             checks: true,
             pool_loops: true,
+            plan: None,
         }
     }
 }
@@ -319,7 +323,10 @@ pub fn compensated_commands(
 pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
     let truth = Geometry::new(model, &truth_values)?;
-    let id_plan = experiment_identification_plan(model, settings.id_tilt_deg);
+    let id_plan = match &settings.plan {
+        Some(p) => p.clone(),
+        None => experiment_identification_plan(model, settings.id_tilt_deg),
+    };
     let ver_plan = verification_plan(model);
     let nominal_id = plan_commands(model, &id_plan)?;
     let nominal_ver = plan_commands(model, &ver_plan)?;

@@ -6,5 +6,6 @@ pub mod checks;
 pub mod compare;
 pub mod evaluation;
 pub mod experiment;
+pub mod optimal;
 pub mod plan;
 pub mod simulation;

@@ -1,0 +1,298 @@
+//! Optimal pose selection: N poses out of reachable candidates that make
+//! the identification most informative (`plan --optimal N`).
+//!
+//! # Criterion (Bayesian D-optimality)
+//! With the prior-scaled, whitened rows of candidate k, `J_k = W_k B_k S`
+//! (6 x n; `W_k` the whitening of its registered pose at the tracker's
+//! noise, `S = diag σ` the prior sizes), the posterior information of a
+//! selection `Q` is `M(Q) = I + Σ_{k∈Q} J_kᵀ J_k`, and the design maximises
+//! `log det M(Q)`: the volume of the posterior of every source error shrinks
+//! most. The prior makes the criterion finite for any N (no irreducible set
+//! needed), and it weighs mm and rad by their tolerances.
+//!
+//! Adding k changes it by `log det(I_6 + J_k M⁻¹ J_kᵀ)`, removing one by
+//! `−log det(I_6 − J_k M⁻¹ J_kᵀ)` (the matrix determinant lemma; `M⁻¹` is
+//! kept up to date by Woodbury's identity). Greedy forward selection, then
+//! Fedorov exchange passes (swap a selected pose for a candidate while that
+//! gains more than 1e-9) until none improves.
+
+use nalgebra::{DMatrix, Matrix6, Vector3};
+
+use crate::error::{Error, Result};
+use crate::error_model::{identification_jacobian, PoseCommand};
+use crate::identification::{registration_covariance, whitening_matrix};
+use crate::ik::closed_form::NominalIk;
+use crate::kinematics::{Geometry, TargetPose};
+use crate::linalg::rng::Rng;
+use crate::robot::Model;
+use crate::se3::{exp_so3, pose_from_parts, rotation_matrix};
+use crate::study::plan::reference_pose;
+
+/// The selection and its criterion.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// Indices into the candidates, in selection order.
+    pub chosen: Vec<usize>,
+    /// `log det M` of the selection.
+    pub log_det: f64,
+    /// Exchange swaps made after the greedy pass.
+    pub swaps: usize,
+}
+
+/// Candidate poses: the paper's 6 x 6 grid on the layers z = 60, 0, -60, each
+/// position at the reference orientation and tilted by `tilt_max/2` and
+/// `tilt_max` (rad) about a seeded random horizontal-or-vertical axis; only
+/// those the nominal robot reaches inside its joint limits (252 to 324 poses).
+pub fn tilted_candidates(model: &Model, tilt_max: f64, seed: u64) -> Vec<TargetPose> {
+    let ik = NominalIk::for_model(model);
+    let reference = reference_pose(model);
+    let r0 = rotation_matrix(&reference);
+    let mut rng = Rng::new(seed);
+    let mut out = Vec::new();
+    for z in [60.0, 0.0, -60.0] {
+        for ix in 0..6 {
+            for iy in 0..6 {
+                let (x, y) = (-250.0 + 100.0 * ix as f64, -250.0 + 100.0 * iy as f64);
+                for (j, frac) in [0.0, 0.5, 1.0].iter().enumerate() {
+                    let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+                    let axis = if axis.norm() > 1e-9 {
+                        axis.normalize()
+                    } else {
+                        Vector3::x()
+                    };
+                    let pose = pose_from_parts(
+                        &(exp_so3(&(axis * (tilt_max * frac))) * r0),
+                        &(reference.translation.vector + Vector3::new(x, y, z)),
+                    );
+                    let t = TargetPose {
+                        id: format!("z{z:+}_x{x:+}_y{y:+}_t{j}"),
+                        pose,
+                    };
+                    if ik.solve(model, &t.pose, &t.id).is_ok() {
+                        out.push(t);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The prior-scaled whitened rows `J_k` (6 x n) of each candidate, about
+/// the nominal robot at its nominal commands (`reps` repeats of a tracker of
+/// `sigma` mm). Unreachable candidates are refused by name.
+pub fn candidate_rows(
+    model: &Model,
+    candidates: &[TargetPose],
+    sigma: f64,
+    reps: usize,
+) -> Result<Vec<DMatrix<f64>>> {
+    let ik = NominalIk::for_model(model);
+    let poses: Vec<PoseCommand> = candidates
+        .iter()
+        .map(|c| {
+            Ok(PoseCommand {
+                commands: ik.solve(model, &c.pose, &c.id)?,
+                reference: c.pose,
+            })
+        })
+        .collect::<Result<_>>()?;
+    let (h, _) = identification_jacobian(&Geometry::nominal(model), &poses)?;
+    let n = model.n_parameters();
+    Ok(candidates
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let w: Matrix6<f64> =
+                whitening_matrix(&registration_covariance(model, &c.pose, sigma, reps));
+            let j6 = w * h.rows(6 * k, 6);
+            let mut j = DMatrix::from_fn(6, n, |a, b| j6[(a, b)]);
+            for col in 0..n {
+                j.column_mut(col).scale_mut(model.prior_sigmas[col]);
+            }
+            j
+        })
+        .collect())
+}
+
+/// `log det M` of a selection, from scratch (Cholesky of `I + Σ JᵀJ`).
+pub fn log_det(rows: &[DMatrix<f64>], chosen: &[usize]) -> f64 {
+    let n = rows.first().map_or(0, |r| r.ncols());
+    let mut m = DMatrix::identity(n, n);
+    for &k in chosen {
+        m += rows[k].transpose() * &rows[k];
+    }
+    match m.cholesky() {
+        Some(c) => 2.0 * c.l().diagonal().iter().map(|d| d.ln()).sum::<f64>(),
+        None => f64::NEG_INFINITY,
+    }
+}
+
+/// `(log det(I + s J M⁻¹ Jᵀ), J M⁻¹)` for adding (s = 1) or removing (s = -1) a pose.
+fn change(minv: &DMatrix<f64>, j: &DMatrix<f64>, s: f64) -> (f64, DMatrix<f64>, Matrix6<f64>) {
+    let jm = j * minv; // 6 x n
+    let small = jm.clone() * j.transpose() * s + DMatrix::identity(6, 6);
+    let small = Matrix6::from_fn(|a, b| small[(a, b)]);
+    let ld = small.cholesky().map_or(f64::NEG_INFINITY, |c| {
+        2.0 * c.l().diagonal().iter().map(|d| d.ln()).sum::<f64>()
+    });
+    (ld, jm, small)
+}
+
+/// `M⁻¹ ← M⁻¹ − s (J M⁻¹)ᵀ (I + s J M⁻¹ Jᵀ)⁻¹ (J M⁻¹)` (Woodbury).
+fn update(minv: &mut DMatrix<f64>, jm: &DMatrix<f64>, small: &Matrix6<f64>, s: f64) {
+    let inv = small.try_inverse().unwrap_or_else(Matrix6::zeros);
+    let inv = DMatrix::from_fn(6, 6, |a, b| inv[(a, b)]);
+    *minv -= jm.transpose() * inv * jm * s;
+}
+
+/// Chooses `n` of the candidates (rows of [`candidate_rows`]) by greedy
+/// D-optimality and exchange.
+///
+/// # Errors
+/// `n` of zero or more than the candidates.
+pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
+    if n == 0 || n > rows.len() {
+        return Err(Error::Option {
+            option: "--optimal".into(),
+            reason: format!(
+                "{n} poses out of {} reachable candidates: choose between 1 and {}",
+                rows.len(),
+                rows.len()
+            ),
+        });
+    }
+    let p = rows[0].ncols();
+    let mut minv = DMatrix::identity(p, p);
+    let mut chosen: Vec<usize> = Vec::with_capacity(n);
+    let mut taken = vec![false; rows.len()];
+    // greedy: the candidate of the largest gain (ties to the lowest index)
+    let best_addition = |minv: &DMatrix<f64>, taken: &[bool]| {
+        let mut best: Option<(usize, f64)> = None;
+        for (k, j) in rows.iter().enumerate() {
+            if taken[k] {
+                continue;
+            }
+            let (g, _, _) = change(minv, j, 1.0);
+            if best.is_none_or(|b| g > b.1) {
+                best = Some((k, g));
+            }
+        }
+        best
+    };
+    for _ in 0..n {
+        let (k, _) = best_addition(&minv, &taken).expect("n <= candidates");
+        let (_, jm, small) = change(&minv, &rows[k], 1.0);
+        update(&mut minv, &jm, &small, 1.0);
+        taken[k] = true;
+        chosen.push(k);
+    }
+    // exchange: remove the pose whose loss is smallest net of the best addition
+    let mut swaps = 0;
+    for _pass in 0..20 {
+        let mut improved = false;
+        for slot in chosen.iter_mut() {
+            let out = *slot;
+            let (loss, jm, small) = change(&minv, &rows[out], -1.0);
+            let mut without = minv.clone();
+            update(&mut without, &jm, &small, -1.0);
+            taken[out] = false;
+            let (k, gain) = best_addition(&without, &taken).expect("a free candidate");
+            // loss = log det(I - J M⁻¹ Jᵀ) ≤ 0: the criterion drops by -loss when `out` leaves
+            if k != out && gain + loss > 1e-9 {
+                let (_, jm, small) = change(&without, &rows[k], 1.0);
+                update(&mut without, &jm, &small, 1.0);
+                minv = without;
+                taken[k] = true;
+                *slot = k;
+                swaps += 1;
+                improved = true;
+            } else {
+                taken[out] = true;
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    Ok(Design {
+        log_det: log_det(rows, &chosen),
+        chosen,
+        swaps,
+    })
+}
+
+/// `plan --optimal N`: the chosen poses of the candidates, in selection order.
+pub fn optimal_plan(
+    model: &Model,
+    candidates: &[TargetPose],
+    n: usize,
+    sigma: f64,
+    reps: usize,
+) -> Result<(Vec<TargetPose>, Design)> {
+    if candidates.is_empty() {
+        return Err(Error::Option {
+            option: "--candidates".into(),
+            reason: "no candidate pose".into(),
+        });
+    }
+    let rows = candidate_rows(model, candidates, sigma, reps)?;
+    let design = d_optimal(&rows, n)?;
+    Ok((
+        design
+            .chosen
+            .iter()
+            .map(|&k| candidates[k].clone())
+            .collect(),
+        design,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::random_matrix;
+
+    #[test]
+    fn the_incremental_criterion_matches_the_determinant_from_scratch() {
+        // 30 candidates of 6 x 8 rows: greedy + exchange, log det checked by Cholesky
+        let rows: Vec<DMatrix<f64>> = (0..30).map(|k| random_matrix(6, 8, 100 + k)).collect();
+        let d = d_optimal(&rows, 5).unwrap();
+        assert!((d.log_det - log_det(&rows, &d.chosen)).abs() < 1e-9);
+        // the exchange leaves no single swap that improves it
+        for slot in 0..5 {
+            for k in 0..30 {
+                if d.chosen.contains(&k) {
+                    continue;
+                }
+                let mut alt = d.chosen.clone();
+                alt[slot] = k;
+                assert!(
+                    log_det(&rows, &alt) <= d.log_det + 1e-7,
+                    "swap {slot} -> {k}"
+                );
+            }
+        }
+        assert!(d_optimal(&rows, 0).is_err() && d_optimal(&rows, 31).is_err());
+    }
+
+    #[test]
+    fn d_optimal_beats_random_choices_of_the_same_size_on_the_paper_robot() {
+        let m = crate::robot::builtin::load_robot("paper").unwrap();
+        let cands = tilted_candidates(&m, 20f64.to_radians(), 1);
+        assert!(cands.len() >= 200, "{}", cands.len());
+        let rows = candidate_rows(&m, &cands, 0.010, 3).unwrap();
+        let d = d_optimal(&rows, 18).unwrap();
+        let mut rng = Rng::new(5);
+        for _ in 0..10 {
+            let mut pick: Vec<usize> = Vec::new();
+            while pick.len() < 18 {
+                let k = (rng.uniform() * cands.len() as f64) as usize % cands.len();
+                if !pick.contains(&k) {
+                    pick.push(k);
+                }
+            }
+            assert!(log_det(&rows, &pick) < d.log_det);
+        }
+    }
+}
