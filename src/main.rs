@@ -276,6 +276,22 @@ enum Command {
         #[arg(long)]
         id_poses: Option<PathBuf>,
     },
+    /// Predicted pose uncertainty of an identified model (map) at target poses: the
+    /// posterior covariance of the source errors through B at the compensated commands.
+    PredictUncertainty {
+        #[arg(long, default_value = "paper")]
+        robot: String,
+        /// The identified parameters (identify --out).
+        #[arg(long)]
+        params: PathBuf,
+        /// Their posterior covariance (identify --covariance).
+        #[arg(long)]
+        covariance: PathBuf,
+        #[arg(long)]
+        poses: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate {
         #[arg(long, default_value = "paper")]
@@ -459,6 +475,13 @@ fn run(cli: Cli) -> Result<()> {
             ),
             None => cmd_compare(&robot, &parse_seeds(&seeds)?, json),
         },
+        Command::PredictUncertainty {
+            robot,
+            params,
+            covariance,
+            poses,
+            json,
+        } => cmd_predict_uncertainty(&robot, &params, &covariance, &poses, json),
         Command::Evaluate {
             robot,
             measurements,
@@ -1465,19 +1488,7 @@ fn write_covariance(
     let Some(cov) = &est.covariance else {
         bail!("--covariance: only the map estimator has a posterior covariance (use --method map)");
     };
-    let mut s = String::from("parameter");
-    for p in &model.parameters {
-        s.push(',');
-        s.push_str(&p.name);
-    }
-    s.push('\n');
-    for (i, p) in model.parameters.iter().enumerate() {
-        s.push_str(&p.name);
-        for j in 0..model.n_parameters() {
-            s.push_str(&format!(",{:.12e}", cov[(i, j)]));
-        }
-        s.push('\n');
-    }
+    let s = io::covariance::format_covariance(model, cov);
     write_out(path, &s, force)
 }
 
@@ -1536,6 +1547,70 @@ fn cmd_plan_optimal(
         cands.len(),
         design.log_det,
         design.swaps
+    );
+    Ok(())
+}
+
+/// `predict-uncertainty`: per target pose, the 1σ RMS position and
+/// orientation uncertainty of the identified model's prediction there.
+fn cmd_predict_uncertainty(
+    spec: &str,
+    params: &Path,
+    covariance: &Path,
+    poses: &Path,
+    json: bool,
+) -> Result<()> {
+    use kinecal::identification::map::predicted_uncertainty;
+    let model = robot(spec)?;
+    let p = io::read_parameters(&model, params)?;
+    let text = std::fs::read_to_string(covariance)
+        .with_context(|| format!("reading {}", covariance.display()))?;
+    let cov = io::covariance::parse_covariance(&model, &text, &covariance.display().to_string())?;
+    let targets = read_targets(&model, poses)?;
+    let comp = kinecal::compensation::Compensator::new(
+        &model,
+        &p.values,
+        kinecal::compensation::CompensationMethod::Iterated,
+    )?;
+    let geom = Geometry::new(&model, &p.values)?;
+    let mut out = Vec::with_capacity(targets.len());
+    for t in &targets {
+        let c = comp.compensate(&t.pose, &t.id)?;
+        out.push((t.id.clone(), predicted_uncertainty(&geom, &c, &cov)?));
+    }
+    let max = |f: fn(&kinecal::identification::map::PoseUncertainty) -> f64| {
+        out.iter().map(|(_, u)| f(u)).fold(0.0, f64::max)
+    };
+    if json {
+        let poses: Vec<serde_json::Value> = out
+            .iter()
+            .map(|(id, u)| json!({"pose": id, "pos_rms_mm": u.pos_rms_mm, "ori_rms_deg": u.ori_rms_deg, "pos_worst_axis_mm": u.pos_worst_axis_mm}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"poses": poses, "pos_rms_max_mm": max(|u| u.pos_rms_mm), "ori_rms_max_deg": max(|u| u.ori_rms_deg)})
+            )?
+        );
+        return Ok(());
+    }
+    println!("predicted 1σ uncertainty of the compensated pose (posterior of the source errors through B)");
+    println!(
+        "{:>24} {:>12} {:>12} {:>16}",
+        "pose", "pos rms mm", "ori rms deg", "worst axis mm"
+    );
+    for (id, u) in &out {
+        println!(
+            "{id:>24} {:>12.5} {:>12.5} {:>16.5}",
+            u.pos_rms_mm, u.ori_rms_deg, u.pos_worst_axis_mm
+        );
+    }
+    println!(
+        "{:>24} {:>12.5} {:>12.5} {:>16.5}",
+        "max",
+        max(|u| u.pos_rms_mm),
+        max(|u| u.ori_rms_deg),
+        max(|u| u.pos_worst_axis_mm)
     );
     Ok(())
 }

@@ -301,6 +301,46 @@ mod tests {
         }
     }
 
+    /// `B Σ Bᵀ` with `B` from Richardson central differences of the nonlinear
+    /// model, at a tilted pose of an actual robot.
+    #[test]
+    fn predicted_covariance_matches_finite_differences() {
+        let m = crate::robot::builtin::load_robot("paper").unwrap();
+        let truth = crate::study::simulation::draw_truth(
+            &m,
+            &crate::study::simulation::TruthSigmas::default(),
+            2,
+        );
+        let geom = Geometry::new(&m, &truth).unwrap();
+        let plan = crate::study::plan::tilted_grid_plan(&m, &[30.0], 2, 300.0, 0.3);
+        let ik = crate::ik::closed_form::NominalIk::for_model(&m);
+        let c = ik.solve(&m, &plan[1].pose, "p").unwrap();
+        let n = m.n_parameters();
+        let a = random_matrix(n, n, 9) * 1e-3;
+        let cov = &a * a.transpose();
+        let got = predicted_pose_covariance(&geom, &c, &cov).unwrap();
+        let s = forward_kinematics(&geom, &c, None).unwrap();
+        let fd =
+            crate::error_model::finite_difference_jacobian(&geom, &s, &c, &s.measurement).unwrap();
+        let expected = &fd * &cov * fd.transpose();
+        let scale = expected.abs().max();
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!(
+                    (got[(i, j)] - expected[(i, j)]).abs() < 1e-6 * scale,
+                    "({i},{j}): {} vs {}",
+                    got[(i, j)],
+                    expected[(i, j)]
+                );
+            }
+        }
+        let u = predicted_uncertainty(&geom, &c, &cov).unwrap();
+        assert!(
+            (u.pos_rms_mm - (expected[(0, 0)] + expected[(1, 1)] + expected[(2, 2)]).sqrt()).abs()
+                < 1e-6 * u.pos_rms_mm
+        );
+    }
+
     #[test]
     fn a_bad_prior_is_refused() {
         let lin = |_: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {

@@ -5,6 +5,8 @@
 //! comment line; blank lines are skipped; columns match by name in any order.
 //! Every bad input is an [`Error::Data`] naming file, line and column.
 
+pub mod covariance;
+
 use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::Path;

@@ -281,6 +281,31 @@ pub fn experiment_html(model: &Model, r: &ExperimentResult, command: &str) -> St
         }
         writeln!(figs, "</div>").unwrap();
     }
+    if let Some(u) = &r.uncertainty {
+        writeln!(figs, "<div class=\"row\">").unwrap();
+        for (q, unit, label, vmax) in [
+            (Quantity::Position, "mm", "position", u.all.pos_max_mm),
+            (
+                Quantity::Orientation,
+                "deg",
+                "orientation",
+                u.all.ori_max_deg,
+            ),
+        ] {
+            for layer in layers.iter().rev() {
+                let title =
+                    format!("predicted 1σ {label} uncertainty ({unit}), z = {layer} mm, after");
+                writeln!(
+                    figs,
+                    "<figure>{}<figcaption>{}</figcaption></figure>",
+                    error_map(u, layer, q, &title, vmax),
+                    esc(&title)
+                )
+                .unwrap();
+            }
+        }
+        writeln!(figs, "</div>").unwrap();
+    }
     let mut checks = String::from("<table><tr><th>check set</th><th>poses</th><th>pos max before (mm)</th><th>pos max after (mm)</th><th>pos mean after (mm)</th><th>ori max before (deg)</th><th>ori max after (deg)</th><th>ori mean after (deg)</th></tr>\n");
     for (name, eval, lost) in &r.checks {
         let before = r

@@ -290,6 +290,11 @@ pub struct ExperimentResult {
     pub checks_before: Vec<(String, Evaluation)>,
     /// Notes and flat directions of the last identification, as text.
     pub identification_notes: Vec<String>,
+    /// The predicted 1σ uncertainty of the last estimate at the compensated
+    /// verification poses (map only): each pose's `error` holds the RMS
+    /// position (mm, x) and orientation (rad, first rotation component)
+    /// uncertainty, so the error maps can draw it.
+    pub uncertainty: Option<Evaluation>,
 }
 
 impl ExperimentResult {
@@ -351,6 +356,8 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let mut loops = Vec::with_capacity(settings.loops);
     let mut identification_notes = Vec::new();
     let mut pooled: Vec<MeasuredPose> = Vec::new();
+    let mut last_cov = None;
+    let mut last_ver_cmds = Vec::new();
     for k in 0..settings.loops {
         let measured = simulate_measured(
             &truth,
@@ -389,8 +396,10 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             )
         }));
         estimate = est.values;
+        last_cov = est.covariance;
         commands = compensated_commands(model, &estimate, &id_plan)?;
         let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;
+        last_ver_cmds = ver_cmds.clone();
         let verification = accuracy(&truth, &ver_plan, &ver_cmds)?;
         loops.push(LoopResult {
             measured: seen,
@@ -399,6 +408,31 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             verification,
         });
     }
+    let uncertainty = match &last_cov {
+        None => None,
+        Some(cov) => {
+            let g = Geometry::new(model, &estimate)?;
+            let mut out = Vec::with_capacity(ver_plan.len());
+            for (p, (id, c)) in ver_plan.iter().zip(&last_ver_cmds) {
+                let u = crate::identification::map::predicted_uncertainty(&g, c, cov)?;
+                out.push(crate::study::evaluation::PoseResult {
+                    id: id.clone(),
+                    target: p.pose,
+                    attained: p.pose,
+                    error: crate::se3::Twist::new(
+                        u.pos_rms_mm,
+                        0.0,
+                        0.0,
+                        u.ori_rms_deg.to_radians(),
+                        0.0,
+                        0.0,
+                    ),
+                    spread: Vec::new(),
+                });
+            }
+            Some(summarise(out))
+        }
+    };
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
         for set in crate::study::checks::check_sets(model) {
@@ -422,6 +456,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         checks,
         checks_before,
         identification_notes,
+        uncertainty,
     })
 }
 
