@@ -32,8 +32,6 @@ use crate::robot::Model;
 
 /// The whitened `J = W H S` (or the unscaled `W H`) and `r = W δP` at a parameter vector.
 pub type WhitenedLinearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
-/// The whitened residual `W δP` only (forward kinematics), for trial steps.
-pub type WhitenedResidual<'a> = dyn Fn(&[f64]) -> Result<DVector<f64>> + 'a;
 
 /// A MAP fit.
 #[derive(Debug, Clone)]
@@ -44,6 +42,8 @@ pub struct MapFit {
     pub covariance: DMatrix<f64>,
     /// The whitened `W H` at the estimate (unscaled columns).
     pub whitened_h: DMatrix<f64>,
+    /// The whitened residual `W δP` at the estimate.
+    pub whitened_residual: DVector<f64>,
     /// The noise scale factor `s²` applied to the covariance.
     pub noise_factor: f64,
     /// Gauss-Newton / LM iterations taken.
@@ -55,13 +55,12 @@ pub const MAX_ITERATIONS: usize = 30;
 
 /// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
 /// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
-/// parameters), `residual` the whitened residual only.
+/// parameters).
 pub fn map_solve(
     initial: &[f64],
     mean: &[f64],
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
-    residual: &WhitenedResidual,
 ) -> Result<MapFit> {
     let n = initial.len();
     if mean.len() != n || sigmas.len() != n || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
@@ -78,6 +77,8 @@ pub fn map_solve(
     let mut cost = r.norm_squared() + z_of(&x).norm_squared();
     let mut mu = 0.0;
     let mut iterations = 0;
+    // the Cholesky factor of JᵀJ + I at the current linearisation, for the posterior
+    let mut info: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> = None;
     while iterations < MAX_ITERATIONS {
         iterations += 1;
         let j = scale_columns(&h, sigmas);
@@ -92,22 +93,32 @@ pub fn map_solve(
             continue;
         };
         let dz = chol.solve(&g);
+        info = if mu == 0.0 { Some(chol) } else { None };
+        // the decrease the linear model predicts (cost units: χ²); below 1e-3
+        // nothing of statistical meaning is left to gain (the step moves the
+        // estimate by about 0.03 posterior sigmas)
+        if g.dot(&dz) < 1e-3 {
+            break;
+        }
         let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
-        let tc = match residual(&trial) {
-            Ok(rt) => rt.norm_squared() + z_of(&trial).norm_squared(),
-            Err(_) => f64::INFINITY,
-        };
-        if tc <= cost {
-            let gain = cost - tc;
-            x = trial;
-            cost = tc;
-            (h, r) = linearise(&x)?;
-            mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
-            // the predicted and the actual decrease agree at the optimum; stop
-            // when the step changes the cost by less than 1e-10 of it
-            if gain <= 1e-10 * cost.max(1e-300) || dz.norm() < 1e-9 {
-                break;
+        // about a calibrated robot the model is nearly linear: linearise at the
+        // trial at once (H with the residual) and keep it when the cost fell;
+        // a trial where the closure fails is a rejected step
+        let accepted = match linearise(&trial) {
+            Ok((ht, rt)) => {
+                let tc = rt.norm_squared() + z_of(&trial).norm_squared();
+                if tc <= cost {
+                    (x, h, r, cost) = (trial, ht, rt, tc);
+                    true
+                } else {
+                    false
+                }
             }
+            Err(_) => false,
+        };
+        if accepted {
+            info = None;
+            mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
         } else {
             mu = (mu * 10.0).max(1e-3);
             if mu > 1e8 {
@@ -115,20 +126,24 @@ pub fn map_solve(
             }
         }
     }
-    // posterior at the final linearisation
-    let j = scale_columns(&h, sigmas);
-    let mut a = j.transpose() * &j;
-    for i in 0..n {
-        a[(i, i)] += 1.0;
-    }
-    let inv = a
-        .clone()
-        .cholesky()
-        .map(|c| c.inverse())
-        .ok_or_else(|| Error::Identification {
-            reason: "the posterior information matrix is not positive definite".into(),
-        })?;
-    let p_eff = (&j * &inv).component_mul(&j).sum();
+    // posterior at the final linearisation: (JᵀJ + I)⁻¹, and
+    // p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹
+    let inv = match info {
+        Some(chol) => chol.inverse(),
+        None => {
+            let j = scale_columns(&h, sigmas);
+            let mut a = j.transpose() * &j;
+            for i in 0..n {
+                a[(i, i)] += 1.0;
+            }
+            a.cholesky()
+                .map(|c| c.inverse())
+                .ok_or_else(|| Error::Identification {
+                    reason: "the posterior information matrix is not positive definite".into(),
+                })?
+        }
+    };
+    let p_eff = n as f64 - inv.trace();
     let m = r.len() as f64;
     let noise_factor = if m > p_eff + 1.0 {
         (r.norm_squared() / (m - p_eff)).max(1.0)
@@ -142,6 +157,7 @@ pub fn map_solve(
         values: x,
         covariance,
         whitened_h: h,
+        whitened_residual: r,
         noise_factor,
         iterations,
     })
@@ -182,13 +198,7 @@ pub fn map_fit(
         }
         Ok((h, apply(dp)))
     };
-    let residual = |x: &[f64]| -> Result<DVector<f64>> {
-        Ok(apply(super::pose_residuals(
-            &Geometry::new(model, x)?,
-            poses,
-        )?))
-    };
-    map_solve(initial, &mean, &model.prior_sigmas, &linearise, &residual)
+    map_solve(initial, &mean, &model.prior_sigmas, &linearise)
 }
 
 /// Predicted uncertainty of the measurement frame's pose at some commands.
@@ -268,8 +278,7 @@ mod tests {
             let xv = DVector::from_column_slice(x);
             Ok((&wsqrt * &h, &wsqrt * (&y - &h * xv)))
         };
-        let res = |x: &[f64]| -> Result<DVector<f64>> { Ok(lin(x)?.1) };
-        let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin, &res).unwrap();
+        let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin).unwrap();
         let w = DMatrix::from_diagonal(&DVector::from_column_slice(&wdiag));
         let pinv = DMatrix::from_diagonal(&DVector::from_iterator(
             n,
@@ -295,7 +304,7 @@ mod tests {
         }
         // and from a start far away it lands on the same point
         let far: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 - 5.0)).collect();
-        let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin, &res).unwrap();
+        let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin).unwrap();
         for i in 0..n {
             assert!((fit2.values[i] - closed[i]).abs() < 1e-8 * (1.0 + closed[i].abs()));
         }
@@ -346,8 +355,7 @@ mod tests {
         let lin = |_: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
             Ok((DMatrix::zeros(2, 2), DVector::zeros(2)))
         };
-        let res = |_: &[f64]| -> Result<DVector<f64>> { Ok(DVector::zeros(2)) };
-        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0, 0.0], &lin, &res).is_err());
-        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0], &lin, &res).is_err());
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0, 0.0], &lin).is_err());
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0], &lin).is_err());
     }
 }

@@ -538,17 +538,14 @@ pub fn identify_with(
         Ok((h, dp))
     };
     if opts.method == Method::Map {
-        let residual = |x: &[f64]| -> Result<DVector<f64>> {
-            let mut dp = pose_residuals(&Geometry::new(model, x)?, poses)?;
-            for (k, w) in weights.iter().enumerate() {
-                let d = w * dp.fixed_rows::<6>(6 * k);
-                dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
-            }
-            Ok(dp)
-        };
         let mean = vec![0.0; model.n_parameters()];
-        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise, &residual)?;
-        let dp = pose_residuals(&Geometry::new(model, &fit.values)?, poses)?;
+        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise)?;
+        // δP from the whitened residual of the last linearisation (no more FK)
+        let mut dp = fit.whitened_residual.clone();
+        for (k, w) in weights.iter().enumerate() {
+            let d = w.try_inverse().unwrap_or_else(Matrix6::zeros) * dp.fixed_rows::<6>(6 * k);
+            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+        }
         let (residual_rms, warnings) = residual_report(poses, &dp);
         let flat = practical::flat_directions(
             &fit.whitened_h,
