@@ -1050,6 +1050,14 @@ fn cmd_experiment(
     if report.exists() && !force {
         bail!("{} exists; pass --force to overwrite it", report.display());
     }
+    for f in ["truth.toml", "params.toml"] {
+        if out.join(f).exists() && !force {
+            bail!(
+                "{} exists; pass --force to overwrite it",
+                out.join(f).display()
+            );
+        }
+    }
     let r = kinecal::study::experiment::run_experiment(&model, settings)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let html = kinecal::report::html::experiment_html(
