@@ -246,6 +246,10 @@ enum Command {
         /// Tilt (deg) of the identification grid (0: the paper's grid at one orientation).
         #[arg(long, default_value_t = 10.0)]
         id_tilt: f64,
+        /// Skip the study of the verification error against the number of (D-optimal)
+        /// poses (6 to 54, one map identification each; in the report and the JSON).
+        #[arg(long)]
+        no_pose_study: bool,
         #[arg(long)]
         force: bool,
         #[arg(long)]
@@ -430,6 +434,7 @@ fn run(cli: Cli) -> Result<()> {
             monte_carlo,
             id_poses,
             id_tilt,
+            no_pose_study,
             force,
             json,
         } => {
@@ -448,6 +453,7 @@ fn run(cli: Cli) -> Result<()> {
                 method,
                 id_tilt_deg: id_tilt,
                 plan: experiment_plan(&robot, id_poses.as_deref(), id_tilt)?,
+                pose_study: !no_pose_study,
                 ..Default::default()
             };
             match monte_carlo {

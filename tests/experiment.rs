@@ -51,8 +51,8 @@ fn report_renders_in_headless_chromium() {
     let html = experiment_html(&m, &r, "kinecal experiment --loops 2");
     assert_eq!(
         html.matches("<figure>").count(),
-        21,
-        "8 error maps, 8 of the tilted check sets, 4 of the predicted uncertainty and the convergence chart"
+        22,
+        "8 error maps, 8 of the tilted check sets, 4 of the predicted uncertainty, the convergence chart and the pose study"
     );
     assert!(
         !html.contains("src=\"http") && !html.contains("href=\"http"),
@@ -92,7 +92,7 @@ fn report_renders_in_headless_chromium() {
     let dom = String::from_utf8_lossy(&out.stdout);
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(
-        dom.contains("data-render-check=\"ok 21 figures, 0 empty\""),
+        dom.contains("data-render-check=\"ok 22 figures, 0 empty\""),
         "render check: {}",
         dom.lines()
             .find(|l| l.contains("render-check"))

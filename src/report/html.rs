@@ -205,6 +205,79 @@ fn convergence_chart(r: &ExperimentResult) -> String {
     svg
 }
 
+/// Verification error (paper layers) against the number of D-optimal poses.
+fn pose_study_chart(r: &ExperimentResult) -> String {
+    register_font();
+    let pts = &r.pose_study;
+    type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+    let series: [Series; 2] = [
+        (
+            "position max (mm)",
+            pts.iter().map(|(n, s)| (*n as f64, s.pos_max_mm)).collect(),
+            RGBColor(200, 30, 30),
+        ),
+        (
+            "orientation max (deg)",
+            pts.iter()
+                .map(|(n, s)| (*n as f64, s.ori_max_deg))
+                .collect(),
+            RGBColor(30, 60, 200),
+        ),
+    ];
+    let all: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(1e-6) / 2.0;
+    let hi = all.iter().copied().fold(0.0, f64::max).max(lo * 4.0) * 2.0;
+    let nmax = pts.iter().map(|p| p.0).max().unwrap_or(1) as f64;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (560, 340)).into_drawing_area();
+        root.fill(&WHITE).expect("svg");
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Verification error against the number of poses",
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..nmax * 1.05, (lo..hi).log_scale())
+            .expect("svg");
+        chart
+            .configure_mesh()
+            .x_desc("identification poses (greedy D-optimal, one loop, map)")
+            .y_desc("error (mm, deg)")
+            .label_style(("sans-serif", 11))
+            .draw()
+            .expect("svg");
+        for (name, vals, color) in &series {
+            let c = *color;
+            chart
+                .draw_series(LineSeries::new(
+                    vals.iter().map(|(n, v)| (*n, v.max(lo))),
+                    c.stroke_width(2),
+                ))
+                .expect("svg")
+                .label(*name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .label_font(("sans-serif", 11))
+            .draw()
+            .expect("svg");
+        root.present().expect("svg");
+    }
+    svg
+}
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -334,6 +407,24 @@ pub fn experiment_html(model: &Model, r: &ExperimentResult, command: &str) -> St
         .unwrap();
     }
     checks.push_str("</table>");
+    let pose_study = if r.pose_study.is_empty() {
+        String::new()
+    } else {
+        let mut t =
+            String::from("<h2>Verification error against the number of poses</h2>\n<figure>");
+        t.push_str(&pose_study_chart(r));
+        t.push_str("<figcaption>the first N poses of the greedy D-optimal order over tilted candidates (20°), one map identification each, compensated verification on the paper's layers</figcaption></figure>\n<table><tr><th>poses</th><th>pos max (mm)</th><th>ori max (deg)</th></tr>\n");
+        for (n, st) in &r.pose_study {
+            writeln!(
+                t,
+                "<tr><td>{n}</td><td>{:.4}</td><td>{:.4}</td></tr>",
+                st.pos_max_mm, st.ori_max_deg
+            )
+            .unwrap();
+        }
+        t.push_str("</table>");
+        t
+    };
     let notes = if r.identification_notes.is_empty() {
         String::new()
     } else {
@@ -422,6 +513,7 @@ largest reachable grid at z = 0; high: the layers z = ±100; random: random pose
 workspace tilted up to 30°. Identification grid tilted {tilt}°.</p>
 {checks}
 {notes}
+{pose_study}
 <h2>Irreducible source errors and the diagnosis (paper Tables 2-4)</h2>
 <p>{rank} irreducible source errors at the 108 identification poses.</p>
 <pre>{diagnosis}</pre>

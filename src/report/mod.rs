@@ -313,6 +313,7 @@ pub fn experiment_json(
         "checks_before": r.checks_before.iter().map(|(n, e)| (n.clone(), check_stats(&e.all))).collect::<serde_json::Map<_, _>>(),
         "identification_notes": r.identification_notes,
         "id_tilt_deg": r.settings.id_tilt_deg,
+        "pose_study": r.pose_study.iter().map(|(n, st)| serde_json::json!({"poses": n, "pos_max_mm": st.pos_max_mm, "ori_max_deg": st.ori_max_deg})).collect::<Vec<_>>(),
     })
 }
 

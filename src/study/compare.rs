@@ -101,6 +101,7 @@ pub fn compare_experiments(
                 seed: 1000 + s,
                 method,
                 checks: true,
+                pose_study: false,
                 ..base.clone()
             };
             let r = run_experiment(model, &settings)?;

@@ -197,7 +197,14 @@ pub struct ExperimentSettings {
     /// An identification plan of one's own (e.g. `plan --optimal`), instead of
     /// the tilted grid of `id_tilt_deg` (default None).
     pub plan: Option<Vec<TargetPose>>,
+    /// Also run [`POSE_STUDY_SIZES`]: one identification (map) from the first
+    /// N greedy D-optimal poses of the tilted candidates, verified on the
+    /// paper's layers (default true; about 0.2 s more).
+    pub pose_study: bool,
 }
+
+/// Numbers of poses of the pose study.
+pub const POSE_STUDY_SIZES: [usize; 6] = [6, 12, 18, 27, 36, 54];
 
 impl Default for ExperimentSettings {
     fn default() -> Self {
@@ -211,6 +218,7 @@ impl Default for ExperimentSettings {
             checks: true,
             pool_loops: true,
             plan: None,
+            pose_study: true,
         }
     }
 }
@@ -295,6 +303,8 @@ pub struct ExperimentResult {
     /// position (mm, x) and orientation (rad, first rotation component)
     /// uncertainty, so the error maps can draw it.
     pub uncertainty: Option<Evaluation>,
+    /// (number of poses, verification on the paper's layers) of the pose study.
+    pub pose_study: Vec<(usize, crate::study::evaluation::Stats)>,
 }
 
 impl ExperimentResult {
@@ -457,7 +467,57 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         checks_before,
         identification_notes,
         uncertainty,
+        pose_study: if settings.pose_study {
+            pose_study(model, &truth, &reference, &ver_plan, settings)?
+        } else {
+            Vec::new()
+        },
     })
+}
+
+/// Verification error against the number of poses: greedy D-optimal
+/// prefixes of the tilted candidates (20°), one map identification from
+/// nominal commands each (noise seed `settings.seed + 500`), compensated
+/// verification on `ver_plan`. Sizes the identification refuses are left out.
+fn pose_study(
+    model: &Model,
+    truth: &Geometry,
+    reference: &crate::identification::Reference,
+    ver_plan: &[TargetPose],
+    settings: &ExperimentSettings,
+) -> Result<Vec<(usize, crate::study::evaluation::Stats)>> {
+    use crate::study::optimal::{candidate_rows, greedy_order, tilted_candidates};
+    let cands = tilted_candidates(model, 20f64.to_radians(), 1);
+    let rows = candidate_rows(
+        model,
+        &cands,
+        settings.tracker.tracker_sigma,
+        settings.tracker.reps as usize,
+    )?;
+    let max = POSE_STUDY_SIZES.iter().copied().max().unwrap_or(0);
+    let order = greedy_order(&rows, max);
+    let zero = vec![0.0; model.n_parameters()];
+    let mut out = Vec::new();
+    for n in POSE_STUDY_SIZES {
+        if n > order.len() {
+            break;
+        }
+        let plan: Vec<TargetPose> = order[..n].iter().map(|&k| cands[k].clone()).collect();
+        let cmds = plan_commands(model, &plan)?;
+        let measured = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
+        let opts = Options {
+            method: Method::Map,
+            ..Options::default()
+        };
+        let Ok(est) =
+            crate::identification::identify_with(model, reference, &measured, &zero, &opts)
+        else {
+            continue;
+        };
+        let (eval, _) = compensated_accuracy(truth, &est.values, ver_plan)?;
+        out.push((n, eval.all));
+    }
+    Ok(out)
 }
 
 /// Runs the experiment over `n` truth seeds from `settings.truth_seed` (and
@@ -482,6 +542,7 @@ pub fn monte_carlo(
             let s = ExperimentSettings {
                 truth_seed: settings.truth_seed + k,
                 seed: settings.seed + 1000 * k,
+                pose_study: false,
                 ..settings.clone()
             };
             let r = run_experiment(model, &s)?;

@@ -222,6 +222,33 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
     })
 }
 
+/// The first `n` poses of the greedy D-optimal pass (no exchange): each
+/// prefix is the greedy design of its size, for studies of error against
+/// the number of poses.
+pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Vec<usize> {
+    let p = rows.first().map_or(0, |r| r.ncols());
+    let mut minv = DMatrix::identity(p, p);
+    let mut taken = vec![false; rows.len()];
+    let mut out = Vec::with_capacity(n.min(rows.len()));
+    for _ in 0..n.min(rows.len()) {
+        let mut best: Option<(usize, f64)> = None;
+        for (k, j) in rows.iter().enumerate() {
+            if !taken[k] {
+                let (g, _, _) = change(&minv, j, 1.0);
+                if best.is_none_or(|b| g > b.1) {
+                    best = Some((k, g));
+                }
+            }
+        }
+        let (k, _) = best.expect("a free candidate");
+        let (_, jm, small) = change(&minv, &rows[k], 1.0);
+        update(&mut minv, &jm, &small, 1.0);
+        taken[k] = true;
+        out.push(k);
+    }
+    out
+}
+
 /// `plan --optimal N`: the chosen poses of the candidates, in selection order.
 pub fn optimal_plan(
     model: &Model,
