@@ -252,3 +252,50 @@ fn diagnose_names_the_flat_directions_and_the_experiment_writes_its_checks_and_f
     let e = fails(&d, &["experiment", "--loops", "1", "--out", "e"]);
     assert!(e.contains("truth.toml exists"), "{e}");
 }
+
+#[test]
+fn compare_methods_runs_the_experiment_on_every_check_set_and_refuses_bad_flags() {
+    let d = tempdir("cmp");
+    let (j, _) = ok(
+        &d,
+        &[
+            "compare-methods",
+            "--seeds",
+            "2",
+            "--loops",
+            "1",
+            "--methods",
+            "map,lm",
+            "--json",
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_str(&j).unwrap();
+    let runs = v.as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        for set in ["paper", "tilt10", "tilt30", "wide", "high", "random"] {
+            assert!(
+                r["checks"][set]["pos_max_mm"].as_f64().unwrap() < 0.2,
+                "{r}"
+            );
+        }
+    }
+    let map = runs.iter().find(|r| r["method"] == "map").unwrap();
+    assert!(map["value_ratio_mm"].as_f64().unwrap() < 3.0, "{map}");
+    let e = fails(
+        &d,
+        &["compare-methods", "--loops", "1", "--methods", "map,bogus"],
+    );
+    assert!(e.contains("'bogus'"), "{e}");
+    let e = fails(&d, &["compare-methods", "--loops", "1", "--tilt", "95"]);
+    assert!(e.contains("--tilt"), "{e}");
+    let e = fails(&d, &["compare-methods", "--loops", "0"]);
+    assert!(e.contains("--loops"), "{e}");
+    let e = fails(&d, &["experiment", "--id-tilt=-5", "--out", "x"]);
+    assert!(e.contains("--id-tilt"), "{e}");
+    let e = fails(
+        &d,
+        &["experiment", "--id-poses", "missing.csv", "--out", "x"],
+    );
+    assert!(e.contains("missing.csv"), "{e}");
+}
