@@ -458,8 +458,45 @@ pub fn identify_with(
     // the same from loop to loop.
     let nominal = Geometry::nominal(model);
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
+    let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
+        poses
+            .iter()
+            .map(|p| {
+                whitening(&registration_covariance(
+                    model,
+                    &p.attained,
+                    opts.tracker_sigma,
+                    p.repeats.len(),
+                ))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
+            (h0.clone(), dp0.clone())
+        } else {
+            jacobian_and_residual(&Geometry::new(model, values)?, poses)?
+        };
+        if !weights.is_empty() {
+            whiten(&mut h, &mut dp, &weights);
+        }
+        Ok((h, dp))
+    };
     let mut notes = Vec::new();
-    let data_id = analyse(model, &h0);
+    // map needs the data's identifiability only to refuse poor data and to
+    // name the flat directions: computed beside the fit
+    let (data_id, map_fit) = if opts.method == Method::Map {
+        let mean = vec![0.0; model.n_parameters()];
+        let (a, f) = rayon::join(
+            || analyse(model, &h0),
+            || map::map_solve(initial, &mean, &model.prior_sigmas, &linearise),
+        );
+        (a, Some(f))
+    } else {
+        (analyse(model, &h0), None)
+    };
     if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
         // the data identify more directions than the excitation plan: say so
         let extra: Vec<&str> = data_id
@@ -511,35 +548,8 @@ pub fn identify_with(
             data_id
         }
     };
-    let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
-        poses
-            .iter()
-            .map(|p| {
-                whitening(&registration_covariance(
-                    model,
-                    &p.attained,
-                    opts.tracker_sigma,
-                    p.repeats.len(),
-                ))
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
-            (h0.clone(), dp0.clone())
-        } else {
-            jacobian_and_residual(&Geometry::new(model, values)?, poses)?
-        };
-        if !weights.is_empty() {
-            whiten(&mut h, &mut dp, &weights);
-        }
-        Ok((h, dp))
-    };
-    if opts.method == Method::Map {
-        let mean = vec![0.0; model.n_parameters()];
-        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise)?;
+    if let Some(fit) = map_fit {
+        let fit = fit?;
         // δP from the whitened residual of the last linearisation (no more FK)
         let mut dp = fit.whitened_residual.clone();
         for (k, w) in weights.iter().enumerate() {
