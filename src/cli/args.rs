@@ -5,11 +5,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use clap::ValueEnum;
 
-use kinecal::identification::diagnosis::Scaling;
-use kinecal::identification::Method;
-use kinecal::measurement::FullPose;
 use kinecal::Model;
 
 /// `--robot`.
@@ -156,71 +152,5 @@ pub fn show_when_slow(
         && !shown.swap(true, std::sync::atomic::Ordering::Relaxed)
     {
         pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-    }
-}
-
-/// `--method` of identification.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum MethodArg {
-    /// Least squares on the irreducible set (Eq. (32)).
-    Ls,
-    /// Generalised least squares (rows whitened by the registration covariance).
-    Wls,
-    /// The paper's stepwise LS + principal-component estimator (Eqs. (31)–(36)).
-    StepwisePca,
-    /// Ridge regression, λ by generalised cross-validation.
-    Ridge,
-    /// Truncated SVD at the rank cut.
-    Tsvd,
-    /// Levenberg–Marquardt on the nonlinear model, weighted like wls.
-    Lm,
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Method {
-        match m {
-            MethodArg::Ls => Method::Ls,
-            MethodArg::Wls => Method::Wls,
-            MethodArg::StepwisePca => Method::StepwisePca,
-            MethodArg::Ridge => Method::Ridge,
-            MethodArg::Tsvd => Method::Tsvd,
-            MethodArg::Lm => Method::Lm,
-        }
-    }
-}
-
-/// `--full-pose`: how a full pose is made from the reflectors.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum FullPoseArg {
-    /// Best-fit rigid registration of all points (Kabsch).
-    Registration,
-    /// The paper's plane method (Eqs. (18)–(23)).
-    Plane,
-}
-
-impl From<FullPoseArg> for FullPose {
-    fn from(f: FullPoseArg) -> FullPose {
-        match f {
-            FullPoseArg::Registration => FullPose::Registration,
-            FullPoseArg::Plane => FullPose::Plane,
-        }
-    }
-}
-
-/// `--scaling` of the diagnosis columns.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ScalingArg {
-    /// The paper's: raw mm and rad columns.
-    Paper,
-    /// Columns scaled to unit length.
-    Unit,
-}
-
-impl From<ScalingArg> for Scaling {
-    fn from(s: ScalingArg) -> Scaling {
-        match s {
-            ScalingArg::Paper => Scaling::Paper,
-            ScalingArg::Unit => Scaling::Unit,
-        }
     }
 }

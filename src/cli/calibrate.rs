@@ -11,9 +11,12 @@ use kinecal::identification::{identify as identify_errors, Options};
 use kinecal::io::{self, ParameterFile};
 use kinecal::report;
 
+use kinecal::identification::diagnosis::Scaling;
+use kinecal::identification::Method;
+use kinecal::measurement::FullPose;
+
 use super::args::{
-    emit, progress_bar, show_when_slow, warn_all, with_force_hint, FullPoseArg, JsonArg, MethodArg,
-    OutArgs, RobotArg, ScalingArg,
+    emit, progress_bar, show_when_slow, warn_all, with_force_hint, JsonArg, OutArgs, RobotArg,
 };
 
 /// Arguments of `kinecal identify`.
@@ -27,9 +30,18 @@ pub struct IdentifyArgs {
     /// Current estimate (default: nominal); the result is initial + increment.
     #[arg(long)]
     initial: Option<PathBuf>,
-    /// Estimator (lm: the best held-out prediction, see README).
-    #[arg(long, value_enum, default_value = "lm")]
-    pub(super) method: MethodArg,
+    /// Estimator (default: map, the best held-out prediction on every check set, see
+    /// README; lm for a serial arm from a D-H table or URDF).
+    #[arg(long, value_enum)]
+    pub(super) method: Option<Method>,
+    /// Robust identification (map only): reweights the poses (Huber, then a redescending
+    /// taper), names the outlying poses and their reflector.
+    #[arg(long)]
+    robust: bool,
+    /// Also write the posterior covariance of the source errors (map) as CSV, for
+    /// predict-uncertainty.
+    #[arg(long)]
+    covariance: Option<PathBuf>,
     /// Gauss-Newton relinearisations of the linear methods (1 = the paper's linear estimator).
     #[arg(long, default_value_t = 1)]
     iterations: usize,
@@ -38,10 +50,10 @@ pub struct IdentifyArgs {
     tracker_sigma: f64,
     /// How a full pose is made from the reflectors.
     #[arg(long, value_enum, default_value = "registration")]
-    full_pose: FullPoseArg,
+    full_pose: FullPose,
     /// stepwise-pca: column scaling.
     #[arg(long, value_enum, default_value = "unit")]
-    pca_scaling: ScalingArg,
+    pca_scaling: Scaling,
     /// stepwise-pca: principal components to drop (default: one per relationship diagnosed).
     #[arg(long)]
     pca_drop: Option<usize>,
@@ -66,10 +78,10 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
     }
     a.out.check()?;
     let opts = Options {
-        method: a.method.into(),
+        method: a.method.unwrap_or(Method::Map),
         iterations: a.iterations,
         tracker_sigma: a.tracker_sigma,
-        pca_scaling: a.pca_scaling.into(),
+        pca_scaling: a.pca_scaling,
         pca_drop: a.pca_drop,
     };
     opts.validate()?;
@@ -79,9 +91,31 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
         Some(p) => io::read_parameters(&model, p)?.values,
         None => vec![0.0; model.n_parameters()],
     };
-    let poses = kinecal::measurement::measured_poses(&model, &data.rows, a.full_pose.into())?;
-    let est = identify_errors(&model, &poses, &init, &opts)?;
+    let poses = kinecal::measurement::measured_poses(&model, &data.rows, a.full_pose)?;
+    if let Some(c) = &a.covariance {
+        super::args::check_writable(c, a.out.force)?;
+    }
+    let est = if a.robust {
+        identify_robust(&model, &poses, &data.rows, &init, &opts)?
+    } else {
+        identify_errors(&model, &poses, &init, &opts)?
+    };
     warn_all(&est.warnings);
+    for n in &est.notes {
+        eprintln!("note: {n}");
+    }
+    if let Some(path) = &a.covariance {
+        let Some(cov) = &est.covariance else {
+            bail!("--covariance: only the map estimator has a posterior covariance (use --method map)");
+        };
+        io::write_new(
+            path,
+            &io::covariance::format_covariance(&model, cov),
+            a.out.force,
+        )
+        .map_err(with_force_hint)?;
+        eprintln!("wrote {}", path.display());
+    }
     let method = opts.method.name();
     let comment = format!(
         "kinecal identify --robot {} --measurements {} --method {method} --iterations {}\n{} poses; {} irreducible source errors; residual RMS {:.4} mm / {:.5} deg\nunidentifiable parameters keep their initial value (0 from nominal)",
@@ -97,9 +131,14 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
     a.out.write(&io::format_parameters(&model, &file))?;
     emit(
         a.json.json,
-        || report::json::identification_json(method, poses.len(), &est),
         || {
-            format!(
+            let mut v = report::json::identification_json(method, poses.len(), &est);
+            v["notes"] = serde_json::json!(est.notes);
+            v["practically_unidentifiable"] = report::json::flat_json(&model, &est.flat);
+            v
+        },
+        || {
+            format!("{}{}", format!(
                 "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg; {} steps, stopped: {:?}\n",
                 poses.len(),
                 est.identifiability.rank,
@@ -107,9 +146,43 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
                 est.residual_rms.1.to_degrees(),
                 est.convergence.iterations,
                 est.convergence.stop
-            )
+            ), kinecal::identification::practical::flat_directions_text(&model, &est.flat))
         },
     )
+}
+
+/// `identify --robust`: reweighted identification, the outlying poses and
+/// their reflector named on standard error.
+fn identify_robust(
+    model: &kinecal::Model,
+    poses: &[kinecal::measurement::MeasuredPose],
+    rows: &[kinecal::measurement::MeasurementRow],
+    init: &[f64],
+    opts: &Options,
+) -> Result<kinecal::identification::Identification> {
+    use kinecal::identification::robust::{identify_robust, name_reflectors, CHI6_MEDIAN};
+    let reference = kinecal::identification::Reference::new(model)?;
+    let mut r = identify_robust(model, &reference, poses, init, opts)?;
+    name_reflectors(
+        model,
+        &r.identification.values,
+        poses,
+        rows,
+        &mut r.outliers,
+    )?;
+    for o in &r.outliers {
+        let reflector = o.reflector.map_or(String::new(), |(i, e)| {
+            format!(
+                ", reflector m{} is {e:.3} mm from the model's prediction",
+                i + 1
+            )
+        });
+        eprintln!(
+            "outlier: pose {} residual {:.4} mm / {:.4} deg ({:.0}x the typical pose), weight {:.2}{reflector}",
+            o.pose, o.residual_mm, o.residual_deg, o.normalised / CHI6_MEDIAN, o.weight
+        );
+    }
+    Ok(r.identification)
 }
 
 /// `--method` of compensation.

@@ -6,13 +6,14 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 
 use kinecal::identification::Method;
+use kinecal::io::ParameterFile;
 use kinecal::report;
 use kinecal::study::experiment::{
     compare_methods, monte_carlo_summary, run_experiment, ExperimentSettings,
 };
 use kinecal::study::simulation::TrackerSettings;
 
-use super::args::{check_writable, emit, progress_bar, JsonArg, MethodArg, RobotArg};
+use super::args::{check_writable, emit, progress_bar, JsonArg, RobotArg};
 
 /// Arguments of `kinecal experiment`.
 #[derive(clap::Args)]
@@ -28,9 +29,20 @@ pub struct ExperimentArgs {
     /// Measure-identify-compensate loops.
     #[arg(long, default_value_t = 3)]
     loops: usize,
-    /// Estimator (default: the library's default, lm).
+    /// Estimator (default: the library's default, map).
     #[arg(long, value_enum)]
-    method: Option<MethodArg>,
+    method: Option<Method>,
+    /// Identification poses of one's own (a poses file, e.g. from plan --optimal)
+    /// instead of the grid tilted by --id-tilt.
+    #[arg(long)]
+    id_poses: Option<PathBuf>,
+    /// Tilt (deg) of the identification grid (0: the paper's grid at one orientation).
+    #[arg(long, default_value_t = 10.0)]
+    id_tilt: f64,
+    /// Skip the study of the verification error against the number of (D-optimal)
+    /// poses (6 to 54, one map identification each; in the report and the JSON).
+    #[arg(long)]
+    no_pose_study: bool,
     /// Folder for report.html (created; an existing report is kept unless --force).
     #[arg(long, default_value = "kinecal-experiment")]
     out: PathBuf,
@@ -52,7 +64,10 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
         truth_seed: a.truth_seed,
         seed: a.seed,
         loops: a.loops,
-        method: a.method.map_or(defaults.method, Method::from),
+        method: a.method.unwrap_or(defaults.method),
+        id_tilt_deg: a.id_tilt,
+        plan: identification_poses(&model, a.id_poses.as_deref(), a.id_tilt)?,
+        pose_study: !a.no_pose_study,
         ..defaults
     };
     settings.validate()?;
@@ -69,7 +84,13 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
         );
     }
     let html_path = a.out.join("report.html");
-    check_writable(&html_path, a.force)?;
+    for f in [
+        &html_path,
+        &a.out.join("truth.toml"),
+        &a.out.join("params.toml"),
+    ] {
+        check_writable(f, a.force)?;
+    }
     let r = run_experiment(&model, &settings)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let html = report::html::experiment_html(
@@ -85,6 +106,41 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
         ),
     );
     kinecal::io::write_new(&html_path, &html, a.force).map_err(super::args::with_force_hint)?;
+    // the truth and the final estimate, for checks on poses of one's own
+    let n = model.n_parameters();
+    let truth = ParameterFile::new(
+        &model,
+        r.truth.clone(),
+        vec![None; n],
+        Vec::new(),
+        format!(
+            "kinecal experiment --robot {} --truth-seed {}: the virtual robot's source errors",
+            a.robot.robot, settings.truth_seed
+        ),
+    )?;
+    let estimate = r.loops.last().map_or(vec![0.0; n], |l| l.estimate.clone());
+    let params = ParameterFile::new(
+        &model,
+        estimate,
+        vec![None; n],
+        Vec::new(),
+        format!(
+            "kinecal experiment --robot {} --truth-seed {} --seed {} --loops {} --method {}: the final estimate",
+            a.robot.robot,
+            settings.truth_seed,
+            settings.seed,
+            settings.loops,
+            settings.method.name()
+        ),
+    )?;
+    for (name, file) in [("truth.toml", &truth), ("params.toml", &params)] {
+        kinecal::io::write_new(
+            &a.out.join(name),
+            &kinecal::io::format_parameters(&model, file),
+            a.force,
+        )
+        .map_err(super::args::with_force_hint)?;
+    }
     emit(
         a.json.json,
         || report::experiment_json(&model, &r),
@@ -98,6 +154,22 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
     )
 }
 
+/// The identification plan of the experiment: a poses file of one's own,
+/// or None for the grid tilted by `tilt` (deg, checked).
+fn identification_poses(
+    model: &kinecal::Model,
+    id_poses: Option<&std::path::Path>,
+    tilt: f64,
+) -> Result<Option<Vec<kinecal::kinematics::TargetPose>>> {
+    if !(tilt.is_finite() && (0.0..90.0).contains(&tilt)) {
+        bail!("--id-tilt {tilt}: degrees, at least 0 and less than 90");
+    }
+    match id_poses {
+        None => Ok(None),
+        Some(p) => Ok(Some(kinecal::io::read_poses(p, &model.reference_pose())?)),
+    }
+}
+
 /// Arguments of `kinecal compare-methods`.
 #[derive(clap::Args)]
 pub struct CompareArgs {
@@ -106,6 +178,20 @@ pub struct CompareArgs {
     /// Truth seeds: "1-8" or "1,2,5".
     #[arg(long, default_value = "1-8")]
     seeds: String,
+    /// Run the whole experiment (this many loops, truth seed s, noise seed 1000 + s)
+    /// per method and seed, and verify on every check set (paper, tilt10, tilt30,
+    /// wide, high, random).
+    #[arg(long)]
+    loops: Option<usize>,
+    /// With --loops: tilt (deg) of the identification grid.
+    #[arg(long, default_value_t = 10.0)]
+    tilt: f64,
+    /// With --loops: the methods to compare, comma-separated (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    methods: Vec<Method>,
+    /// With --loops: identification poses of one's own (a poses file).
+    #[arg(long)]
+    id_poses: Option<PathBuf>,
     #[command(flatten)]
     json: JsonArg,
 }
@@ -114,6 +200,9 @@ pub struct CompareArgs {
 pub fn compare(a: &CompareArgs) -> Result<()> {
     let model = a.robot.load()?;
     let seeds = parse_seeds(&a.seeds)?;
+    if let Some(loops) = a.loops {
+        return compare_experiments_cli(a, &model, &seeds, loops);
+    }
     let pb = progress_bar(seeds.len() as u64, "seeds");
     pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
     let runs = compare_methods(
@@ -130,6 +219,45 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
         a.json.json,
         || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
         || report::text::compare_text(&runs, &names, &seeds),
+    )
+}
+
+/// `compare-methods --loops N`: the experiment per method and truth seed, every check set.
+fn compare_experiments_cli(
+    a: &CompareArgs,
+    model: &kinecal::Model,
+    seeds: &[u64],
+    loops: usize,
+) -> Result<()> {
+    use kinecal::study::compare::{compare_experiments, comparison_table};
+    let methods: Vec<Method> = if a.methods.is_empty() {
+        Method::ALL.to_vec()
+    } else {
+        a.methods.clone()
+    };
+    let base = ExperimentSettings {
+        loops,
+        id_tilt_deg: a.tilt,
+        plan: identification_poses(model, a.id_poses.as_deref(), a.tilt)
+            .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("--id-tilt", "--tilt")))?,
+        ..Default::default()
+    };
+    base.validate()?;
+    let pb = progress_bar((seeds.len() * methods.len()) as u64, "experiments");
+    pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    let runs = compare_experiments(model, seeds, &methods, &base, &|| pb.inc(1));
+    pb.finish_and_clear();
+    let runs = runs?;
+    emit(
+        a.json.json,
+        || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
+        || {
+            format!(
+                "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), identification grid tilted {}°; compensated, noise-free, against the truth\n{}",
+                a.tilt,
+                comparison_table(&runs, &methods)
+            )
+        },
     )
 }
 

@@ -33,6 +33,17 @@ pub struct PlanArgs {
     /// (0: all at the reference orientation; a serial arm needs a tilt to be identified).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     tilt: f64,
+    /// Choose this many poses by Bayesian D-optimality (greedy + exchange) among
+    /// reachable candidates instead of writing the grid.
+    #[arg(long)]
+    optimal: Option<usize>,
+    /// With --optimal: the candidate poses (a poses file); default: the 6 x 6 x 3 grid,
+    /// each position at the reference orientation and tilted by --tilt-max/2 and --tilt-max.
+    #[arg(long, requires = "optimal")]
+    candidates: Option<PathBuf>,
+    /// With --optimal and no --candidates: largest tilt of the candidates (deg).
+    #[arg(long, default_value_t = 20.0)]
+    tilt_max: f64,
     #[command(flatten)]
     out: OutArgs,
 }
@@ -41,6 +52,9 @@ pub struct PlanArgs {
 pub fn plan(a: &PlanArgs) -> Result<()> {
     let model = a.robot.load()?;
     a.out.check()?;
+    if let Some(n) = a.optimal {
+        return plan_optimal(a, &model, n);
+    }
     let spec = GridSpec {
         layers: a.layers.clone(),
         grid: a.grid,
@@ -51,6 +65,34 @@ pub fn plan(a: &PlanArgs) -> Result<()> {
     a.out
         .write(&io::format_poses(&poses, &model.reference_pose()))?;
     eprintln!("{} poses", poses.len());
+    Ok(())
+}
+
+/// `kinecal plan --optimal N`.
+fn plan_optimal(a: &PlanArgs, model: &kinecal::Model, n: usize) -> Result<()> {
+    use kinecal::study::optimal::{optimal_plan, tilted_candidates};
+    let cands = match &a.candidates {
+        Some(p) => io::read_poses(p, &model.reference_pose())?,
+        None => {
+            if !(a.tilt_max.is_finite() && (0.0..90.0).contains(&a.tilt_max)) {
+                bail!(
+                    "--tilt-max {}: degrees, at least 0 and less than 90",
+                    a.tilt_max
+                );
+            }
+            tilted_candidates(model, a.tilt_max.to_radians(), 1)
+        }
+    };
+    let (plan, design) = optimal_plan(model, &cands, n, 0.010, 3)?;
+    a.out
+        .write(&io::format_poses(&plan, &model.reference_pose()))?;
+    eprintln!(
+        "{} of {} candidates, log det of the posterior information {:.2} ({} exchange swaps after the greedy pass)",
+        plan.len(),
+        cands.len(),
+        design.log_det,
+        design.swaps
+    );
     Ok(())
 }
 

@@ -8,13 +8,17 @@ use anyhow::{bail, Result};
 use kinecal::error_model::{identification_jacobian, pose_commands};
 use kinecal::identification::diagnosis::diagnose_commands;
 use kinecal::identification::identifiability::analyse_robot;
+use kinecal::identification::practical::{flat_directions_text, plan_flat_directions};
 use kinecal::io;
 use kinecal::report;
 use kinecal::study::evaluation::evaluate_measurements;
 use kinecal::study::experiment::accuracy;
 use kinecal::Geometry;
 
-use super::args::{emit, warn_all, FullPoseArg, JsonArg, OutArgs, RobotArg, ScalingArg};
+use kinecal::identification::diagnosis::Scaling;
+use kinecal::measurement::FullPose;
+
+use super::args::{emit, warn_all, JsonArg, OutArgs, RobotArg};
 
 /// Arguments of `kinecal model`.
 #[derive(clap::Args)]
@@ -32,10 +36,22 @@ pub fn model(a: &ModelArgs) -> Result<()> {
         super::serial::serial_setup(&model)?;
     }
     let analysis = analyse_robot(&model)?;
+    // noise-aware identifiability at the excitation: the paper's tracker (0.010 mm, 3 visits)
+    let flat = plan_flat_directions(&model, &kinecal::plan::excitation_poses(&model)?, 0.010, 3)?;
     emit(
         a.json.json,
-        || report::json::model_json(&model, &analysis),
-        || report::text::model_text(&model, &analysis),
+        || {
+            let mut v = report::json::model_json(&model, &analysis);
+            v["practically_unidentifiable"] = report::json::flat_json(&model, &flat);
+            v
+        },
+        || {
+            format!(
+                "{}\nnoise-aware identifiability at these poses (tracker 0.010 mm, 3 repeats, priors of the description):\n{}",
+                report::text::model_text(&model, &analysis),
+                flat_directions_text(&model, &flat)
+            )
+        },
     )
 }
 
@@ -76,7 +92,7 @@ pub struct DiagnoseArgs {
     poses: Option<PathBuf>,
     /// Column scaling of the diagnosis.
     #[arg(long, value_enum, default_value = "paper")]
-    scaling: ScalingArg,
+    scaling: Scaling,
     #[command(flatten)]
     json: JsonArg,
 }
@@ -109,11 +125,32 @@ pub fn diagnose(a: &DiagnoseArgs) -> Result<()> {
         (None, None) => bail!("give one of --measurements or --poses"),
     };
     let refs: Vec<&[f64]> = commands.iter().map(|c| c.as_slice()).collect();
-    let (id, d) = diagnose_commands(&model, &refs, a.scaling.into())?;
+    let (id, d) = diagnose_commands(&model, &refs, a.scaling)?;
+    // noise-aware identifiability beside the CIVDP: the paper's tracker (0.010 mm, 3 visits)
+    let rows: Vec<kinecal::kinematics::CommandRow> = commands
+        .iter()
+        .enumerate()
+        .map(|(k, c)| kinecal::kinematics::CommandRow {
+            id: format!("#{}", k + 1),
+            commands: c.clone(),
+        })
+        .collect();
+    let pose_commands = pose_commands(&Geometry::nominal(&model), &rows)?;
+    let flat = plan_flat_directions(&model, &pose_commands, 0.010, 3)?;
     emit(
         a.json.json,
-        || report::json::diagnosis_json(&model, &d),
-        || report::diagnosis_text(&model, &d),
+        || {
+            let mut v = report::json::diagnosis_json(&model, &d);
+            v["practically_unidentifiable"] = report::json::flat_json(&model, &flat);
+            v
+        },
+        || {
+            format!(
+                "{}\nnoise-aware identifiability (tracker 0.010 mm, 3 repeats, priors of the robot description):\n{}",
+                report::diagnosis_text(&model, &d),
+                flat_directions_text(&model, &flat)
+            )
+        },
     )?;
     let reference = kinecal::identification::Reference::new(&model)?;
     let want = reference.identifiability().rank;
@@ -147,7 +184,7 @@ pub struct EvaluateArgs {
     poses: PathBuf,
     /// How a full pose is made from the reflectors.
     #[arg(long, value_enum, default_value = "registration")]
-    full_pose: FullPoseArg,
+    full_pose: FullPose,
     #[command(flatten)]
     json: JsonArg,
 }
@@ -160,7 +197,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
         (Some(m), None, None) => {
             let data = io::read_measurements(&model, m)?;
             warn_all(&data.warnings);
-            evaluate_measurements(&model, &data.rows, &targets, a.full_pose.into())?
+            evaluate_measurements(&model, &data.rows, &targets, a.full_pose)?
         }
         (None, Some(t), Some(c)) => {
             let t = io::read_parameters(&model, t)?;
@@ -177,5 +214,70 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
         a.json.json,
         || serde_json::to_value(&eval).unwrap_or(serde_json::Value::Null),
         || report::text::evaluation_text(&eval),
+    )
+}
+
+/// Arguments of `kinecal predict-uncertainty`.
+#[derive(clap::Args)]
+pub struct UncertaintyArgs {
+    #[command(flatten)]
+    robot: RobotArg,
+    /// The identified parameters (identify --out).
+    #[arg(long)]
+    params: PathBuf,
+    /// Their posterior covariance (identify --covariance).
+    #[arg(long)]
+    covariance: PathBuf,
+    /// Target poses (poses.csv).
+    #[arg(long)]
+    poses: PathBuf,
+    #[command(flatten)]
+    json: JsonArg,
+}
+
+/// `kinecal predict-uncertainty`: the predicted 1σ uncertainty of the
+/// compensated pose at each target.
+pub fn predict_uncertainty(a: &UncertaintyArgs) -> Result<()> {
+    use kinecal::identification::map::PoseUncertainty;
+    let model = a.robot.load()?;
+    let p = io::read_parameters(&model, &a.params)?;
+    let text = std::fs::read_to_string(&a.covariance).map_err(|e| kinecal::Error::Io {
+        path: a.covariance.display().to_string(),
+        cause: e,
+    })?;
+    let cov = io::covariance::parse_covariance(&model, &text, &a.covariance.display().to_string())?;
+    let targets = io::read_poses(&a.poses, &model.reference_pose())?;
+    let out = kinecal::study::predict::predicted_uncertainty_at(&model, &p.values, &cov, &targets)?;
+    let max = |f: fn(&PoseUncertainty) -> f64| out.iter().map(|(_, u)| f(u)).fold(0.0, f64::max);
+    emit(
+        a.json.json,
+        || {
+            let poses: Vec<serde_json::Value> = out
+                .iter()
+                .map(|(id, u)| serde_json::json!({"pose": id, "pos_rms_mm": u.pos_rms_mm, "ori_rms_deg": u.ori_rms_deg, "pos_worst_axis_mm": u.pos_worst_axis_mm}))
+                .collect();
+            serde_json::json!({"poses": poses, "pos_rms_max_mm": max(|u| u.pos_rms_mm), "ori_rms_max_deg": max(|u| u.ori_rms_deg)})
+        },
+        || {
+            let mut s = String::from("predicted 1σ uncertainty of the compensated pose (posterior of the source errors through B)\n");
+            s += &format!(
+                "{:>24} {:>12} {:>12} {:>16}\n",
+                "pose", "pos rms mm", "ori rms deg", "worst axis mm"
+            );
+            for (id, u) in &out {
+                s += &format!(
+                    "{id:>24} {:>12.5} {:>12.5} {:>16.5}\n",
+                    u.pos_rms_mm, u.ori_rms_deg, u.pos_worst_axis_mm
+                );
+            }
+            s += &format!(
+                "{:>24} {:>12.5} {:>12.5} {:>16.5}\n",
+                "max",
+                max(|u| u.pos_rms_mm),
+                max(|u| u.ori_rms_deg),
+                max(|u| u.pos_worst_axis_mm)
+            );
+            s
+        },
     )
 }

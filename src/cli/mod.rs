@@ -63,6 +63,9 @@ enum Command {
     Register(serial::RegisterArgs),
     /// Reads a tracker export with a profile into measurements.csv (and poses.csv).
     Import(serial::ImportArgs),
+    /// Predicted pose uncertainty of an identified model (map) at target poses: the
+    /// posterior covariance of the source errors through B at the compensated commands.
+    PredictUncertainty(inspect::UncertaintyArgs),
 }
 
 /// Parses the command line, runs the command, and maps the outcome to an
@@ -85,6 +88,7 @@ pub fn main() -> ExitCode {
         Command::Predict(a) => serial::predict(&a),
         Command::Register(a) => serial::register(&a),
         Command::Import(a) => serial::import(&a),
+        Command::PredictUncertainty(a) => inspect::predict_uncertainty(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,7 +12,9 @@ use kinecal::kinematics::CommandRow;
 use kinecal::plan::excitation_poses;
 use kinecal::Model;
 
-use super::args::{with_force_hint, MethodArg};
+use kinecal::identification::Method;
+
+use super::args::with_force_hint;
 use super::calibrate::IdentifyArgs;
 
 /// Prints a line to standard output through [`super::args::print`] (a
@@ -169,7 +171,7 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     use kinecal::identification::general::{calibrate, CalibrateOptions};
     use kinecal::kinematics::nongeometric::select_terms;
     use kinecal::study::predict::{cross_validate, even_subset};
-    if !matches!(a.method, MethodArg::Lm) {
+    if !matches!(a.method, None | Some(Method::Lm)) {
         bail!("--method: serial arms are identified by lm (Levenberg-Marquardt on the nonlinear model)");
     }
     if !(s.rot_weight.is_finite() && s.rot_weight > 0.0) {

@@ -19,8 +19,10 @@ use serde::Serialize;
 use crate::linalg::{thin_svd, unit_columns};
 use crate::robot::Model;
 
-/// How columns are scaled before the diagnosis.
+/// How columns are scaled before the diagnosis (the `--scaling` flag with
+/// the `cli` feature).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Scaling {
     /// Raw columns, mm and rad (the paper's magnitudes).
     Paper,

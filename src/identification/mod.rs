@@ -12,6 +12,9 @@
 pub mod diagnosis;
 pub mod general;
 pub mod identifiability;
+pub mod map;
+pub mod practical;
+pub mod robust;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
@@ -57,8 +60,10 @@ pub fn jacobian_and_residual(
     Ok((stack(&rows, geom.model.n_parameters()), dp))
 }
 
-/// An estimator of the source errors.
+/// An estimator of the source errors. With the `cli` feature it is also the
+/// `--method` flag (its values are the kebab-case variant names).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Method {
     /// Least squares on the irreducible set (Eq. (32)).
     Ls,
@@ -76,17 +81,26 @@ pub enum Method {
     Tsvd,
     /// Levenberg-Marquardt on the nonlinear actual-robot model (weighted as `wls`).
     Lm,
+    /// Maximum a posteriori over every source error: Gaussian prior of each
+    /// parameter's tolerance (the robot description's `[priors]`), LM on the
+    /// nonlinear model with the prior as rows, rows whitened (see [`map`]).
+    Map,
+    /// The paper's two-step estimator exactly as published: unweighted rows
+    /// (1 mm counts as 1 rad), kept for fidelity.
+    StepwisePcaPaper,
 }
 
 impl Method {
     /// All methods, in the order reports list them.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 8] = [
         Method::Ls,
         Method::Wls,
         Method::StepwisePca,
         Method::Ridge,
         Method::Tsvd,
         Method::Lm,
+        Method::Map,
+        Method::StepwisePcaPaper,
     ];
 
     /// The name of the method (as files and reports spell it).
@@ -98,6 +112,8 @@ impl Method {
             Method::Ridge => "ridge",
             Method::Tsvd => "tsvd",
             Method::Lm => "lm",
+            Method::Map => "map",
+            Method::StepwisePcaPaper => "stepwise-pca-paper",
         }
     }
 
@@ -116,8 +132,11 @@ impl Method {
             })
     }
 
-    fn weighted(self) -> bool {
-        matches!(self, Method::Wls | Method::Lm)
+    /// Whether the rows are whitened by the covariance of each measured pose
+    /// (every estimator but the paper's own variant: mm and rad rows made
+    /// commensurable, no "1 mm = 1 rad" trap).
+    pub fn weighted(self) -> bool {
+        !matches!(self, Method::StepwisePcaPaper)
     }
 }
 
@@ -207,6 +226,13 @@ pub struct Identification {
     pub warnings: Vec<String>,
     /// How the estimator stopped.
     pub convergence: Convergence,
+    /// Information (e.g. more directions identified than the reference set).
+    pub notes: Vec<String>,
+    /// Posterior covariance of every source error (n x n, mm and rad): `map` only.
+    pub covariance: Option<DMatrix<f64>>,
+    /// The practically unidentifiable directions of the irreducible set at
+    /// the measured noise ([`practical`]), worst first.
+    pub flat: Vec<practical::FlatDirection>,
 }
 
 /// Why an iterative estimator stopped.
@@ -228,8 +254,9 @@ pub enum Stop {
 pub struct Convergence {
     /// Steps taken (Gauss–Newton or Levenberg–Marquardt).
     pub iterations: usize,
-    /// Largest component of the last accepted step (mm or rad; for `lm`, in
-    /// the unit-scaled space the damping works in).
+    /// Largest component of the last accepted step: mm or rad for the linear
+    /// methods, the unit-scaled space of the damping for `lm`, prior sigmas
+    /// for `map`.
     pub final_step: f64,
     /// Why it stopped.
     pub stop: Stop,
@@ -302,6 +329,11 @@ pub fn registration_covariance(
         .copy_from(&cross.transpose());
     cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&cov_th);
     cov * (sigma * sigma / reps.max(1) as f64)
+}
+
+/// `Σ^{-1/2}` of a covariance (symmetric): the whitening of a pose's rows.
+pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
+    whitening(cov)
 }
 
 /// `Σ^{-1/2}` of a covariance (symmetric).
@@ -403,7 +435,7 @@ fn linear_step(
     let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
     let unscale = |x: DVector<f64>, sc: &[f64]| DVector::from_fn(x.len(), |i, _| x[i] / sc[i]);
     match opts.method {
-        Method::Ls | Method::Wls | Method::Lm => (
+        Method::Ls | Method::Wls | Method::Lm | Method::Map => (
             irr.clone(),
             unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales),
         ),
@@ -426,7 +458,7 @@ fn linear_step(
                 ),
             )
         }
-        Method::StepwisePca => {
+        Method::StepwisePca | Method::StepwisePcaPaper => {
             // diagnosis on the irreducible set; χ2 = the parameters it flags
             let diag = diagnose(model, h, irr, opts.pca_scaling);
             let flagged = diag.collinear_parameters();
@@ -539,25 +571,6 @@ pub fn identify_with(
     // the same from loop to loop.
     let nominal = Geometry::nominal(model);
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
-    let id = {
-        let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
-        let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
-        if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
-            reference_rank.clone()
-        } else {
-            let id = analyse(model, &h0);
-            if id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
-                return Err(refusal(
-                    model,
-                    &h0,
-                    (reference_rank, n_excitation),
-                    &id,
-                    poses.len(),
-                ));
-            }
-            id
-        }
-    };
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
         poses
             .iter()
@@ -584,6 +597,100 @@ pub fn identify_with(
         }
         Ok((h, dp))
     };
+    let mut notes = Vec::new();
+    // map needs the data's identifiability only to refuse poor data and to
+    // name the flat directions: computed beside the fit
+    let (data_id, map_fit) = if opts.method == Method::Map {
+        let mean = vec![0.0; model.n_parameters()];
+        let (a, f) = rayon::join(
+            || analyse(model, &h0),
+            || map::map_solve(initial, &mean, &model.prior_sigmas, &linearise),
+        );
+        (a, Some(f))
+    } else {
+        (analyse(model, &h0), None)
+    };
+    if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+        // the data identify more directions than the excitation plan: say so
+        let extra: Vec<&str> = data_id
+            .irreducible
+            .iter()
+            .filter(|i| !reference_rank.irreducible.contains(i))
+            .map(|&i| model.parameters[i].name.as_str())
+            .collect();
+        notes.push(format!(
+            "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); {} (its irreducible set has these outside the reference set: {})",
+            poses.len(),
+            data_id.rank,
+            reference_rank.rank,
+            n_excitation,
+            if opts.method == Method::Map {
+                "map estimates every source error, the data deciding all of these".to_string()
+            } else {
+                format!("all {} are estimated", data_id.rank)
+            },
+            extra.join(", ")
+        ));
+    }
+    let id = if opts.method == Method::Map
+        && data_id.rank >= reference_rank.rank
+        && poses.len() * 6 >= reference_rank.rank
+    {
+        // MAP needs no irreducible set (this one only names the flat
+        // directions), but data poorer than the excitation plan is refused as
+        // for every method: the prior would hide it behind a nominal-looking estimate
+        data_id
+    } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+        // the data identify more directions than the excitation plan: use them all
+        data_id
+    } else {
+        let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
+        let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
+        if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
+            reference_rank.clone()
+        } else {
+            if data_id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
+                return Err(refusal(
+                    model,
+                    &h0,
+                    (reference_rank, n_excitation),
+                    &data_id,
+                    poses.len(),
+                ));
+            }
+            data_id
+        }
+    };
+    if let Some(fit) = map_fit {
+        let fit = fit?;
+        // δP from the whitened residual of the last linearisation (no more FK)
+        let mut dp = fit.whitened_residual.clone();
+        for (k, w) in weights.iter().enumerate() {
+            let d = w.try_inverse().unwrap_or_else(Matrix6::zeros) * dp.fixed_rows::<6>(6 * k);
+            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+        }
+        let (residual_rms, warnings) = residual_report(poses, &dp);
+        let flat = practical::flat_directions(
+            &fit.whitened_h,
+            &id.irreducible,
+            &model.prior_sigmas,
+            fit.noise_factor,
+        );
+        return Ok(Identification {
+            standard_errors: (0..model.n_parameters())
+                .map(|i| Some(fit.covariance[(i, i)].max(0.0).sqrt()))
+                .collect(),
+            values: fit.values,
+            identifiability: id,
+            estimated: (0..model.n_parameters()).collect(),
+            residual_rms,
+            warnings,
+            notes,
+            covariance: Some(fit.covariance),
+            flat,
+            convergence: fit.convergence,
+        });
+    }
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
     // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
@@ -644,6 +751,32 @@ pub fn identify_with(
         standard_errors[i] = Some(var.sqrt() / scales[c]);
     }
     let (residual_rms, warnings) = residual_report(poses, &dp);
+    // the flat directions at the measured noise, from the nominal linearisation
+    let flat = {
+        let mut hw = h0.clone();
+        let mut d0 = dp0.clone();
+        if weights.is_empty() {
+            whiten(
+                &mut hw,
+                &mut d0,
+                &poses
+                    .iter()
+                    .map(|p| {
+                        whitening(&registration_covariance(
+                            model,
+                            &p.attained,
+                            opts.tracker_sigma,
+                            p.repeats.len(),
+                        ))
+                    })
+                    .collect::<Vec<_>>(),
+            );
+        } else {
+            whiten(&mut hw, &mut d0, &weights);
+        }
+        let nf = if weights.is_empty() { 1.0 } else { sigma2 };
+        practical::flat_directions(&hw, &id.irreducible, &model.prior_sigmas, nf)
+    };
     Ok(Identification {
         values,
         standard_errors,
@@ -652,6 +785,9 @@ pub fn identify_with(
         residual_rms,
         warnings,
         convergence,
+        notes,
+        covariance: None,
+        flat,
     })
 }
 

@@ -7,6 +7,7 @@
 
 pub mod calibration;
 mod commands;
+pub mod covariance;
 pub(crate) mod csv;
 pub mod import;
 pub mod jacobian;

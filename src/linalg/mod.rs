@@ -154,6 +154,21 @@ pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     (b, scales)
 }
 
+/// The median of a slice (NaN-free).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
 /// An `m x n` matrix of seeded standard-normal entries (for tests).
 #[cfg(test)]
 pub(crate) fn random_matrix(m: usize, n: usize, seed: u64) -> DMatrix<f64> {

@@ -167,8 +167,10 @@ pub fn average_poses(poses: &[Pose]) -> Pose {
     pose_from_parts(&r, &t)
 }
 
-/// How a full pose is obtained from the measured points.
+/// How a full pose is obtained from the measured points (the `--full-pose`
+/// flag with the `cli` feature).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum FullPose {
     /// Best-fit rigid registration (the default).
     Registration,

@@ -205,6 +205,79 @@ fn convergence_chart(r: &ExperimentResult) -> String {
     svg
 }
 
+/// Verification error (paper layers) against the number of D-optimal poses.
+fn pose_study_chart(r: &ExperimentResult) -> String {
+    register_font();
+    let pts = &r.pose_study;
+    type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+    let series: [Series; 2] = [
+        (
+            "position max (mm)",
+            pts.iter().map(|(n, s)| (*n as f64, s.pos_max_mm)).collect(),
+            RGBColor(200, 30, 30),
+        ),
+        (
+            "orientation max (deg)",
+            pts.iter()
+                .map(|(n, s)| (*n as f64, s.ori_max_deg))
+                .collect(),
+            RGBColor(30, 60, 200),
+        ),
+    ];
+    let all: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(1e-6) / 2.0;
+    let hi = all.iter().copied().fold(0.0, f64::max).max(lo * 4.0) * 2.0;
+    let nmax = pts.iter().map(|p| p.0).max().unwrap_or(1) as f64;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (560, 340)).into_drawing_area();
+        root.fill(&WHITE).expect("svg");
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Verification error against the number of poses",
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..nmax * 1.05, (lo..hi).log_scale())
+            .expect("svg");
+        chart
+            .configure_mesh()
+            .x_desc("identification poses (greedy D-optimal, one loop, map)")
+            .y_desc("error (mm, deg)")
+            .label_style(("sans-serif", 11))
+            .draw()
+            .expect("svg");
+        for (name, vals, color) in &series {
+            let c = *color;
+            chart
+                .draw_series(LineSeries::new(
+                    vals.iter().map(|(n, v)| (*n, v.max(lo))),
+                    c.stroke_width(2),
+                ))
+                .expect("svg")
+                .label(*name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .label_font(("sans-serif", 11))
+            .draw()
+            .expect("svg");
+        root.present().expect("svg");
+    }
+    svg
+}
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -254,6 +327,112 @@ pub fn experiment_html(model: &Model, r: &ExperimentResult, command: &str) -> St
             writeln!(figs, "</div>").unwrap();
         }
     }
+    // the tilted check sets after calibration, layer by layer (the grids of the paper's layers)
+    for (name, eval, _) in r.checks.iter().filter(|c| c.0.starts_with("tilt")) {
+        writeln!(figs, "<div class=\"row\">").unwrap();
+        for (q, unit, label, vmax) in [
+            (Quantity::Position, "mm", "position", eval.all.pos_max_mm),
+            (
+                Quantity::Orientation,
+                "deg",
+                "orientation",
+                eval.all.ori_max_deg,
+            ),
+        ] {
+            let mut keys: Vec<&String> = eval.layers.keys().collect();
+            keys.reverse();
+            for layer in keys {
+                let title = format!("{label} error ({unit}), {name}, z = {layer} mm, after");
+                writeln!(
+                    figs,
+                    "<figure>{}<figcaption>{}</figcaption></figure>",
+                    error_map(eval, layer, q, &title, vmax),
+                    esc(&title)
+                )
+                .unwrap();
+            }
+        }
+        writeln!(figs, "</div>").unwrap();
+    }
+    if let Some(u) = &r.uncertainty {
+        writeln!(figs, "<div class=\"row\">").unwrap();
+        for (q, unit, label, vmax) in [
+            (Quantity::Position, "mm", "position", u.all.pos_max_mm),
+            (
+                Quantity::Orientation,
+                "deg",
+                "orientation",
+                u.all.ori_max_deg,
+            ),
+        ] {
+            for layer in layers.iter().rev() {
+                let title =
+                    format!("predicted 1σ {label} uncertainty ({unit}), z = {layer} mm, after");
+                writeln!(
+                    figs,
+                    "<figure>{}<figcaption>{}</figcaption></figure>",
+                    error_map(u, layer, q, &title, vmax),
+                    esc(&title)
+                )
+                .unwrap();
+            }
+        }
+        writeln!(figs, "</div>").unwrap();
+    }
+    let mut checks = String::from("<table><tr><th>check set</th><th>poses</th><th>pos max before (mm)</th><th>pos max after (mm)</th><th>pos mean after (mm)</th><th>ori max before (deg)</th><th>ori max after (deg)</th><th>ori mean after (deg)</th></tr>\n");
+    for (name, eval, lost) in &r.checks {
+        let before = r
+            .checks_before
+            .iter()
+            .find(|b| &b.0 == name)
+            .map(|b| &b.1.all);
+        let unreachable = if *lost > 0 {
+            format!(" ({lost} unreachable)")
+        } else {
+            String::new()
+        };
+        writeln!(
+            checks,
+            "<tr><td>{}{}</td><td>{}</td><td>{:.3}</td><td>{:.4}</td><td>{:.4}</td><td>{:.3}</td><td>{:.4}</td><td>{:.4}</td></tr>",
+            esc(name),
+            unreachable,
+            eval.all.poses,
+            before.map_or(f64::NAN, |b| b.pos_max_mm),
+            eval.all.pos_max_mm,
+            eval.all.pos_mean_mm,
+            before.map_or(f64::NAN, |b| b.ori_max_deg),
+            eval.all.ori_max_deg,
+            eval.all.ori_mean_deg
+        )
+        .unwrap();
+    }
+    checks.push_str("</table>");
+    let pose_study = if r.pose_study.is_empty() {
+        String::new()
+    } else {
+        let mut t =
+            String::from("<h2>Verification error against the number of poses</h2>\n<figure>");
+        t.push_str(&pose_study_chart(r));
+        t.push_str("<figcaption>the first N poses of the greedy D-optimal order over tilted candidates (20°), one map identification each, compensated verification on the paper's layers</figcaption></figure>\n<table><tr><th>poses</th><th>pos max (mm)</th><th>ori max (deg)</th></tr>\n");
+        for (n, st) in &r.pose_study {
+            writeln!(
+                t,
+                "<tr><td>{n}</td><td>{:.4}</td><td>{:.4}</td></tr>",
+                st.pos_max_mm, st.ori_max_deg
+            )
+            .unwrap();
+        }
+        t.push_str("</table>");
+        t
+    };
+    let notes = if r.identification_notes.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "<h3>Last identification</h3><pre>{}</pre>",
+            esc(&r.identification_notes.join("\n"))
+        )
+    };
     let mut t6 = String::from("<table><tr><th></th><th>poses</th><th>pos max (mm)</th><th>pos mean (mm)</th><th>ori max (deg)</th><th>ori mean (deg)</th></tr>\n");
     for (k, v) in &r.before.layers {
         stats_row(&mut t6, &format!("before, z = {k}"), v);
@@ -328,6 +507,13 @@ after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estim
 {loops}
 <h2>Verification (paper Table 6)</h2>
 {t6}
+<h2>Check sets: the workspace and tilted tools, compensated, noise-free</h2>
+<p>paper: the layers z = ±30; tilt10 / tilt30: the same poses with the tool tilted; wide: the
+largest reachable grid at z = 0; high: the layers z = ±100; random: random poses of the task
+workspace tilted up to 30°. Identification grid tilted {tilt}°.</p>
+{checks}
+{notes}
+{pose_study}
 <h2>Irreducible source errors and the diagnosis (paper Tables 2-4)</h2>
 <p>{rank} irreducible source errors at the 108 identification poses.</p>
 <pre>{diagnosis}</pre>
@@ -365,5 +551,6 @@ tracker noise {sigma} mm per point and axis, {reps} repeats per pose, joint nois
         reps = s.tracker.reps,
         pn = s.tracker.prismatic_noise,
         rn = s.tracker.revolute_noise,
+        tilt = s.id_tilt_deg,
     )
 }

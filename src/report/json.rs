@@ -77,3 +77,19 @@ fn finite_or_null(v: f64) -> Value {
         Value::Null
     }
 }
+
+/// The practically unidentifiable directions: name, members, weights, and
+/// the ratio of the data's sigma to the prior's along each.
+pub fn flat_json(model: &Model, flat: &[crate::identification::practical::FlatDirection]) -> Value {
+    flat.iter()
+        .map(|f| {
+            json!({
+                "name": f.name(model),
+                "parameters": f.parameters.iter().map(|&i| model.parameters[i].name.as_str()).collect::<Vec<_>>(),
+                "weights": f.weights,
+                "data_over_prior_sigma": f.ratio,
+            })
+        })
+        .collect::<Vec<_>>()
+        .into()
+}

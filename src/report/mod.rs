@@ -234,6 +234,40 @@ pub fn experiment_text(model: &Model, r: &crate::study::experiment::ExperimentRe
         )
         .unwrap();
     }
+    if !r.checks.is_empty() {
+        writeln!(
+            s,
+            "\ncheck sets after the last loop (compensated, noise-free; identification grid tilted {}°)",
+            r.settings.id_tilt_deg
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "  {:>8} {:>6} {:>11} {:>12} {:>12} {:>13}",
+            "set", "poses", "pos max mm", "pos mean mm", "ori max deg", "ori mean deg"
+        )
+        .unwrap();
+        for (name, e, lost) in &r.checks {
+            writeln!(
+                s,
+                "  {name:>8} {:>6} {:>11.4} {:>12.4} {:>12.4} {:>13.4}{}",
+                e.all.poses,
+                e.all.pos_max_mm,
+                e.all.pos_mean_mm,
+                e.all.ori_max_deg,
+                e.all.ori_mean_deg,
+                if *lost > 0 {
+                    format!("  ({lost} unreachable)")
+                } else {
+                    String::new()
+                }
+            )
+            .unwrap();
+        }
+    }
+    for n in &r.identification_notes {
+        writeln!(s, "{n}").unwrap();
+    }
     s
 }
 
@@ -277,5 +311,34 @@ pub fn experiment_json(
         "identification_before": r.identification_before.all,
         "loops": loops,
         "identified": table5,
+        "checks": checks_json(&r.checks),
+        "checks_before": r.checks_before.iter().map(|(n, e)| (n.clone(), check_stats(&e.all))).collect::<serde_json::Map<_, _>>(),
+        "identification_notes": r.identification_notes,
+        "id_tilt_deg": r.settings.id_tilt_deg,
+        "pose_study": r.pose_study.iter().map(|(n, st)| serde_json::json!({"poses": n, "pos_max_mm": st.pos_max_mm, "ori_max_deg": st.ori_max_deg})).collect::<Vec<_>>(),
     })
+}
+
+/// `{pos_max_mm, pos_mean_mm, ori_max_deg, ori_mean_deg}` of a check set.
+pub fn check_stats(s: &crate::study::evaluation::Stats) -> serde_json::Value {
+    serde_json::json!({"pos_max_mm": s.pos_max_mm, "pos_mean_mm": s.pos_mean_mm,
+        "ori_max_deg": s.ori_max_deg, "ori_mean_deg": s.ori_mean_deg, "poses": s.poses})
+}
+
+/// The experiment's `"checks"` object: one entry per check set, with the
+/// count of poses the compensation could not reach when there are any.
+pub fn checks_json(
+    checks: &[(String, crate::study::evaluation::Evaluation, usize)],
+) -> serde_json::Value {
+    checks
+        .iter()
+        .map(|(n, e, lost)| {
+            let mut v = check_stats(&e.all);
+            if *lost > 0 {
+                v["unreachable"] = serde_json::json!(lost);
+            }
+            (n.clone(), v)
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into()
 }

@@ -3,9 +3,10 @@
 use std::fmt::Write as _;
 
 use crate::identification::identifiability::RobotIdentifiability;
+use crate::linalg::median;
 use crate::robot::{JointKind, Model};
 use crate::study::evaluation::{Evaluation, Stats};
-use crate::study::experiment::{median, MethodRun, MonteCarloSummary, Spread};
+use crate::study::experiment::{MethodRun, MonteCarloSummary, Spread};
 
 /// `kinecal model`: the limbs and joints, the identification Jacobian, the
 /// irreducible set per limb, the singular values around the rank cut and

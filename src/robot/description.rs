@@ -107,6 +107,9 @@ pub struct Description {
     pub platform: Option<PlatformDesc>,
     /// The measurement frame `{R_m}` and the tracker reflectors.
     pub measurement: MeasurementDesc,
+    /// Prior sizes of the source errors (`robot::priors`); defaults when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub priors: Option<super::priors::PriorsDesc>,
     /// The limbs; the main one carries the platform (hybrid) or is the only one (serial).
     pub limbs: Vec<LimbDesc>,
 }
@@ -379,7 +382,7 @@ impl Description {
                 }
             }
         }
-        Model::assemble(
+        let mut model = Model::assemble(
             self.name.clone(),
             base_in_world,
             tool_in_measurement,
@@ -387,7 +390,11 @@ impl Description {
             limbs,
             main,
             platform,
-        )
+        )?;
+        if let Some(p) = &self.priors {
+            model.prior_sigmas = p.sigmas(&model)?;
+        }
+        Ok(model)
     }
 }
 

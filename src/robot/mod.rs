@@ -13,6 +13,7 @@
 pub mod builtin;
 pub mod description;
 pub mod dh;
+pub mod priors;
 pub mod setup;
 pub mod urdf;
 
@@ -203,6 +204,9 @@ pub struct Model {
     pub passive: Vec<(usize, usize)>,
     /// All source-error parameters, canonical order.
     pub parameters: Vec<Parameter>,
+    /// Prior standard deviation of every parameter (canonical order, mm and
+    /// rad): the description's `[priors]`, else the defaults of [`priors`].
+    pub prior_sigmas: Vec<f64>,
     /// Index of the first structural parameter of `T_{k,k+1}` of each limb.
     structural_start: Vec<Vec<usize>>,
     /// Index of the offset of each joint (None when passive).
@@ -292,6 +296,7 @@ impl Model {
             actuated,
             passive,
             parameters,
+            prior_sigmas: Vec::new(),
             structural_start,
             offset_index,
         };
@@ -304,6 +309,7 @@ impl Model {
             }
         }
         model.limbs = limbs;
+        model.prior_sigmas = priors::class_sigmas(&model, &priors::PriorClasses::default());
         check_platform_is_fixed(&model)?;
         Ok(model)
     }

@@ -174,21 +174,6 @@ pub fn compare_methods(
     Ok(all)
 }
 
-/// The median of a slice (NaN-free).
-pub fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
-}
-
 /// Settings of the paper's experiment on the virtual robot.
 #[derive(Debug, Clone)]
 pub struct ExperimentSettings {
@@ -202,7 +187,30 @@ pub struct ExperimentSettings {
     pub method: Method,
     /// The virtual tracker and the robot's repeatability.
     pub tracker: TrackerSettings,
+    /// Tilt (deg) of the identification grid's tool orientation, about
+    /// x, -x, y, -y, z, -z in turn (`plan --tilt`); 0 = the paper's grid at the
+    /// reference orientation. Default 10: a grid at one orientation leaves the
+    /// wrist's errors that only orientation excites unidentified, and the
+    /// calibration then fails on tilted toolpaths (issue 9).
+    pub id_tilt_deg: f64,
+    /// Verify on the check sets of [`crate::study::checks`] after the last loop (default true).
+    pub checks: bool,
+    /// Identify in loop k from the measurements of loops 1..k together
+    /// (default true): each loop measures the same robot with fresh noise, so
+    /// the estimate gathers information instead of forgetting it; ids of the
+    /// poses are prefixed `loop{k}/`.
+    pub pool_loops: bool,
+    /// An identification plan of one's own (e.g. `plan --optimal`), instead of
+    /// the tilted grid of `id_tilt_deg` (default None).
+    pub plan: Option<Vec<TargetPose>>,
+    /// Also run [`POSE_STUDY_SIZES`]: one identification (map) from the first
+    /// N greedy D-optimal poses of the tilted candidates, verified on the
+    /// paper's layers (default true; about 0.2 s more).
+    pub pose_study: bool,
 }
+
+/// Numbers of poses of the pose study.
+pub const POSE_STUDY_SIZES: [usize; 6] = [6, 12, 18, 27, 36, 54];
 
 impl Default for ExperimentSettings {
     fn default() -> Self {
@@ -210,10 +218,50 @@ impl Default for ExperimentSettings {
             truth_seed: 5,
             seed: 1,
             loops: 3,
-            method: Method::Lm,
+            method: Method::Map,
             tracker: TrackerSettings::default(),
+            id_tilt_deg: 10.0,
+            checks: true,
+            pool_loops: true,
+            plan: None,
+            pose_study: true,
         }
     }
+}
+
+/// The experiment's identification plan: the paper's 108-pose grid, tilted
+/// by `tilt_deg` (see [`ExperimentSettings::id_tilt_deg`]).
+pub fn experiment_identification_plan(model: &Model, tilt_deg: f64) -> Vec<TargetPose> {
+    if tilt_deg == 0.0 {
+        identification_plan(model)
+    } else {
+        crate::plan::tilted_grid_plan(model, &[60.0, 0.0, -60.0], 6, 500.0, tilt_deg.to_radians())
+    }
+}
+
+/// The compensated, noise-free accuracy of `truth` on `plan` with the
+/// estimate `estimate`; poses the compensation cannot reach are left out
+/// (their count is returned).
+pub fn compensated_accuracy(
+    truth: &Geometry,
+    estimate: &[f64],
+    plan: &[TargetPose],
+) -> Result<(Evaluation, usize)> {
+    let comp = crate::compensation::Compensator::new(
+        truth.model,
+        estimate,
+        crate::compensation::CompensationMethod::Iterated,
+    )?;
+    let mut kept = Vec::with_capacity(plan.len());
+    let mut cmds = Vec::with_capacity(plan.len());
+    for (p, r) in plan.iter().zip(comp.compensate_batch(plan, &|_| {})) {
+        if let Ok(c) = r {
+            kept.push(p.clone());
+            cmds.push((c.id, c.commands));
+        }
+    }
+    let lost = plan.len() - kept.len();
+    Ok((accuracy(truth, &kept, &cmds)?, lost))
 }
 
 impl ExperimentSettings {
@@ -266,6 +314,20 @@ pub struct ExperimentResult {
     pub before: Evaluation,
     /// Every loop, in order.
     pub loops: Vec<LoopResult>,
+    /// After the last loop, on every check set: (name, compensated accuracy,
+    /// poses the compensation could not reach).
+    pub checks: Vec<(String, Evaluation, usize)>,
+    /// The same check sets before calibration (nominal commands).
+    pub checks_before: Vec<(String, Evaluation)>,
+    /// Notes and flat directions of the last identification, as text.
+    pub identification_notes: Vec<String>,
+    /// The predicted 1σ uncertainty of the last estimate at the compensated
+    /// verification poses (map only): each pose's `error` holds the RMS
+    /// position (mm, x) and orientation (rad, first rotation component)
+    /// uncertainty, so the error maps can draw it.
+    pub uncertainty: Option<Evaluation>,
+    /// (number of poses, verification on the paper's layers) of the pose study.
+    pub pose_study: Vec<(usize, crate::study::evaluation::Stats)>,
 }
 
 impl ExperimentResult {
@@ -300,7 +362,10 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     settings.validate()?;
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
     let truth = Geometry::new(model, &truth_values)?;
-    let id_plan = identification_plan(model);
+    let id_plan = match &settings.plan {
+        Some(p) => p.clone(),
+        None => experiment_identification_plan(model, settings.id_tilt_deg),
+    };
     let ver_plan = verification_plan(model);
     let nominal_id = plan_commands(model, &id_plan)?;
     let nominal_ver = plan_commands(model, &ver_plan)?;
@@ -318,6 +383,10 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let mut estimate = vec![0.0; model.n_parameters()];
     let mut commands = nominal_id.clone();
     let mut loops = Vec::with_capacity(settings.loops);
+    let mut identification_notes = Vec::new();
+    let mut pooled: Vec<MeasuredPose> = Vec::new();
+    let mut last_cov = None;
+    let mut last_ver_cmds = Vec::new();
     for k in 0..settings.loops {
         let measured = simulate_measured(
             &truth,
@@ -337,11 +406,29 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             method: settings.method,
             ..Options::default()
         };
-        let est =
-            crate::identification::identify_with(model, &reference, &measured, &estimate, &opts)?;
+        let data = if settings.pool_loops {
+            pooled.extend(measured.iter().cloned().map(|mut p| {
+                p.id = format!("loop{}/{}", k + 1, p.id);
+                p
+            }));
+            &pooled
+        } else {
+            &measured
+        };
+        let est = crate::identification::identify_with(model, &reference, data, &estimate, &opts)?;
+        identification_notes = est.notes.clone();
+        identification_notes.extend(est.flat.iter().map(|f| {
+            format!(
+                "practically unidentifiable: {} (data σ / prior σ = {:.1})",
+                f.name(model),
+                f.ratio
+            )
+        }));
         estimate = est.values;
+        last_cov = est.covariance;
         commands = compensated_commands(model, &estimate, &id_plan)?;
         let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;
+        last_ver_cmds = ver_cmds.clone();
         let verification = accuracy(&truth, &ver_plan, &ver_cmds)?;
         loops.push(LoopResult {
             measured: seen,
@@ -349,6 +436,43 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
             estimate: estimate.clone(),
             verification,
         });
+    }
+    let uncertainty = match &last_cov {
+        None => None,
+        Some(cov) => {
+            let g = Geometry::new(model, &estimate)?;
+            let mut out = Vec::with_capacity(ver_plan.len());
+            for (p, (id, c)) in ver_plan.iter().zip(&last_ver_cmds) {
+                let u = crate::identification::map::predicted_uncertainty(&g, c, cov)?;
+                out.push(crate::study::evaluation::PoseResult {
+                    id: id.clone(),
+                    target: p.pose,
+                    attained: p.pose,
+                    error: crate::se3::Twist::new(
+                        u.pos_rms_mm,
+                        0.0,
+                        0.0,
+                        u.ori_rms_deg.to_radians(),
+                        0.0,
+                        0.0,
+                    ),
+                    spread: Vec::new(),
+                });
+            }
+            Some(summarise(out))
+        }
+    };
+    let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
+    if settings.checks {
+        for set in crate::study::checks::check_sets(model) {
+            let (eval, lost) = compensated_accuracy(&truth, &estimate, &set.plan)?;
+            let nominal_cmds = plan_commands(model, &set.plan)?;
+            checks_before.push((
+                set.name.clone(),
+                accuracy(&truth, &set.plan, &nominal_cmds)?,
+            ));
+            checks.push((set.name, eval, lost));
+        }
     }
     Ok(ExperimentResult {
         settings: settings.clone(),
@@ -358,7 +482,61 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         identification_before,
         before,
         loops,
+        checks,
+        checks_before,
+        identification_notes,
+        uncertainty,
+        pose_study: if settings.pose_study {
+            pose_study(model, &truth, &reference, &ver_plan, settings)?
+        } else {
+            Vec::new()
+        },
     })
+}
+
+/// Verification error against the number of poses: greedy D-optimal
+/// prefixes of the tilted candidates (20°), one map identification from
+/// nominal commands each (noise seed `settings.seed + 500`), compensated
+/// verification on `ver_plan`. Sizes the identification refuses are left out.
+fn pose_study(
+    model: &Model,
+    truth: &Geometry,
+    reference: &crate::identification::Reference,
+    ver_plan: &[TargetPose],
+    settings: &ExperimentSettings,
+) -> Result<Vec<(usize, crate::study::evaluation::Stats)>> {
+    use crate::study::optimal::{candidate_rows, greedy_order, tilted_candidates};
+    let cands = tilted_candidates(model, 20f64.to_radians(), 1);
+    let rows = candidate_rows(
+        model,
+        &cands,
+        settings.tracker.tracker_sigma,
+        settings.tracker.reps as usize,
+    )?;
+    let max = POSE_STUDY_SIZES.iter().copied().max().unwrap_or(0);
+    let order = greedy_order(&rows, max);
+    let zero = vec![0.0; model.n_parameters()];
+    let mut out = Vec::new();
+    for n in POSE_STUDY_SIZES {
+        if n > order.len() {
+            break;
+        }
+        let plan: Vec<TargetPose> = order[..n].iter().map(|&k| cands[k].clone()).collect();
+        let cmds = plan_commands(model, &plan)?;
+        let measured = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
+        let opts = Options {
+            method: Method::Map,
+            ..Options::default()
+        };
+        let Ok(est) =
+            crate::identification::identify_with(model, reference, &measured, &zero, &opts)
+        else {
+            continue;
+        };
+        let (eval, _) = compensated_accuracy(truth, &est.values, ver_plan)?;
+        out.push((n, eval.all));
+    }
+    Ok(out)
 }
 
 /// Runs the experiment over `n` truth seeds from `settings.truth_seed` (and
@@ -383,6 +561,7 @@ pub fn monte_carlo(
             let s = ExperimentSettings {
                 truth_seed: settings.truth_seed + k,
                 seed: settings.seed + 1000 * k,
+                pose_study: false,
                 ..settings.clone()
             };
             let r = run_experiment(model, &s)?;
@@ -412,7 +591,7 @@ impl Spread {
                 (a.min(*x), b.max(*x))
             });
         Spread {
-            median: median(v),
+            median: crate::linalg::median(v),
             min,
             max,
         }

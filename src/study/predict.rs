@@ -189,3 +189,34 @@ pub fn cross_validate(
     }
     Ok((folds, summarise(&all)))
 }
+
+/// The predicted 1σ uncertainty of the compensated pose at each target: the
+/// identified model `values` compensates each target (iterated Eq. (38)),
+/// and the posterior covariance `cov` of the source errors is propagated
+/// through `B` at those commands (`identification::map::predicted_uncertainty`).
+///
+/// # Errors
+/// A target the identified model cannot reach, named.
+pub fn predicted_uncertainty_at(
+    model: &Model,
+    values: &[f64],
+    cov: &nalgebra::DMatrix<f64>,
+    targets: &[crate::kinematics::TargetPose],
+) -> Result<Vec<(String, crate::identification::map::PoseUncertainty)>> {
+    let comp = crate::compensation::Compensator::new(
+        model,
+        values,
+        crate::compensation::CompensationMethod::Iterated,
+    )?;
+    let geom = crate::kinematics::Geometry::new(model, values)?;
+    targets
+        .iter()
+        .map(|t| {
+            let c = comp.compensate(&t.pose, &t.id)?;
+            Ok((
+                t.id.clone(),
+                crate::identification::map::predicted_uncertainty(&geom, &c, cov)?,
+            ))
+        })
+        .collect()
+}

@@ -1,0 +1,372 @@
+//! The maximum a posteriori estimate of every source error (`--method map`).
+//!
+//! Each parameter has a zero-mean Gaussian prior of its manufacturing
+//! tolerance `σ_i` (`Model::prior_sigmas`, from the robot description); each
+//! pose's six residual rows are whitened by the covariance of its measured
+//! pose error (`registration_covariance`). The estimate minimises
+//!
+//! `f(x) = Σ_k ‖W_k δP_k(x)‖² + Σ_i (x_i / σ_i)²`
+//!
+//! over all parameters (174 for the paper robot) by Levenberg-Marquardt on
+//! the nonlinear actual-robot model, with the prior as extra rows. It needs no
+//! irreducible set: the data decide the directions they determine and the
+//! prior the rest (structurally zero columns stay at the prior mean, the
+//! nearly flat directions are pinned at their tolerance), so the estimate means
+//! the same thing in every loop and stays physically plausible.
+//!
+//! # Equations
+//! In the prior-scaled coordinates `z = S⁻¹ x` (`S = diag σ`), with the whitened
+//! Jacobian `J = W H S` and residual `r = W δP`, each step solves
+//! `(JᵀJ + I + μI) Δz = Jᵀ r − z`; for a linear model the fixed point is the
+//! closed form `x̂ = (Hᵀ W H + P⁻¹)⁻¹ Hᵀ W y` (`P = S²`, tested). The posterior
+//! covariance is `Σ_x = s² S (JᵀJ + I)⁻¹ S`, with `s² = max(1, ‖r‖² / (m − p_eff))`
+//! and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ)` (the noise is not assumed smaller than
+//! the tracker's; joint noise shows up as `s² > 1`).
+
+use nalgebra::{DMatrix, DVector, Matrix6};
+
+use crate::error::{Error, Result};
+use crate::error_model::pose_rows;
+use crate::kinematics::{forward_kinematics, Geometry};
+use crate::robot::Model;
+
+/// The whitened `J = W H S` (or the unscaled `W H`) and `r = W δP` at a parameter vector.
+pub type WhitenedLinearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+
+/// A MAP fit.
+#[derive(Debug, Clone)]
+pub struct MapFit {
+    /// Every source error (mm, rad).
+    pub values: Vec<f64>,
+    /// Posterior covariance (n x n, mm and rad).
+    pub covariance: DMatrix<f64>,
+    /// The whitened `W H` at the estimate (unscaled columns).
+    pub whitened_h: DMatrix<f64>,
+    /// The whitened residual `W δP` at the estimate.
+    pub whitened_residual: DVector<f64>,
+    /// The noise scale factor `s²` applied to the covariance.
+    pub noise_factor: f64,
+    /// Gauss-Newton / LM iterations taken.
+    pub iterations: usize,
+    /// How the solver stopped (steps, last step in prior sigmas, why).
+    pub convergence: super::Convergence,
+}
+
+/// Iteration limits of [`map_solve`].
+pub const MAX_ITERATIONS: usize = 30;
+
+/// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
+/// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
+/// parameters).
+pub fn map_solve(
+    initial: &[f64],
+    mean: &[f64],
+    sigmas: &[f64],
+    linearise: &WhitenedLinearise,
+) -> Result<MapFit> {
+    let n = initial.len();
+    if mean.len() != n || sigmas.len() != n || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(Error::Identification {
+            reason: format!(
+                "the prior needs a positive sigma for each of the {n} parameters ({} given)",
+                sigmas.len()
+            ),
+        });
+    }
+    let mut x = initial.to_vec();
+    let z_of = |x: &[f64]| DVector::from_fn(n, |i, _| (x[i] - mean[i]) / sigmas[i]);
+    let (mut h, mut r) = linearise(&x)?;
+    let mut cost = r.norm_squared() + z_of(&x).norm_squared();
+    let mut mu = 0.0;
+    let mut iterations = 0;
+    let (mut stop, mut final_step) = (super::Stop::IterationLimit, 0.0f64);
+    // the Cholesky factor of JᵀJ + I at the current linearisation, for the posterior
+    let mut info: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> = None;
+    while iterations < MAX_ITERATIONS {
+        iterations += 1;
+        let j = scale_columns(&h, sigmas);
+        let z = z_of(&x);
+        let mut a = j.transpose() * &j;
+        for i in 0..n {
+            a[(i, i)] += 1.0 + mu;
+        }
+        let g = j.transpose() * &r - &z;
+        let Some(chol) = a.cholesky() else {
+            mu = (mu * 10.0).max(1e-6);
+            continue;
+        };
+        let dz = chol.solve(&g);
+        info = if mu == 0.0 { Some(chol) } else { None };
+        // the decrease the linear model predicts (cost units: χ²); below 1e-3
+        // nothing of statistical meaning is left to gain (the step moves the
+        // estimate by about 0.03 posterior sigmas)
+        if g.dot(&dz) < 1e-3 {
+            stop = super::Stop::Converged;
+            break;
+        }
+        let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
+        // about a calibrated robot the model is nearly linear: linearise at the
+        // trial at once (H with the residual) and keep it when the cost fell;
+        // a trial where the closure fails is a rejected step
+        let accepted = match linearise(&trial) {
+            Ok((ht, rt)) => {
+                let tc = rt.norm_squared() + z_of(&trial).norm_squared();
+                if tc <= cost {
+                    (x, h, r, cost) = (trial, ht, rt, tc);
+                    final_step = dz.amax();
+                    true
+                } else {
+                    false
+                }
+            }
+            Err(_) => false,
+        };
+        if accepted {
+            info = None;
+            mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
+        } else {
+            mu = (mu * 10.0).max(1e-3);
+            if mu > 1e8 {
+                stop = super::Stop::NoDescent;
+                break;
+            }
+        }
+    }
+    // posterior at the final linearisation: (JᵀJ + I)⁻¹, and
+    // p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹
+    let inv = match info {
+        Some(chol) => chol.inverse(),
+        None => {
+            let j = scale_columns(&h, sigmas);
+            let mut a = j.transpose() * &j;
+            for i in 0..n {
+                a[(i, i)] += 1.0;
+            }
+            a.cholesky()
+                .map(|c| c.inverse())
+                .ok_or_else(|| Error::Identification {
+                    reason: "the posterior information matrix is not positive definite".into(),
+                })?
+        }
+    };
+    let p_eff = n as f64 - inv.trace();
+    let m = r.len() as f64;
+    let noise_factor = if m > p_eff + 1.0 {
+        (r.norm_squared() / (m - p_eff)).max(1.0)
+    } else {
+        1.0
+    };
+    let covariance = DMatrix::from_fn(n, n, |a, b| {
+        sigmas[a] * inv[(a, b)] * sigmas[b] * noise_factor
+    });
+    Ok(MapFit {
+        values: x,
+        covariance,
+        whitened_h: h,
+        whitened_residual: r,
+        noise_factor,
+        iterations,
+        convergence: super::Convergence {
+            iterations,
+            final_step,
+            stop,
+        },
+    })
+}
+
+/// `h diag(s)`.
+pub(crate) fn scale_columns(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
+    let mut j = h.clone();
+    for (c, sc) in s.iter().enumerate() {
+        j.column_mut(c).scale_mut(*sc);
+    }
+    j
+}
+
+/// The MAP fit of `model` to measured poses from `initial`, rows whitened by
+/// `weights` (one 6x6 per pose, `Σ⁻¹ᐟ²`), each pose's rows also multiplied
+/// by `pose_weights[k]` (1 without robust reweighting).
+pub fn map_fit(
+    model: &Model,
+    poses: &[super::MeasuredPose],
+    initial: &[f64],
+    weights: &[Matrix6<f64>],
+    pose_weights: &[f64],
+) -> Result<MapFit> {
+    let mean = vec![0.0; model.n_parameters()];
+    let apply = |mut dp: DVector<f64>| {
+        for (k, w) in weights.iter().enumerate() {
+            let d = w * dp.fixed_rows::<6>(6 * k) * pose_weights[k];
+            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+        }
+        dp
+    };
+    let linearise = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let (mut h, dp) = super::jacobian_and_residual(&Geometry::new(model, x)?, poses)?;
+        for (k, w) in weights.iter().enumerate() {
+            let hk = w * h.rows(6 * k, 6) * pose_weights[k];
+            h.rows_mut(6 * k, 6).copy_from(&hk);
+        }
+        Ok((h, apply(dp)))
+    };
+    map_solve(initial, &mean, &model.prior_sigmas, &linearise)
+}
+
+/// Predicted uncertainty of the measurement frame's pose at some commands.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct PoseUncertainty {
+    /// `sqrt(tr Σ_pp)`: RMS length of the position error (mm).
+    pub pos_rms_mm: f64,
+    /// `sqrt(tr Σ_θθ)`: RMS angle of the orientation error (deg).
+    pub ori_rms_deg: f64,
+    /// 1σ along the worst position axis (mm).
+    pub pos_worst_axis_mm: f64,
+}
+
+/// `B Σ_x Bᵀ` at `commands` about the estimate `geom`: the covariance
+/// (6x6, mm and rad) of the model's predicted pose, from the posterior
+/// covariance `cov` of the source errors.
+pub fn predicted_pose_covariance(
+    geom: &Geometry,
+    commands: &[f64],
+    cov: &DMatrix<f64>,
+) -> Result<Matrix6<f64>> {
+    let s = forward_kinematics(geom, commands, None)?;
+    let refs = [commands];
+    let rows = pose_rows(geom, &refs, Some(&[s.measurement]))?;
+    let b = &rows[0].b;
+    let c = b * cov * b.transpose();
+    Ok(Matrix6::from_fn(|i, j| c[(i, j)]))
+}
+
+/// [`predicted_pose_covariance`] summarised.
+pub fn predicted_uncertainty(
+    geom: &Geometry,
+    commands: &[f64],
+    cov: &DMatrix<f64>,
+) -> Result<PoseUncertainty> {
+    let c = predicted_pose_covariance(geom, commands, cov)?;
+    let pp = c.fixed_view::<3, 3>(0, 0).into_owned();
+    let worst = pp
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .fold(0.0f64, |a, &b| a.max(b));
+    Ok(PoseUncertainty {
+        pos_rms_mm: pp.trace().max(0.0).sqrt(),
+        ori_rms_deg: c
+            .fixed_view::<3, 3>(3, 3)
+            .trace()
+            .max(0.0)
+            .sqrt()
+            .to_degrees(),
+        pos_worst_axis_mm: worst.max(0.0).sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::random_matrix;
+
+    /// For a linear model the MAP estimate is `(Hᵀ W H + P⁻¹)⁻¹ Hᵀ W y`:
+    /// computed here by a plain inverse, independently of the LM iteration.
+    #[test]
+    fn map_of_a_linear_model_is_the_closed_form() {
+        let (m, n) = (40, 12);
+        let h = random_matrix(m, n, 11);
+        let mut h = h;
+        // a nearly flat direction, as in the paper robot: column 5 ≈ column 2
+        for i in 0..m {
+            h[(i, 5)] = h[(i, 2)] + 1e-7 * h[(i, 7)];
+        }
+        let y = random_matrix(m, 1, 12).column(0).into_owned();
+        let wdiag: Vec<f64> = (0..m).map(|i| 0.5 + (i % 5) as f64).collect();
+        let sigmas: Vec<f64> = (0..n).map(|i| 0.1 + 0.05 * i as f64).collect();
+        let wsqrt =
+            DMatrix::from_diagonal(&DVector::from_iterator(m, wdiag.iter().map(|w| w.sqrt())));
+        let lin = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            let xv = DVector::from_column_slice(x);
+            Ok((&wsqrt * &h, &wsqrt * (&y - &h * xv)))
+        };
+        let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin).unwrap();
+        let w = DMatrix::from_diagonal(&DVector::from_column_slice(&wdiag));
+        let pinv = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            sigmas.iter().map(|s| 1.0 / (s * s)),
+        ));
+        let info = h.transpose() * &w * &h + &pinv;
+        let inv = info.clone().try_inverse().unwrap();
+        let closed = &inv * h.transpose() * &w * &y;
+        for i in 0..n {
+            assert!(
+                (fit.values[i] - closed[i]).abs() < 1e-9 * (1.0 + closed[i].abs()),
+                "{i}: {} vs {}",
+                fit.values[i],
+                closed[i]
+            );
+        }
+        // the covariance is the inverse information (times s² ≥ 1)
+        for a in 0..n {
+            for b in 0..n {
+                let c = inv[(a, b)] * fit.noise_factor;
+                assert!((fit.covariance[(a, b)] - c).abs() < 1e-9 * (1.0 + c.abs()));
+            }
+        }
+        // and from a start far away it lands on the same point
+        let far: Vec<f64> = (0..n).map(|i| 3.0 * (i as f64 - 5.0)).collect();
+        let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin).unwrap();
+        for i in 0..n {
+            assert!((fit2.values[i] - closed[i]).abs() < 1e-8 * (1.0 + closed[i].abs()));
+        }
+    }
+
+    /// `B Σ Bᵀ` with `B` from Richardson central differences of the nonlinear
+    /// model, at a tilted pose of an actual robot.
+    #[test]
+    fn predicted_covariance_matches_finite_differences() {
+        let m = crate::robot::builtin::load_robot("paper").unwrap();
+        let truth = crate::study::simulation::draw_truth(
+            &m,
+            &crate::study::simulation::TruthSigmas::default(),
+            2,
+        );
+        let geom = Geometry::new(&m, &truth).unwrap();
+        let plan = crate::plan::tilted_grid_plan(&m, &[30.0], 2, 300.0, 0.3);
+        let ik = crate::ik::closed_form::NominalIk::for_model(&m);
+        let c = ik.solve(&m, &plan[1].pose, "p").unwrap();
+        let n = m.n_parameters();
+        let a = random_matrix(n, n, 9) * 1e-3;
+        let cov = &a * a.transpose();
+        let got = predicted_pose_covariance(&geom, &c, &cov).unwrap();
+        let s = forward_kinematics(&geom, &c, None).unwrap();
+        let fd =
+            crate::error_model::finite_difference_jacobian(&geom, &s, &c, &s.measurement).unwrap();
+        let expected = &fd * &cov * fd.transpose();
+        let scale = expected.abs().max();
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!(
+                    (got[(i, j)] - expected[(i, j)]).abs() < 1e-6 * scale,
+                    "({i},{j}): {} vs {}",
+                    got[(i, j)],
+                    expected[(i, j)]
+                );
+            }
+        }
+        let u = predicted_uncertainty(&geom, &c, &cov).unwrap();
+        assert!(
+            (u.pos_rms_mm - (expected[(0, 0)] + expected[(1, 1)] + expected[(2, 2)]).sqrt()).abs()
+                < 1e-6 * u.pos_rms_mm
+        );
+    }
+
+    #[test]
+    fn a_bad_prior_is_refused() {
+        let lin = |_: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            Ok((DMatrix::zeros(2, 2), DVector::zeros(2)))
+        };
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0, 0.0], &lin).is_err());
+        assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0], &lin).is_err());
+    }
+}
