@@ -138,15 +138,16 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
             v
         },
         || {
-            format!("{}{}", format!(
-                "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg; {} steps, stopped: {:?}\n",
+            format!(
+                "{method}: {} poses, {} irreducible source errors, residual RMS {:.4} mm / {:.5} deg; {} steps, stopped: {:?}\n{}",
                 poses.len(),
                 est.identifiability.rank,
                 est.residual_rms.0,
                 est.residual_rms.1.to_degrees(),
                 est.convergence.iterations,
-                est.convergence.stop
-            ), kinecal::identification::practical::flat_directions_text(&model, &est.flat))
+                est.convergence.stop,
+                kinecal::identification::practical::flat_directions_text(&model, &est.flat)
+            )
         },
     )
 }

@@ -41,12 +41,15 @@ pub const MAX_STEPS: usize = 12;
 /// One outlying pose.
 #[derive(Debug, Clone, Serialize)]
 pub struct Outlier {
+    /// Id of the outlying pose.
     pub pose: String,
     /// Position and orientation residual against the robust estimate (mm, deg).
     pub residual_mm: f64,
+    /// Orientation residual (deg).
     pub residual_deg: f64,
     /// The normalised residual `u` and the final weight.
     pub normalised: f64,
+    /// Final weight of the pose in the reweighted fit (0 = left out).
     pub weight: f64,
     /// The reflector (0-based) farthest from the model's prediction, and how far (mm).
     pub reflector: Option<(usize, f64)>,
@@ -55,7 +58,9 @@ pub struct Outlier {
 /// A robust identification: the estimate, the outliers and every pose's weight.
 #[derive(Debug, Clone)]
 pub struct RobustIdentification {
+    /// The estimate with the outliers down-weighted.
     pub identification: Identification,
+    /// The poses found outlying, worst first.
     pub outliers: Vec<Outlier>,
     /// Final weight of every pose (order of the poses given).
     pub weights: Vec<f64>,

@@ -43,12 +43,16 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PriorsDesc {
+    /// Prior σ of a prismatic joint's offset (mm); default when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prismatic_offset_mm: Option<f64>,
+    /// Prior σ of a revolute joint's offset (deg).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub revolute_offset_deg: Option<f64>,
+    /// Prior σ of each translation error of a fixed transform (mm).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub translation_mm: Option<f64>,
+    /// Prior σ of each rotation error of a fixed transform (deg).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation_deg: Option<f64>,
     /// Per-parameter overrides by canonical name (mm or deg by the parameter's unit).
@@ -59,9 +63,13 @@ pub struct PriorsDesc {
 /// Prior standard deviations per parameter class (mm and rad inside).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PriorClasses {
+    /// Prior σ of a prismatic joint's offset (mm).
     pub prismatic_offset: f64,
+    /// Prior σ of a revolute joint's offset (rad).
     pub revolute_offset: f64,
+    /// Prior σ of a fixed transform's translation errors (mm).
     pub translation: f64,
+    /// Prior σ of a fixed transform's rotation errors (rad).
     pub rotation: f64,
 }
 

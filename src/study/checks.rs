@@ -22,7 +22,9 @@ use crate::se3::{exp_so3, pose_from_parts, rotation_matrix};
 /// A named check set.
 #[derive(Debug, Clone)]
 pub struct CheckSet {
+    /// Name of the set (`paper`, `tilt10`, `tilt30`, `wide`, `high`, `random`).
     pub name: String,
+    /// Its target poses, `{R_m}` in `{R_w}`.
     pub plan: Vec<TargetPose>,
 }
 

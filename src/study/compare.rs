@@ -18,25 +18,33 @@ use crate::study::experiment::{run_experiment, ExperimentResult, ExperimentSetti
 /// One check set's figures (compensated, noise-free, against the truth).
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct CheckFigures {
+    /// Largest position error (mm).
     pub pos_max_mm: f64,
+    /// Mean position error (mm).
     pub pos_mean_mm: f64,
+    /// Largest orientation error (deg).
     pub ori_max_deg: f64,
+    /// Mean orientation error (deg).
     pub ori_mean_deg: f64,
 }
 
 /// One estimator's experiment on one truth seed.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExperimentRun {
+    /// The estimator's name.
     pub method: &'static str,
+    /// The truth seed (noise seed 1000 + seed).
     pub seed: u64,
     /// Check set name → figures after the last loop.
     pub checks: BTreeMap<String, CheckFigures>,
     /// max |identified value| over all parameters of the unit / the largest
     /// |true error| of that unit (plausibility; ≤ 3 is plausible).
     pub value_ratio_mm: f64,
+    /// The same ratio for the rotation parameters.
     pub value_ratio_deg: f64,
     /// max |identified value| (mm, deg).
     pub value_max_mm: f64,
+    /// Largest |identified value| of a rotation parameter (deg).
     pub value_max_deg: f64,
 }
 
