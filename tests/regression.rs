@@ -510,3 +510,41 @@ fn closed_form_ik_checks_every_joint_limit() {
         "{checked} {refused_by_legs}"
     );
 }
+
+#[test]
+fn model_ends_for_every_built_in_robot() {
+    // `model --robot ur10` used to spin forever in an SVD of NaN (a pose-measured
+    // arm has no reflector layout to whiten the noise-aware analysis with)
+    let d = tempdir("reg-model");
+    for robot in ["paper", "6r", "ur10"] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_kinecal"))
+            .current_dir(&d)
+            .args(["model", "--robot", robot, "--json"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if start.elapsed().as_secs() > 60 {
+                let _ = child.kill();
+                panic!("kinecal model --robot {robot} did not end in 60 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        assert!(status.success(), "{robot}");
+    }
+}
+
+#[test]
+fn svds_of_non_finite_matrices_end() {
+    let mut a = nalgebra::DMatrix::<f64>::identity(20, 5);
+    a[(3, 2)] = f64::NAN;
+    assert!(kinecal::linalg::singular_values(&a)
+        .iter()
+        .all(|s| s.is_nan()));
+    assert!(kinecal::linalg::thin_svd(&a).s.iter().all(|s| s.is_nan()));
+}

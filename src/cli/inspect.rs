@@ -37,7 +37,11 @@ pub fn model(a: &ModelArgs) -> Result<()> {
     }
     let analysis = analyse_robot(&model)?;
     // noise-aware identifiability at the excitation: the paper's tracker (0.010 mm, 3 visits)
-    let flat = plan_flat_directions(&model, &kinecal::plan::excitation_poses(&model)?, 0.010, 3)?;
+    let flat = if model.points.len() >= 3 {
+        plan_flat_directions(&model, &kinecal::plan::excitation_poses(&model)?, 0.010, 3)?
+    } else {
+        Vec::new()
+    };
     emit(
         a.json.json,
         || {
@@ -49,10 +53,23 @@ pub fn model(a: &ModelArgs) -> Result<()> {
             format!(
                 "{}\nnoise-aware identifiability at these poses (tracker 0.010 mm, 3 repeats, priors of the description):\n{}",
                 report::text::model_text(&model, &analysis),
-                flat_directions_text(&model, &flat)
+                flat_text(&model, &flat)
             )
         },
     )
+}
+
+/// The flat directions as text, or why there are none to show: the
+/// noise-aware analysis needs a reflector layout (three or more points).
+fn flat_text(
+    model: &kinecal::Model,
+    flat: &[kinecal::identification::practical::FlatDirection],
+) -> String {
+    if model.points.len() < 3 {
+        "not computed: this robot measures no reflector layout (three or more points)\n".into()
+    } else {
+        flat_directions_text(model, flat)
+    }
 }
 
 /// Arguments of `kinecal jacobian`.
@@ -136,7 +153,11 @@ pub fn diagnose(a: &DiagnoseArgs) -> Result<()> {
         })
         .collect();
     let pose_commands = pose_commands(&Geometry::nominal(&model), &rows)?;
-    let flat = plan_flat_directions(&model, &pose_commands, 0.010, 3)?;
+    let flat = if model.points.len() >= 3 {
+        plan_flat_directions(&model, &pose_commands, 0.010, 3)?
+    } else {
+        Vec::new()
+    };
     emit(
         a.json.json,
         || {
@@ -148,7 +169,7 @@ pub fn diagnose(a: &DiagnoseArgs) -> Result<()> {
             format!(
                 "{}\nnoise-aware identifiability (tracker 0.010 mm, 3 repeats, priors of the robot description):\n{}",
                 report::diagnosis_text(&model, &d),
-                flat_directions_text(&model, &flat)
+                flat_text(&model, &flat)
             )
         },
     )?;

@@ -9,7 +9,6 @@ use serde_json::json;
 
 use kinecal::io;
 use kinecal::kinematics::CommandRow;
-use kinecal::plan::excitation_poses;
 use kinecal::Model;
 
 use kinecal::identification::Method;
@@ -367,9 +366,10 @@ pub fn register(a: &RegisterArgs) -> Result<()> {
     let before = kinecal::identification::general::residual_rms(&model, &cal, &obs)?;
     let out = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
     let after = kinecal::identification::general::residual_rms(&model, &out, &obs)?;
-    let text = std::fs::read_to_string(&a.params)?;
+    // everything the params file did not list as unidentifiable stays estimated
+    let unidentifiable = io::read_parameters(&model, &a.params)?.unidentifiable;
     let estimated: Vec<usize> = (0..model.n_parameters())
-        .filter(|i| !unidentifiable_in(&text, &model.parameters[*i].name))
+        .filter(|i| !unidentifiable.contains(i))
         .collect();
     let comment = format!(
         "kinecal register --params {} --measurements {}\nbase (6 parameters) refitted on {} poses: RMS {:.4} -> {:.4} mm, {:.5} -> {:.5} deg; everything else from {}",
@@ -408,13 +408,6 @@ fn register_opts(w: f64, opt: &str) -> Result<kinecal::identification::general::
         rot_weight: w.max(1e-6),
         ..Default::default()
     })
-}
-
-/// Whether a params file lists `name` as unidentifiable.
-fn unidentifiable_in(text: &str, name: &str) -> bool {
-    text.lines()
-        .find(|l| l.starts_with("unidentifiable"))
-        .is_some_and(|l| l.contains(&format!("\"{name}\"")))
 }
 
 pub fn import(a: &ImportArgs) -> Result<()> {
@@ -562,33 +555,12 @@ pub fn serial_setup(model: &Model) -> Result<()> {
         }
     );
     if st.kind == kinecal::robot::MeasurementKind::Position {
-        // identifiability with point rows at the excitation commands
-        let poses = excitation_poses(model).context("excitation poses")?;
-        let obs: Vec<kinecal::measurement::kinds::Observation> = poses
-            .iter()
-            .enumerate()
-            .map(|(k, p)| kinecal::measurement::kinds::Observation {
-                id: format!("e{k}"),
-                commands: p.commands.clone(),
-                measured: kinecal::measurement::kinds::Measured::Points(vec![
-                    kinecal::nalgebra::Vector3::zeros();
-                    model.points.len()
-                ]),
-                std: None,
-            })
-            .collect();
-        if st.kind == kinecal::robot::MeasurementKind::Position {
-            let id = kinecal::identification::general::data_identifiability(
-                model,
-                &obs,
-                &Default::default(),
-            )?;
-            outln!(
-                "irreducible source errors with {} point(s) per pose: {}",
-                model.points.len(),
-                id.rank
-            );
-        }
+        let id = kinecal::identification::general::excitation_identifiability(model)?;
+        outln!(
+            "irreducible source errors with {} point(s) per pose: {}",
+            model.points.len(),
+            id.rank
+        );
     }
     outln!();
     Ok(())

@@ -575,3 +575,26 @@ pub fn register_base(
 pub fn is_rotation(r: &Matrix3<f64>) -> bool {
     (r.transpose() * r - Matrix3::identity()).amax() < 1e-9 && (r.determinant() - 1.0).abs() < 1e-9
 }
+
+/// The identifiability of a serial arm at its reference excitation with its
+/// own measurement kind (points or a full pose per configuration): the rows
+/// at the excitation commands, whatever was measured there.
+pub fn excitation_identifiability(model: &Model) -> Result<Identifiability> {
+    let poses = crate::plan::excitation_poses(model)?;
+    let obs: Vec<Observation> = poses
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Observation {
+            id: format!("e{k}"),
+            commands: p.commands.clone(),
+            measured: match model.setup.kind {
+                crate::robot::MeasurementKind::Position => {
+                    Measured::Points(vec![nalgebra::Vector3::zeros(); model.points.len()])
+                }
+                _ => Measured::Pose(p.reference),
+            },
+            std: None,
+        })
+        .collect();
+    data_identifiability(model, &obs, &CalibrateOptions::default())
+}

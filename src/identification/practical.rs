@@ -164,6 +164,11 @@ pub fn plan_flat_directions(
     sigma: f64,
     reps: usize,
 ) -> crate::Result<Vec<FlatDirection>> {
+    if model.points.len() < 3 {
+        return Err(crate::Error::Identification {
+            reason: "the noise-aware identifiability of a plan needs the noise of a reflector layout (three or more points)".into(),
+        });
+    }
     let wh = whitened_plan_jacobian(model, poses, sigma, reps)?;
     let id = crate::identification::identifiability::analyse(model, &wh);
     Ok(flat_directions(

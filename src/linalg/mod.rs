@@ -89,8 +89,20 @@ pub struct ThinSvd {
 }
 
 /// Thin SVD of a tall (or any) matrix; for tall ones through QR first.
+///
+/// A matrix with a non-finite entry has no SVD: nalgebra's iteration would
+/// not end on it. It gets singular values and vectors of NaN at once, which
+/// every rank decision downstream reads as nothing identified.
 pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
     let (m, n) = a.shape();
+    if !a.iter().all(|x| x.is_finite()) {
+        let k = m.min(n);
+        return ThinSvd {
+            u: DMatrix::from_element(m, k, f64::NAN),
+            s: DVector::from_element(k, f64::NAN),
+            v: DMatrix::from_element(n, k, f64::NAN),
+        };
+    }
     if m == 0 || n == 0 {
         return ThinSvd {
             u: DMatrix::zeros(m, 0),
@@ -126,10 +138,15 @@ pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
 }
 
 /// Singular values (nonincreasing) only.
+///
+/// NaN for a matrix with a non-finite entry (see [`thin_svd`]).
 pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
     let (m, n) = a.shape();
     if m == 0 || n == 0 {
         return Vec::new();
+    }
+    if !a.iter().all(|x| x.is_finite()) {
+        return vec![f64::NAN; m.min(n)];
     }
     let s = if m > 2 * n {
         a.clone().qr().r().singular_values()
