@@ -318,6 +318,15 @@ mod tests {
     }
 
     proptest! {
+        // a fixed seed: the same 256 cases on every run and machine, so the
+        // suite is deterministic (a failure found by a random seed goes in as
+        // a plain test instead)
+        #![proptest_config(ProptestConfig {
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
         #[test]
         fn exp_of_log_is_identity_map(xi in twist_strategy(3.1)) {
             let g = exp_se3(&xi);
