@@ -94,9 +94,10 @@ fn benches(c: &mut Criterion) {
     });
     let mut g = c.benchmark_group("experiment");
     g.sample_size(10);
-    g.bench_function("default experiment (3 loops, lm)", |b| {
-        b.iter(|| run_experiment(&m, black_box(&ExperimentSettings::default())).unwrap())
-    });
+    g.bench_function(
+        "default experiment (3 loops, default method and plan)",
+        |b| b.iter(|| run_experiment(&m, black_box(&ExperimentSettings::default())).unwrap()),
+    );
     g.finish();
 }
 
