@@ -53,16 +53,26 @@ pub struct SerialFlags {
     pub(super) rot_weight: f64,
 }
 
-/// Arguments of `kinecal predict`.
+/// An identified calibration and measurements to hold it against: the
+/// flags `predict` and `register` share.
 #[derive(clap::Args)]
-pub struct PredictArgs {
+pub struct CalibrationArgs {
     /// The robot (default: the one the params file names).
     #[arg(long)]
     robot: Option<String>,
+    /// The identified parameters (identify --out).
     #[arg(long)]
     params: PathBuf,
+    /// Measurements of the robot (measurements.csv).
     #[arg(long)]
     measurements: PathBuf,
+}
+
+/// Arguments of `kinecal predict`.
+#[derive(clap::Args)]
+pub struct PredictArgs {
+    #[command(flatten)]
+    cal: CalibrationArgs,
     /// Refit the 6 base parameters on these measurements first (another tracker station).
     #[arg(long)]
     register_base: bool,
@@ -84,12 +94,8 @@ pub struct PredictArgs {
 /// Arguments of `kinecal register`.
 #[derive(clap::Args)]
 pub struct RegisterArgs {
-    #[arg(long)]
-    robot: Option<String>,
-    #[arg(long)]
-    params: PathBuf,
-    #[arg(long)]
-    measurements: PathBuf,
+    #[command(flatten)]
+    cal: CalibrationArgs,
     #[arg(long)]
     out: PathBuf,
     #[arg(long)]
@@ -316,7 +322,7 @@ fn load_calibration(
 
 pub fn predict(a: &PredictArgs) -> Result<()> {
     use kinecal::study::predict::{format_predictions, predict, summarise};
-    let (model, _, mut cal) = load_calibration(&a.robot, &a.params)?;
+    let (model, _, mut cal) = load_calibration(&a.cal.robot, &a.cal.params)?;
     if let Some(o) = &a.out {
         if o.exists() && !a.force {
             return Err(with_force_hint(kinecal::Error::Exists {
@@ -324,7 +330,7 @@ pub fn predict(a: &PredictArgs) -> Result<()> {
             }));
         }
     }
-    let mut obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    let mut obs = kinecal::io::observations::read_observations(&model, &a.cal.measurements)?;
     if let Some(n) = a.exclude_train_subset {
         let idx = kinecal::study::predict::even_subset(obs.len(), n);
         obs = obs
@@ -355,32 +361,32 @@ pub fn predict(a: &PredictArgs) -> Result<()> {
 }
 
 pub fn register(a: &RegisterArgs) -> Result<()> {
-    let (model, spec, cal) = load_calibration(&a.robot, &a.params)?;
+    let (model, spec, cal) = load_calibration(&a.cal.robot, &a.cal.params)?;
     if a.out.exists() && !a.force {
         return Err(with_force_hint(kinecal::Error::Exists {
             path: a.out.display().to_string(),
         }));
     }
-    let obs = kinecal::io::observations::read_observations(&model, &a.measurements)?;
+    let obs = kinecal::io::observations::read_observations(&model, &a.cal.measurements)?;
     let opts = register_opts(a.rot_weight, "--rot-weight")?;
     let before = kinecal::identification::general::residual_rms(&model, &cal, &obs)?;
     let out = kinecal::identification::general::register_base(&model, &cal, &obs, &opts)?;
     let after = kinecal::identification::general::residual_rms(&model, &out, &obs)?;
     // everything the params file did not list as unidentifiable stays estimated
-    let unidentifiable = io::read_parameters(&model, &a.params)?.unidentifiable;
+    let unidentifiable = io::read_parameters(&model, &a.cal.params)?.unidentifiable;
     let estimated: Vec<usize> = (0..model.n_parameters())
         .filter(|i| !unidentifiable.contains(i))
         .collect();
     let comment = format!(
         "kinecal register --params {} --measurements {}\nbase (6 parameters) refitted on {} poses: RMS {:.4} -> {:.4} mm, {:.5} -> {:.5} deg; everything else from {}",
-        a.params.display(),
-        a.measurements.display(),
+        a.cal.params.display(),
+        a.cal.measurements.display(),
         obs.len(),
         before.0,
         after.0,
         before.1.to_degrees(),
         after.1.to_degrees(),
-        a.params.display()
+        a.cal.params.display()
     );
     write_out(
         &a.out,

@@ -331,13 +331,25 @@ pub fn registration_covariance(
     cov * (sigma * sigma / reps.max(1) as f64)
 }
 
-/// `Σ^{-1/2}` of a covariance (symmetric): the whitening of a pose's rows.
-pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
-    whitening(cov)
+/// The whitening `Σ^{-1/2}` of each measured pose's six rows: `Σ` the
+/// registration covariance of its pose from tracker noise `sigma` (mm),
+/// averaged over its visits.
+pub fn pose_whitening(model: &Model, poses: &[MeasuredPose], sigma: f64) -> Vec<Matrix6<f64>> {
+    poses
+        .iter()
+        .map(|p| {
+            whitening_matrix(&registration_covariance(
+                model,
+                &p.attained,
+                sigma,
+                p.repeats.len(),
+            ))
+        })
+        .collect()
 }
 
-/// `Σ^{-1/2}` of a covariance (symmetric).
-fn whitening(cov: &Matrix6<f64>) -> Matrix6<f64> {
+/// `Σ^{-1/2}` of a covariance (symmetric): the whitening of a pose's rows.
+pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
     let e = cov.symmetric_eigen();
     let d = e.eigenvalues.map(|l| 1.0 / l.max(1e-300).sqrt());
     e.eigenvectors * Matrix6::from_diagonal(&d) * e.eigenvectors.transpose()
@@ -572,17 +584,7 @@ pub fn identify_with(
     let nominal = Geometry::nominal(model);
     let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
-        poses
-            .iter()
-            .map(|p| {
-                whitening(&registration_covariance(
-                    model,
-                    &p.attained,
-                    opts.tracker_sigma,
-                    p.repeats.len(),
-                ))
-            })
-            .collect()
+        pose_whitening(model, poses, opts.tracker_sigma)
     } else {
         Vec::new()
     };
@@ -759,17 +761,7 @@ pub fn identify_with(
             whiten(
                 &mut hw,
                 &mut d0,
-                &poses
-                    .iter()
-                    .map(|p| {
-                        whitening(&registration_covariance(
-                            model,
-                            &p.attained,
-                            opts.tracker_sigma,
-                            p.repeats.len(),
-                        ))
-                    })
-                    .collect::<Vec<_>>(),
+                &pose_whitening(model, poses, opts.tracker_sigma),
             );
         } else {
             whiten(&mut hw, &mut d0, &weights);

@@ -127,7 +127,7 @@ pub fn whitened_plan_jacobian(
     let geom = crate::kinematics::Geometry::nominal(model);
     let (mut h, _) = crate::error_model::identification_jacobian(&geom, poses)?;
     for (k, p) in poses.iter().enumerate() {
-        let w = super::whitening(&super::registration_covariance(
+        let w = super::whitening_matrix(&super::registration_covariance(
             model,
             &p.reference,
             sigma,

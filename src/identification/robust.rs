@@ -19,8 +19,8 @@ use nalgebra::{DVector, Matrix6, Vector3};
 use serde::Serialize;
 
 use super::{
-    identify_with, pose_residuals, registration_covariance, whitening, Identification,
-    MeasuredPose, Method, Options, Reference,
+    identify_with, pose_residuals, pose_whitening, Identification, MeasuredPose, Method, Options,
+    Reference,
 };
 use crate::error::{Error, Result};
 use crate::kinematics::{forward_kinematics, Geometry};
@@ -120,17 +120,7 @@ pub fn identify_robust(
         });
     }
     let mut id = identify_with(model, reference, poses, initial, opts)?;
-    let w: Vec<Matrix6<f64>> = poses
-        .iter()
-        .map(|p| {
-            whitening(&registration_covariance(
-                model,
-                &p.attained,
-                opts.tracker_sigma,
-                p.repeats.len(),
-            ))
-        })
-        .collect();
+    let w = pose_whitening(model, poses, opts.tracker_sigma);
     let mut values = id.values.clone();
     let mut weights = vec![1.0; poses.len()];
     let mut fit = None;

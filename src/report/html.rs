@@ -160,56 +160,32 @@ fn convergence_chart(r: &ExperimentResult) -> String {
         .collect();
     let lo = all.iter().copied().fold(f64::INFINITY, f64::min) / 2.0;
     let hi = all.iter().copied().fold(0.0, f64::max) * 2.0;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (560, 340)).into_drawing_area();
-        root.fill(&WHITE).expect("svg");
-        let mut chart = ChartBuilder::on(&root)
-            .caption("Verification error over the loops", ("sans-serif", 15))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..r.loops.len() as f64, (lo.max(1e-6)..hi).log_scale())
-            .expect("svg");
-        chart
-            .configure_mesh()
-            .x_labels(r.loops.len() + 1)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .x_desc("loop (0 = before calibration)")
-            .y_desc("error (mm, deg)")
-            .label_style(("sans-serif", 11))
-            .draw()
-            .expect("svg");
-        for (name, vals, color) in &series {
-            let c = *color;
-            chart
-                .draw_series(LineSeries::new(
-                    vals.iter().enumerate().map(|(k, v)| (k as f64, v.max(lo))),
-                    c.stroke_width(2),
-                ))
-                .expect("svg")
-                .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .label_font(("sans-serif", 11))
-            .draw()
-            .expect("svg");
-        root.present().expect("svg");
-    }
-    svg
+    let series: Vec<Series> = series
+        .iter()
+        .map(|(name, vals, c)| {
+            let pts = vals
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k as f64, *v))
+                .collect();
+            (*name, pts, *c)
+        })
+        .collect();
+    log_line_chart(
+        "Verification error over the loops",
+        r.loops.len() as f64,
+        Some(r.loops.len() + 1),
+        "loop (0 = before calibration)",
+        &series,
+        (lo.max(1e-6), hi),
+        lo,
+    )
 }
 
 /// Verification error (paper layers) against the number of D-optimal poses.
 fn pose_study_chart(r: &ExperimentResult) -> String {
     register_font();
     let pts = &r.pose_study;
-    type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
     let series: [Series; 2] = [
         (
             "position max (mm)",
@@ -232,32 +208,57 @@ fn pose_study_chart(r: &ExperimentResult) -> String {
     let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(1e-6) / 2.0;
     let hi = all.iter().copied().fold(0.0, f64::max).max(lo * 4.0) * 2.0;
     let nmax = pts.iter().map(|p| p.0).max().unwrap_or(1) as f64;
+    log_line_chart(
+        "Verification error against the number of poses",
+        nmax * 1.05,
+        None,
+        "identification poses (greedy D-optimal, one loop, map)",
+        &series,
+        (lo, hi),
+        lo,
+    )
+}
+
+/// One line of a chart: its legend, its points, its colour.
+type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+
+/// A line chart on a log-scale y axis (`y_range`), x from 0 to `x_max`
+/// (`x_labels` integer ticks when given), values below `floor` drawn at it,
+/// with a legend: the convergence and pose-study figures of the report.
+fn log_line_chart(
+    caption: &str,
+    x_max: f64,
+    x_labels: Option<usize>,
+    x_desc: &str,
+    series: &[Series],
+    y_range: (f64, f64),
+    floor: f64,
+) -> String {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (560, 340)).into_drawing_area();
         root.fill(&WHITE).expect("svg");
         let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "Verification error against the number of poses",
-                ("sans-serif", 15),
-            )
+            .caption(caption, ("sans-serif", 15))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..nmax * 1.05, (lo..hi).log_scale())
+            .build_cartesian_2d(0.0..x_max, (y_range.0..y_range.1).log_scale())
             .expect("svg");
-        chart
-            .configure_mesh()
-            .x_desc("identification poses (greedy D-optimal, one loop, map)")
+        let mut mesh = chart.configure_mesh();
+        if let Some(n) = x_labels {
+            mesh.x_labels(n).x_label_formatter(&|v| format!("{v:.0}"));
+        }
+        mesh.x_desc(x_desc)
             .y_desc("error (mm, deg)")
             .label_style(("sans-serif", 11))
             .draw()
             .expect("svg");
-        for (name, vals, color) in &series {
+        for (name, vals, color) in series {
             let c = *color;
             chart
                 .draw_series(LineSeries::new(
-                    vals.iter().map(|(n, v)| (*n, v.max(lo))),
+                    vals.iter().map(|(x, v)| (*x, v.max(floor))),
                     c.stroke_width(2),
                 ))
                 .expect("svg")
