@@ -2,17 +2,13 @@
 //! covariance, predicted uncertainty, the flat directions, the experiment's
 //! check sets and files.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod util;
 
-fn kinecal(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_kinecal"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use std::path::Path;
 
+use util::{fails, kinecal, tempdir};
+
+/// Runs and expects success; returns standard output and standard error.
 fn ok(dir: &Path, args: &[&str]) -> (String, String) {
     let o = kinecal(dir, args);
     assert!(
@@ -24,21 +20,6 @@ fn ok(dir: &Path, args: &[&str]) -> (String, String) {
         String::from_utf8(o.stdout).unwrap(),
         String::from_utf8(o.stderr).unwrap(),
     )
-}
-
-fn fails(dir: &Path, args: &[&str]) -> String {
-    let o = kinecal(dir, args);
-    assert!(!o.status.success(), "{args:?} should fail");
-    let e = String::from_utf8(o.stderr).unwrap();
-    assert!(!e.contains("panicked"), "{e}");
-    e
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kinecal-i9-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 #[test]
