@@ -127,22 +127,91 @@ pub fn log_det(rows: &[DMatrix<f64>], chosen: &[usize]) -> f64 {
     }
 }
 
-/// `(log det(I + s J M⁻¹ Jᵀ), J M⁻¹)` for adding (s = 1) or removing (s = -1) a pose.
-fn change(minv: &DMatrix<f64>, j: &DMatrix<f64>, s: f64) -> (f64, DMatrix<f64>, Matrix6<f64>) {
-    let jm = j * minv; // 6 x n
-    let small = jm.clone() * j.transpose() * s + DMatrix::identity(6, 6);
-    let small = Matrix6::from_fn(|a, b| small[(a, b)]);
-    let ld = small.cholesky().map_or(f64::NEG_INFINITY, |c| {
+/// `log det` of a symmetric 6 x 6 matrix (−∞ when it is not positive definite).
+fn log_det6(m: &Matrix6<f64>) -> f64 {
+    m.cholesky().map_or(f64::NEG_INFINITY, |c| {
         2.0 * c.l().diagonal().iter().map(|d| d.ln()).sum::<f64>()
-    });
-    (ld, jm, small)
+    })
 }
 
-/// `M⁻¹ ← M⁻¹ − s (J M⁻¹)ᵀ (I + s J M⁻¹ Jᵀ)⁻¹ (J M⁻¹)` (Woodbury).
-fn update(minv: &mut DMatrix<f64>, jm: &DMatrix<f64>, small: &Matrix6<f64>, s: f64) {
-    let inv = small.try_inverse().unwrap_or_else(Matrix6::zeros);
-    let inv = DMatrix::from_fn(6, 6, |a, b| inv[(a, b)]);
-    *minv -= jm.transpose() * inv * jm * s;
+/// The greedy/exchange working set: `M⁻¹` and, for every candidate, the
+/// 6 x 6 block `G_k = J_k M⁻¹ J_kᵀ`, so that the gain of adding (s = 1) or
+/// removing (s = −1) candidate k is `log det(I + s G_k)` at 6 x 6 cost.
+///
+/// Adding or removing candidate a updates both by Woodbury's identity with
+/// `U = J_a M⁻¹` and `S = I + s G_a`: `M⁻¹ ← M⁻¹ − s Uᵀ S⁻¹ U` and
+/// `G_k ← G_k − s V_k S⁻¹ V_kᵀ`, `V = A Uᵀ` (A the stacked rows of every
+/// candidate): one 6K x n x 6 product per step instead of a 6 x n x n
+/// product per candidate.
+#[derive(Clone)]
+struct DesignState<'r> {
+    rows: &'r [DMatrix<f64>],
+    stacked: &'r DMatrix<f64>,
+    minv: DMatrix<f64>,
+    blocks: Vec<Matrix6<f64>>,
+}
+
+impl<'r> DesignState<'r> {
+    /// The empty selection: `M = I`.
+    fn new(rows: &'r [DMatrix<f64>], stacked: &'r DMatrix<f64>) -> Self {
+        let p = stacked.ncols();
+        let blocks = rows
+            .iter()
+            .map(|j| {
+                let g = j * j.transpose();
+                Matrix6::from_fn(|a, b| g[(a, b)])
+            })
+            .collect();
+        DesignState {
+            rows,
+            stacked,
+            minv: DMatrix::identity(p, p),
+            blocks,
+        }
+    }
+
+    /// `log det(I + s G_k)`: the change of the criterion when k is added (s = 1) or removed (s = −1).
+    fn gain(&self, k: usize, s: f64) -> f64 {
+        log_det6(&(Matrix6::identity() + self.blocks[k] * s))
+    }
+
+    /// Adds (s = 1) or removes (s = −1) candidate `a`.
+    fn apply(&mut self, a: usize, s: f64) {
+        let small = Matrix6::identity() + self.blocks[a] * s;
+        let inv = small.try_inverse().unwrap_or_else(Matrix6::zeros);
+        let inv = DMatrix::from_fn(6, 6, |i, j| inv[(i, j)]);
+        let u = &self.rows[a] * &self.minv; // 6 x n
+        let v = self.stacked * u.transpose(); // 6K x 6
+        let sv = &v * &inv * s; // 6K x 6
+        for (k, g) in self.blocks.iter_mut().enumerate() {
+            let vk = v.fixed_view::<6, 6>(6 * k, 0);
+            let svk = sv.fixed_view::<6, 6>(6 * k, 0);
+            *g -= svk * vk.transpose();
+        }
+        self.minv -= u.transpose() * (inv * s) * u;
+    }
+
+    /// The free candidate of the largest gain (ties to the lowest index).
+    fn best_addition(&self, taken: &[bool]) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for k in (0..self.rows.len()).filter(|&k| !taken[k]) {
+            let g = self.gain(k, 1.0);
+            if best.is_none_or(|b| g > b.1) {
+                best = Some((k, g));
+            }
+        }
+        best
+    }
+}
+
+/// All candidates' rows stacked (6K x n).
+fn stack(rows: &[DMatrix<f64>]) -> DMatrix<f64> {
+    let p = rows.first().map_or(0, |r| r.ncols());
+    let mut a = DMatrix::zeros(6 * rows.len(), p);
+    for (k, r) in rows.iter().enumerate() {
+        a.rows_mut(6 * k, 6).copy_from(r);
+    }
+    a
 }
 
 /// Chooses `n` of the candidates (rows of [`candidate_rows`]) by greedy
@@ -161,28 +230,13 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
             ),
         });
     }
-    let p = rows[0].ncols();
-    let mut minv = DMatrix::identity(p, p);
+    let stacked = stack(rows);
+    let mut state = DesignState::new(rows, &stacked);
     let mut chosen: Vec<usize> = Vec::with_capacity(n);
     let mut taken = vec![false; rows.len()];
-    // greedy: the candidate of the largest gain (ties to the lowest index)
-    let best_addition = |minv: &DMatrix<f64>, taken: &[bool]| {
-        let mut best: Option<(usize, f64)> = None;
-        for (k, j) in rows.iter().enumerate() {
-            if taken[k] {
-                continue;
-            }
-            let (g, _, _) = change(minv, j, 1.0);
-            if best.is_none_or(|b| g > b.1) {
-                best = Some((k, g));
-            }
-        }
-        best
-    };
     for _ in 0..n {
-        let (k, _) = best_addition(&minv, &taken).expect("n <= candidates");
-        let (_, jm, small) = change(&minv, &rows[k], 1.0);
-        update(&mut minv, &jm, &small, 1.0);
+        let (k, _) = state.best_addition(&taken).expect("n <= candidates");
+        state.apply(k, 1.0);
         taken[k] = true;
         chosen.push(k);
     }
@@ -192,16 +246,15 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
         let mut improved = false;
         for slot in chosen.iter_mut() {
             let out = *slot;
-            let (loss, jm, small) = change(&minv, &rows[out], -1.0);
-            let mut without = minv.clone();
-            update(&mut without, &jm, &small, -1.0);
+            let loss = state.gain(out, -1.0);
+            let mut without = state.clone();
+            without.apply(out, -1.0);
             taken[out] = false;
-            let (k, gain) = best_addition(&without, &taken).expect("a free candidate");
+            let (k, gain) = without.best_addition(&taken).expect("a free candidate");
             // loss = log det(I - J M⁻¹ Jᵀ) ≤ 0: the criterion drops by -loss when `out` leaves
             if k != out && gain + loss > 1e-9 {
-                let (_, jm, small) = change(&without, &rows[k], 1.0);
-                update(&mut without, &jm, &small, 1.0);
-                minv = without;
+                without.apply(k, 1.0);
+                state = without;
                 taken[k] = true;
                 *slot = k;
                 swaps += 1;
@@ -225,23 +278,13 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
 pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Vec<usize> {
-    let p = rows.first().map_or(0, |r| r.ncols());
-    let mut minv = DMatrix::identity(p, p);
+    let stacked = stack(rows);
+    let mut state = DesignState::new(rows, &stacked);
     let mut taken = vec![false; rows.len()];
     let mut out = Vec::with_capacity(n.min(rows.len()));
     for _ in 0..n.min(rows.len()) {
-        let mut best: Option<(usize, f64)> = None;
-        for (k, j) in rows.iter().enumerate() {
-            if !taken[k] {
-                let (g, _, _) = change(&minv, j, 1.0);
-                if best.is_none_or(|b| g > b.1) {
-                    best = Some((k, g));
-                }
-            }
-        }
-        let (k, _) = best.expect("a free candidate");
-        let (_, jm, small) = change(&minv, &rows[k], 1.0);
-        update(&mut minv, &jm, &small, 1.0);
+        let (k, _) = state.best_addition(&taken).expect("a free candidate");
+        state.apply(k, 1.0);
         taken[k] = true;
         out.push(k);
     }
@@ -300,6 +343,28 @@ mod tests {
             }
         }
         assert!(d_optimal(&rows, 0).is_err() && d_optimal(&rows, 31).is_err());
+    }
+
+    #[test]
+    fn the_greedy_order_is_the_greedy_choice_by_determinants_from_scratch() {
+        let rows: Vec<DMatrix<f64>> = (0..25).map(|k| random_matrix(6, 10, 300 + k)).collect();
+        let order = greedy_order(&rows, 8);
+        let mut naive: Vec<usize> = Vec::new();
+        for _ in 0..8 {
+            let k = (0..rows.len())
+                .filter(|k| !naive.contains(k))
+                .max_by(|&a, &b| {
+                    let with = |k: usize| {
+                        let mut s = naive.clone();
+                        s.push(k);
+                        log_det(&rows, &s)
+                    };
+                    with(a).total_cmp(&with(b)).then(b.cmp(&a))
+                })
+                .unwrap();
+            naive.push(k);
+        }
+        assert_eq!(order, naive);
     }
 
     #[test]
