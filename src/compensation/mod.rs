@@ -26,6 +26,21 @@ pub enum CompensationMethod {
     Iterated,
 }
 
+/// The working memory of [`Compensator::compensate_one`] along a toolpath:
+/// the last pose's state (the closure's warm start and factors) and its
+/// correction `compensated − nominal` commands.
+#[derive(Debug, Clone)]
+pub struct CompensationWork {
+    state: State,
+    nominal: Vec<f64>,
+    correction: Vec<f64>,
+    last_correction: Vec<f64>,
+    last_passive: Vec<f64>,
+    jacobian: Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>,
+    /// Poses compensated in a row (0 after an error).
+    previous: usize,
+}
+
 /// A compensator for one identified parameter vector.
 pub struct Compensator<'m> {
     model: &'m Model,
@@ -97,13 +112,170 @@ impl<'m> Compensator<'m> {
         }
     }
 
+    /// A working memory for [`Compensator::compensate_one`] (one per thread).
+    pub fn workspace(&self) -> CompensationWork {
+        let m = self.model.n_commands();
+        CompensationWork {
+            state: crate::kinematics::home_state(&self.identified),
+            nominal: vec![0.0; m],
+            correction: vec![0.0; m],
+            last_correction: vec![0.0; m],
+            last_passive: vec![0.0; self.model.passive.len()],
+            jacobian: None,
+            previous: 0,
+        }
+    }
+
+    /// Compensated commands for one target (`{R_w}`) into `out` (one per
+    /// actuated joint), warm-started from the pose `work` compensated last:
+    /// along a toolpath the correction `compensated − nominal` and the
+    /// passive joints change little from pose to pose, so Newton starts next
+    /// to the answer. For a controller's loop: with the closed-form nominal
+    /// IK (the paper robot) and six commands it allocates nothing except to
+    /// build an error. The `iterated` compensation only (`linear` goes
+    /// through [`Compensator::compensate`]); the same tolerance
+    /// [`COMPENSATION_TOL`].
+    ///
+    /// # Errors
+    /// [`Error::Unreachable`] naming `pose`, as [`Compensator::compensate`];
+    /// `work` then starts the next pose afresh.
+    pub fn compensate_one(
+        &self,
+        target: &Pose,
+        pose: &str,
+        work: &mut CompensationWork,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let mut r = self.compensate_one_inner(target, pose, work, out);
+        if r.is_err() && work.previous > 0 {
+            // the warm start is only a shortcut: from afresh before giving up
+            *work = self.workspace();
+            r = self.compensate_one_inner(target, pose, work, out);
+        }
+        if r.is_ok() {
+            work.previous += 1;
+        } else {
+            work.previous = 0;
+            work.jacobian = None;
+            work.state = crate::kinematics::home_state(&self.identified);
+        }
+        r
+    }
+
+    fn compensate_one_inner(
+        &self,
+        target: &Pose,
+        pose: &str,
+        work: &mut CompensationWork,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let m = self.model.n_commands();
+        if out.len() != m || self.method == CompensationMethod::Linear || m != 6 {
+            let c = self.compensate(target, pose)?;
+            if out.len() != m {
+                return Err(Error::Parameters {
+                    reason: format!("{} command slots for {m} commands", out.len()),
+                });
+            }
+            out.copy_from_slice(&c);
+            return Ok(());
+        }
+        match &self.ik {
+            NominalIk::ClosedForm(c) => work.nominal.copy_from_slice(&c.solve_array(target, pose)?),
+            NominalIk::Newton => {
+                work.nominal = self.ik.solve_unchecked(self.model, target, pose)?;
+            }
+        }
+        // the start: the nominal commands plus the correction, and the passive
+        // joints, extrapolated linearly from the last two poses (a toolpath
+        // moves smoothly), or taken from the last pose
+        let passive = &self.model.passive;
+        let start = work
+            .nominal
+            .iter()
+            .zip(&work.correction)
+            .zip(&work.last_correction);
+        for (o, ((nom, corr), last)) in out.iter_mut().zip(start) {
+            *o = nom
+                + match work.previous {
+                    0 => 0.0,
+                    1 => *corr,
+                    _ => 2.0 * corr - last,
+                };
+        }
+        for (c, &(l, j)) in passive.iter().enumerate() {
+            let q = work.state.q[l][j];
+            if work.previous >= 2 {
+                work.state.q[l][j] = 2.0 * q - work.last_passive[c];
+            }
+            work.last_passive[c] = q;
+        }
+        let unreachable = |reason: String| Error::Unreachable {
+            pose: pose.to_string(),
+            reason,
+        };
+        let tol = COMPENSATION_TOL;
+        let mut best = f64::INFINITY;
+        let mut last_size = f64::INFINITY;
+        for _ in 0..crate::ik::IK_MAX_ITERATIONS {
+            crate::kinematics::forward_kinematics_into(&self.identified, out, &mut work.state)
+                .map_err(|e| unreachable(e.to_string()))?;
+            let e = pose_error(&work.state.measurement, target);
+            let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+            if ep < tol.0 && er < tol.1 {
+                work.last_correction.copy_from_slice(&work.correction);
+                let reached = out.iter().zip(&work.nominal);
+                for (corr, (o, nom)) in work.correction.iter_mut().zip(reached) {
+                    *corr = o - nom;
+                }
+                return Ok(());
+            }
+            // chord Newton on the commands: the factors of the command
+            // Jacobian (of this pose or the last) are kept while the error
+            // falls a hundredfold per step
+            let size = ep + 1e3 * er;
+            let lu = match &work.jacobian {
+                Some(lu) if size < 1e-2 * last_size => lu,
+                _ => {
+                    let j = crate::error_model::command_jacobian6(
+                        &self.identified,
+                        &work.state,
+                        target,
+                    )
+                    .map_err(|e| unreachable(e.to_string()))?;
+                    &*work.jacobian.insert(j.lu())
+                }
+            };
+            best = best.min(size);
+            last_size = size;
+            let s = lu.solve(&(-e)).ok_or_else(|| {
+                unreachable("singular command Jacobian (singular configuration)".into())
+            })?;
+            if !s.amax().is_finite() || s.amax() > 1e3 {
+                return Err(unreachable(format!(
+                    "Newton diverged (step {:.3e})",
+                    s.amax()
+                )));
+            }
+            for (c, d) in out.iter_mut().zip(s.iter()) {
+                *c += d;
+            }
+        }
+        Err(unreachable(format!(
+            "no convergence in {} Newton iterations (best error {best:.3e})",
+            crate::ik::IK_MAX_ITERATIONS
+        )))
+    }
+
     /// The predicted pose error of the identified model at `commands`.
     pub fn predicted_error(&self, commands: &[f64], target: &Pose) -> Result<crate::se3::Twist> {
         let s = forward_kinematics(&self.identified, commands, None)?;
         Ok(pose_error(&s.measurement, target))
     }
 
-    /// Compensates a batch in parallel (deterministic order), calling
+    /// Compensates a batch in parallel over chunks of 256 poses, each chunk
+    /// in order with [`Compensator::compensate_one`] (deterministic: the
+    /// chunks do not depend on the thread count), calling
     /// `progress(n)` as chunks of `n` poses finish. Returns one result per target.
     pub fn compensate_batch(
         &self,
@@ -114,13 +286,17 @@ impl<'m> Compensator<'m> {
         targets
             .par_chunks(256)
             .flat_map_iter(|chunk| {
+                // each chunk walks its poses in order, warm-started pose to pose
+                let mut work = self.workspace();
                 let out: Vec<Result<CommandRow>> = chunk
                     .iter()
                     .map(|t| {
-                        self.compensate(&t.pose, &t.id).map(|c| CommandRow {
-                            id: t.id.clone(),
-                            commands: c,
-                        })
+                        let mut c = vec![0.0; self.model.n_commands()];
+                        self.compensate_one(&t.pose, &t.id, &mut work, &mut c)
+                            .map(|()| CommandRow {
+                                id: t.id.clone(),
+                                commands: c,
+                            })
                     })
                     .collect();
                 progress(chunk.len() as u64);

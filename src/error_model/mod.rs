@@ -27,80 +27,121 @@ use crate::se3::{adjoint, hat3, left_jacobian_so3_inv, rotation_matrix, Pose, Tw
 /// A 6 x n matrix: one pose's rows of the error model.
 pub type PoseJacobian = OMatrix<f64, U6, nalgebra::Dyn>;
 
-/// Adds the spatial (`{R_0}`) twist of every source error of limb `l`, for
-/// transforms `k in transforms` and joints `j in joints`, into `out` (6 x n).
-fn limb_error_twists(
+/// `Ad_gᵀ w`: the wrench `w` (in `{R_0}`) expressed in the frame `g`, so
+/// that `w · (Ad_g ξ) = (Ad_gᵀ w) · ξ` without forming the 6x6 adjoint.
+fn wrench_in_frame(g: &Pose, w: &Twist) -> Twist {
+    let f = w.fixed_rows::<3>(0).into_owned();
+    let m = w.fixed_rows::<3>(3).into_owned();
+    let rt = g.rotation.inverse();
+    let fl = rt * f;
+    let ml = rt * (m - g.translation.vector.cross(&f));
+    Twist::new(fl.x, fl.y, fl.z, ml.x, ml.y, ml.z)
+}
+
+/// `map · (the tool's spatial error twist per unit of each source error)`
+/// (6 x n) at state `s` (Eqs. (11)–(14)); `map` is the identity for the
+/// spatial twists in `{R_0}`, or the map to `δρ` at M (Eq. (16)). With
+/// `offsets_only`, only the offset columns are filled.
+///
+/// Before the platform each error reaches the tool through the wrenches of
+/// its limb: `W δρ_P = [wᵀ Ad J_l δζ]` (Eq. (11)), so its column is
+/// `Σ_r (map W⁻¹)_{:,r} (J_lᵀ Ad_gᵀ w_r)ᵀ e_c`, the wrench taken into the
+/// error's frame instead of the error twist into `{R_0}`; after the
+/// platform, the column is `map Ad_g J_l e_c` directly.
+fn error_rows(
     geom: &Geometry,
     s: &State,
-    l: usize,
-    transforms: std::ops::Range<usize>,
-    joints: std::ops::Range<usize>,
+    map: &Matrix6<f64>,
     offsets_only: bool,
-    mut sink: impl FnMut(usize, &Twist),
-) {
+) -> Result<PoseJacobian> {
+    let mut out = PoseJacobian::zeros(geom.model.n_parameters());
+    error_columns(geom, s, map, offsets_only, &mut |i, v| {
+        let mut c = out.column_mut(i);
+        c += v;
+    })?;
+    Ok(out)
+}
+
+/// The columns of [`error_rows`], each added into `add(parameter, column)`
+/// (a parameter may receive several parts), without allocating.
+fn error_columns(
+    geom: &Geometry,
+    s: &State,
+    map: &Matrix6<f64>,
+    offsets_only: bool,
+    add: &mut impl FnMut(usize, &Twist),
+) -> Result<()> {
     let model = geom.model;
-    let transforms = if offsets_only { 0..0 } else { transforms };
-    for k in transforms {
-        let block: Matrix6<f64> = adjoint(&s.frames[l][k]) * geom.left_jacobians[l][k];
-        let start = model.structural_index(l, k);
-        for c in 0..6 {
-            sink(start + c, &block.column(c).into_owned());
+    let main = model.main;
+    let main_len = model.limbs[main].joints.len();
+    let after = match model.platform {
+        None => 0,
+        Some(p) => {
+            let (wrench_limbs, w) = crate::robot::platform_wrench_matrix(model, &s.twists)?;
+            let inv = w.try_inverse().ok_or_else(|| Error::Closure {
+                reason: "the platform is not fixed here (singular wrench matrix)".into(),
+            })?;
+            let m1 = map * inv;
+            for (l, limb) in model.limbs.iter().enumerate() {
+                let len = limb.joints.len();
+                let (nt, nj) = if l == main {
+                    (p.joint, p.joint)
+                } else {
+                    (len + 1, len)
+                };
+                let rows = || {
+                    (0..6)
+                        .filter(move |&r| wrench_limbs[r] == l)
+                        .map(|r| (r, w.row(r).transpose()))
+                };
+                if !offsets_only {
+                    for k in 0..nt {
+                        let start = model.structural_index(l, k);
+                        let (g, jl) = (&s.frames[l][k], &geom.left_jacobians[l][k]);
+                        for (r, wr) in rows() {
+                            let row = jl.tr_mul(&wrench_in_frame(g, &wr));
+                            let col_r: Twist = m1.column(r).into_owned();
+                            for c in 0..6 {
+                                add(start + c, &(col_r * row[c]));
+                            }
+                        }
+                    }
+                }
+                for j in 0..nj {
+                    if let Some(i) = model.offset_index(l, j) {
+                        for (r, wr) in rows() {
+                            let work = wr.dot(&s.twists[l][j]);
+                            add(i, &(m1.column(r) * work));
+                        }
+                    }
+                }
+            }
+            p.joint
+        }
+    };
+    if !offsets_only {
+        for k in after..main_len + 1 {
+            let block: Matrix6<f64> =
+                map * adjoint(&s.frames[main][k]) * geom.left_jacobians[main][k];
+            let start = model.structural_index(main, k);
+            for c in 0..6 {
+                add(start + c, &block.column(c).into_owned());
+            }
         }
     }
-    for j in joints {
-        if let Some(i) = model.offset_index(l, j) {
-            sink(i, &s.twists[l][j]);
+    for j in after..main_len {
+        if let Some(i) = model.offset_index(main, j) {
+            add(i, &(map * s.twists[main][j]));
         }
     }
+    Ok(())
 }
 
 /// The spatial error twist of the tool frame (`{R_0}`, 6 x n) per unit of
 /// each source error, at state `s` (Eq. (14) before Eq. (16)).
 /// With `offsets_only`, only the offset columns are filled (the rest stay zero).
 pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Result<PoseJacobian> {
-    let model = geom.model;
-    let n = model.n_parameters();
-    let main = model.main;
-    let main_len = model.limbs[main].joints.len();
-    let mut out = PoseJacobian::zeros(n);
-    let after = match model.platform {
-        None => 0,
-        Some(p) => {
-            let wrenches = crate::robot::platform_wrenches(model, &s.twists)?;
-            // W δρ_P = rhs (one row per wrench), Eq. (11)
-            let w = Matrix6::from_fn(|i, j| wrenches[i].1[j]);
-            let mut rhs = PoseJacobian::zeros(n);
-            for (row, (l, wr)) in wrenches.iter().enumerate() {
-                let len = model.limbs[*l].joints.len();
-                let (tr, jr) = if *l == main {
-                    (0..p.joint, 0..p.joint)
-                } else {
-                    (0..len + 1, 0..len)
-                };
-                limb_error_twists(geom, s, *l, tr, jr, offsets_only, |i, t| {
-                    rhs[(row, i)] += wr.dot(t)
-                });
-            }
-            let inv = w.try_inverse().ok_or_else(|| Error::Closure {
-                reason: "the platform is not fixed here (singular wrench matrix)".into(),
-            })?;
-            out = inv * rhs;
-            p.joint
-        }
-    };
-    limb_error_twists(
-        geom,
-        s,
-        main,
-        after..main_len + 1,
-        after..main_len,
-        offsets_only,
-        |i, t| {
-            let mut c = out.column_mut(i);
-            c += t;
-        },
-    );
-    Ok(out)
+    error_rows(geom, s, &Matrix6::identity(), offsets_only)
 }
 
 /// `B` (6 x n): the derivative of the measurement frame's pose error
@@ -108,17 +149,11 @@ pub fn tool_error_twists(geom: &Geometry, s: &State, offsets_only: bool) -> Resu
 /// error, about the actual robot `geom` at state `s` (Eqs. (14)–(17)).
 /// Rows: dr_x, dr_y, dr_z (mm), dθ_x, dθ_y, dθ_z (rad); columns canonical.
 pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Result<PoseJacobian> {
-    let spatial = tool_error_twists(geom, s, false)?;
-    Ok(measurement_rows(geom.model, s, reference, &spatial))
+    error_rows(geom, s, &measurement_map(geom.model, s, reference), false)
 }
 
-/// Maps spatial twists of `{R_0}` to rows of `δρ` at M in `{R_w}` (Eqs. (16)–(17)).
-fn measurement_rows(
-    model: &Model,
-    s: &State,
-    reference: &Pose,
-    spatial: &PoseJacobian,
-) -> PoseJacobian {
+/// The map from a spatial twist of `{R_0}` to `δρ` at M in `{R_w}` (Eqs. (16)–(17)).
+fn measurement_map(model: &Model, s: &State, reference: &Pose) -> Matrix6<f64> {
     let r_w0 = rotation_matrix(&model.base_in_world);
     let p_m = s.measurement_in_base(model).translation.vector;
     let phi = crate::kinematics::pose_error(&s.measurement, reference)
@@ -132,7 +167,7 @@ fn measurement_rows(
     map.fixed_view_mut::<3, 3>(0, 0).copy_from(&pos);
     map.fixed_view_mut::<3, 3>(0, 3).copy_from(&pos_w);
     map.fixed_view_mut::<3, 3>(3, 3).copy_from(&jinv);
-    map * spatial
+    map
 }
 
 /// The command Jacobian `J` (6 x m): `δρ` per unit of each command (the offset
@@ -142,15 +177,52 @@ pub fn command_jacobian(
     s: &State,
     reference: &Pose,
 ) -> Result<nalgebra::DMatrix<f64>> {
-    // only the offset columns are needed: skip the structural blocks
-    let b = measurement_rows(geom.model, s, reference, &tool_error_twists(geom, s, true)?);
     let model = geom.model;
-    let cols: Vec<usize> = model
-        .actuated
-        .iter()
-        .map(|&(l, j)| model.offset_index(l, j).expect("actuated"))
-        .collect();
-    Ok(DMatrix::from_fn(6, cols.len(), |i, c| b[(i, cols[c])]))
+    let mut j = DMatrix::zeros(6, model.n_commands());
+    command_columns(geom, s, reference, &mut |c, v| {
+        let mut col = j.column_mut(c);
+        col += v;
+    })?;
+    Ok(j)
+}
+
+/// [`command_jacobian`] of a robot with six commands, on the stack (the
+/// compensator's inner loop allocates nothing).
+///
+/// # Errors
+/// As [`command_jacobian`], and when the robot does not have six commands.
+pub fn command_jacobian6(geom: &Geometry, s: &State, reference: &Pose) -> Result<Matrix6<f64>> {
+    if geom.model.n_commands() != 6 {
+        return Err(Error::Parameters {
+            reason: format!("{} commands, not 6", geom.model.n_commands()),
+        });
+    }
+    let mut j = Matrix6::zeros();
+    command_columns(geom, s, reference, &mut |c, v| {
+        let mut col = j.column_mut(c);
+        col += v;
+    })?;
+    Ok(j)
+}
+
+/// The offset columns of `B`, each given to `add(command, column)`.
+fn command_columns(
+    geom: &Geometry,
+    s: &State,
+    reference: &Pose,
+    add: &mut impl FnMut(usize, &Twist),
+) -> Result<()> {
+    let model = geom.model;
+    let map = measurement_map(model, s, reference);
+    error_columns(geom, s, &map, true, &mut |i, v| {
+        let c = model
+            .actuated
+            .iter()
+            .position(|&(l, j)| model.offset_index(l, j) == Some(i));
+        if let Some(c) = c {
+            add(c, v);
+        }
+    })
 }
 
 /// One pose of an identification data set: the commands sent and the pose they
@@ -182,8 +254,22 @@ pub fn pose_rows(
     commands: &[&[f64]],
     references: Option<&[Pose]>,
 ) -> Result<Vec<PoseRow>> {
+    pose_rows_from(geom, commands, references, None)
+}
+
+/// [`pose_rows`] with each pose's closure warm-started from its state in
+/// `warm` (e.g. the previous iteration of an identification), when given.
+pub fn pose_rows_from(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    references: Option<&[Pose]>,
+    warm: Option<&[State]>,
+) -> Result<Vec<PoseRow>> {
     use rayon::prelude::*;
-    let states = forward_kinematics_many(geom, commands)?;
+    let states = match warm {
+        Some(w) => crate::kinematics::forward_kinematics_from_states(geom, commands, w)?,
+        None => forward_kinematics_many(geom, commands)?,
+    };
     states
         .into_par_iter()
         .enumerate()

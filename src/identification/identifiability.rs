@@ -101,7 +101,17 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     let zero: Vec<usize> = (0..h.ncols()).filter(|&j| zero_mask[j]).collect();
     let hl = DMatrix::from_fn(h.nrows(), live.len(), |i, c| h[(i, live[c])]);
     let (scaled, _) = unit_columns(&hl);
-    let sv = singular_values(&scaled);
+    // the singular values are those of the triangular factor R of
+    // `scaled = Q R` (live x live): one tall factorisation for them, the
+    // pivoted QR below the other (it stays on the tall matrix: its columns
+    // all have unit norm, so which of near-equal pivots wins is decided by
+    // rounding, and the irreducible set it names must not change with it)
+    let small = if scaled.nrows() > scaled.ncols() && scaled.iter().all(|x| x.is_finite()) {
+        scaled.clone().qr().r()
+    } else {
+        scaled.clone()
+    };
+    let sv = singular_values(&small);
     let (rank, gap) = rank_by_gap(&sv, h.nrows());
     let offsets: Vec<usize> = (0..live.len())
         .filter(|&c| model.parameters[live[c]].is_offset())

@@ -201,8 +201,14 @@ pub fn map_fit(
         }
         dp
     };
+    // each linearisation warm-starts every pose's closure from the last one
+    let states: std::sync::Mutex<Option<Vec<crate::kinematics::State>>> = Default::default();
     let linearise = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, dp) = super::jacobian_and_residual(&Geometry::new(model, x)?, poses)?;
+        let mut cache = states.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut h, dp, s) =
+            super::jacobian_and_residual_from(&Geometry::new(model, x)?, poses, cache.as_deref())?;
+        *cache = Some(s);
+        drop(cache);
         for (k, w) in weights.iter().enumerate() {
             let hk = w * h.rows(6 * k, 6) * pose_weights[k];
             h.rows_mut(6 * k, 6).copy_from(&hk);

@@ -19,7 +19,7 @@ pub mod robust;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
 use crate::error::{Error, Result};
-use crate::error_model::{pose_rows, stack};
+use crate::error_model::stack;
 use crate::identification::diagnosis::{diagnose, Scaling};
 use crate::identification::identifiability::{analyse, rank_by_gap, Identifiability};
 use crate::kinematics::{forward_kinematics_many, pose_error, Geometry};
@@ -49,15 +49,27 @@ pub fn jacobian_and_residual(
     geom: &Geometry,
     poses: &[MeasuredPose],
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
+    jacobian_and_residual_from(geom, poses, None).map(|(h, dp, _)| (h, dp))
+}
+
+/// [`jacobian_and_residual`] with every pose's closure warm-started from its
+/// state of a previous linearisation (when given); returns the states too,
+/// for the next one.
+pub fn jacobian_and_residual_from(
+    geom: &Geometry,
+    poses: &[MeasuredPose],
+    warm: Option<&[crate::kinematics::State]>,
+) -> Result<(DMatrix<f64>, DVector<f64>, Vec<crate::kinematics::State>)> {
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
-    let rows =
-        pose_rows(geom, &commands, None).map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+    let rows = crate::error_model::pose_rows_from(geom, &commands, None, warm)
+        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
     let mut dp = DVector::zeros(6 * poses.len());
     for (k, (p, r)) in poses.iter().zip(&rows).enumerate() {
         dp.fixed_rows_mut::<6>(6 * k)
             .copy_from(&pose_error(&p.attained, &r.state.measurement));
     }
-    Ok((stack(&rows, geom.model.n_parameters()), dp))
+    let h = stack(&rows, geom.model.n_parameters());
+    Ok((h, dp, rows.into_iter().map(|r| r.state).collect()))
 }
 
 /// An estimator of the source errors. With the `cli` feature it is also the
@@ -582,17 +594,23 @@ pub fn identify_with(
     // data supports it: the set, and so the meaning of the estimate, then stays
     // the same from loop to loop.
     let nominal = Geometry::nominal(model);
-    let (h0, dp0) = jacobian_and_residual(&nominal, poses)?;
+    let (h0, dp0, states0) = jacobian_and_residual_from(&nominal, poses, None)?;
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
         pose_whitening(model, poses, opts.tracker_sigma)
     } else {
         Vec::new()
     };
+    // every linearisation warm-starts each pose's closure from the last one
+    let states = std::sync::Mutex::new(states0);
     let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
         let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
             (h0.clone(), dp0.clone())
         } else {
-            jacobian_and_residual(&Geometry::new(model, values)?, poses)?
+            let mut warm = states.lock().unwrap_or_else(|e| e.into_inner());
+            let (h, dp, s) =
+                jacobian_and_residual_from(&Geometry::new(model, values)?, poses, Some(&warm))?;
+            *warm = s;
+            (h, dp)
         };
         if !weights.is_empty() {
             whiten(&mut h, &mut dp, &weights);

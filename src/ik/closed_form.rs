@@ -233,6 +233,14 @@ impl TriceptWristIk {
     /// # Errors
     /// [`Error::Unreachable`] naming `pose` outside the wrist's or the UP limb's range.
     pub fn solve(&self, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        self.solve_array(target, pose).map(|c| c.to_vec())
+    }
+
+    /// [`TriceptWristIk::solve`] without allocating (a controller's loop).
+    ///
+    /// # Errors
+    /// As [`TriceptWristIk::solve`].
+    pub fn solve_array(&self, target: &Pose, pose: &str) -> Result<[f64; 6]> {
         let bad = |reason: &str| Error::Unreachable {
             pose: pose.to_string(),
             reason: reason.to_string(),
@@ -321,7 +329,7 @@ impl TriceptWristIk {
                 }
             }
         }
-        let mut out = vec![0.0; 6];
+        let mut out = [0.0; 6];
         for (k, &i) in self.order.iter().enumerate() {
             out[i] = cmd[k];
         }

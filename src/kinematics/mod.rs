@@ -118,6 +118,25 @@ pub struct State {
     pub measurement: Pose,
     /// Newton iterations the closure took.
     pub closure_iterations: usize,
+    /// The loop closure's working memory (its last factorised Jacobian),
+    /// reused by a warm start from this state.
+    pub closure_work: ClosureWork,
+}
+
+/// The working memory of the loop closure, kept in every [`State`] as
+/// Pinocchio keeps an algorithm's work in its `Data`: the closure Jacobian's
+/// LU factors, its pivots and the residual. A solve warm-started from a
+/// state begins with a chord step on that state's factors (no
+/// factorisation when the configuration moved little), and solving in place
+/// ([`forward_kinematics_into`]) allocates nothing.
+#[derive(Debug, Clone, Default)]
+pub struct ClosureWork {
+    lu: Vec<f64>,
+    piv: Vec<usize>,
+    r: Vec<f64>,
+    step: Vec<f64>,
+    /// The factors in `lu` are those of a (nearby) closure Jacobian.
+    valid: bool,
 }
 
 impl State {
@@ -138,50 +157,91 @@ impl State {
 /// Fills the frames and twists of every limb at joint values `q`.
 pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
     let model = geom.model;
-    let mut frames = Vec::with_capacity(model.limbs.len());
-    let mut twists = Vec::with_capacity(model.limbs.len());
-    let mut ends = Vec::with_capacity(model.limbs.len());
+    let mut state = State {
+        frames: q
+            .iter()
+            .map(|l| vec![Pose::identity(); l.len() + 1])
+            .collect(),
+        twists: q.iter().map(|l| vec![Twist::zeros(); l.len()]).collect(),
+        ends: vec![Pose::identity(); model.limbs.len()],
+        q,
+        measurement: Pose::identity(),
+        closure_iterations: 0,
+        closure_work: ClosureWork::default(),
+    };
+    update_state(geom, &mut state);
+    state
+}
+
+/// Recomputes, in place and without allocating, the frames, twists, limb
+/// ends and measurement frame of `s` from its joint values `s.q`.
+pub fn update_state(geom: &Geometry, s: &mut State) {
+    let model = geom.model;
     for (li, limb) in model.limbs.iter().enumerate() {
         let ts = &geom.transforms[li];
+        let (q, fr, tw) = (&s.q[li], &mut s.frames[li], &mut s.twists[li]);
         let mut g = Pose::identity();
-        let mut fr = Vec::with_capacity(limb.joints.len() + 1);
-        let mut tw = Vec::with_capacity(limb.joints.len());
-        fr.push(g);
+        fr[0] = g;
         for (j, joint) in limb.joints.iter().enumerate() {
             let a = g * ts[j];
-            tw.push(joint.kind.spatial_twist(&a));
-            g = a * joint.displacement(q[li][j]);
-            fr.push(g);
+            tw[j] = joint.kind.spatial_twist(&a);
+            g = a * joint.displacement(q[j]);
+            fr[j + 1] = g;
         }
-        ends.push(g * ts[limb.joints.len()]);
-        frames.push(fr);
-        twists.push(tw);
+        s.ends[li] = g * ts[limb.joints.len()];
     }
-    let measurement = model.base_in_world * ends[model.main] * model.tool_in_measurement.inverse();
-    State {
-        q,
-        frames,
-        twists,
-        ends,
-        measurement,
-        closure_iterations: 0,
+    s.measurement = model.base_in_world * s.ends[model.main] * model.tool_in_measurement.inverse();
+}
+
+/// The state at the joints' home values (the closure not yet solved).
+pub fn home_state(geom: &Geometry) -> State {
+    let q = geom
+        .model
+        .limbs
+        .iter()
+        .map(|l| l.joints.iter().map(|j| j.home).collect())
+        .collect();
+    compute_state(geom, q)
+}
+
+/// Closure residual of every closing limb, `log(end · (platform · attach)⁻¹)`
+/// (spatial), stacked in limb order into `r` (6 per closing limb); returns
+/// its largest component (NaN when one is not finite).
+fn closure_residual(model: &Model, s: &State, r: &mut [f64]) -> f64 {
+    let Some(platform) = s.platform(model) else {
+        return 0.0;
+    };
+    let (mut norm, mut finite) = (0.0f64, true);
+    let closing = model
+        .limbs
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.closes_on_platform);
+    for (i, (l, limb)) in closing.enumerate() {
+        let target = platform * limb.attach;
+        let e = log_se3(&(s.ends[l] * target.inverse()));
+        for (k, v) in e.iter().enumerate() {
+            r[6 * i + k] = *v;
+            norm = norm.max(v.abs());
+        }
+        finite &= e.iter().all(|v| v.is_finite());
+    }
+    if finite {
+        norm
+    } else {
+        f64::NAN
     }
 }
 
-/// Closure residual of every closing limb: `log(end · (platform · attach)⁻¹)`, spatial, stacked.
-fn closure_residual(model: &Model, s: &State) -> DVector<f64> {
-    let closing: Vec<usize> = (0..model.limbs.len())
-        .filter(|&l| model.limbs[l].closes_on_platform)
-        .collect();
-    let mut r = DVector::zeros(6 * closing.len());
-    if let Some(platform) = s.platform(model) {
-        for (i, &l) in closing.iter().enumerate() {
-            let target = platform * model.limbs[l].attach;
-            let e = log_se3(&(s.ends[l] * target.inverse()));
-            r.fixed_rows_mut::<6>(6 * i).copy_from(&e);
-        }
-    }
-    r
+/// The block (0-based, in limb order) of limb `l`'s rows in the closure
+/// residual, None when the limb does not close on the platform.
+fn closing_block(model: &Model, l: usize) -> Option<usize> {
+    model.limbs[l].closes_on_platform.then(|| {
+        model.limbs[..l]
+            .iter()
+            .filter(|x| x.closes_on_platform)
+            .count()
+    })
 }
 
 /// Newton options of the loop closure, part of every [`Geometry`]
@@ -217,7 +277,48 @@ pub fn forward_kinematics(
     commands: &[f64],
     warm: Option<&State>,
 ) -> Result<State> {
+    check_commands(geom.model, commands)?;
+    let mut state = match warm {
+        Some(w) => w.clone(),
+        None => home_state(geom),
+    };
+    forward_kinematics_into(geom, commands, &mut state)?;
+    Ok(state)
+}
+
+/// [`forward_kinematics`] in place: `state` (of the same robot) is the warm
+/// start (its passive joints and its closure factors) and receives the
+/// result. Allocates nothing once `state` has been through one solve. On an
+/// error `state` holds the last iterate.
+///
+/// # Errors
+/// As [`forward_kinematics`].
+pub fn forward_kinematics_into(geom: &Geometry, commands: &[f64], state: &mut State) -> Result<()> {
     let model = geom.model;
+    check_commands(model, commands)?;
+    check_command_limits(model, commands)?;
+    for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
+        state.q[l][j] = c + geom.offset(l, j);
+    }
+    update_state(geom, state);
+    state.closure_iterations = 0;
+    if !model.passive.is_empty() {
+        solve_closure(geom, state)?;
+    }
+    check_limits(model, state, commands)?;
+    let m = &state.measurement;
+    if !(m.translation.vector.iter().all(|x| x.is_finite())
+        && m.rotation.coords.iter().all(|x| x.is_finite()))
+    {
+        return Err(Error::Closure {
+            reason: "the pose overflowed (commands or geometry far beyond any robot)".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The commands' count and finiteness.
+fn check_commands(model: &Model, commands: &[f64]) -> Result<()> {
     if commands.len() != model.n_commands() {
         return Err(Error::Parameters {
             reason: format!(
@@ -232,49 +333,106 @@ pub fn forward_kinematics(
             reason: format!("command {} is not finite", k + 1),
         });
     }
-    let mut q: Vec<Vec<f64>> = match warm {
-        Some(w) => w.q.clone(),
-        None => model
-            .limbs
-            .iter()
-            .map(|l| l.joints.iter().map(|j| j.home).collect())
-            .collect(),
-    };
-    check_command_limits(model, commands)?;
-    for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
-        q[l][j] = c + geom.offset(l, j);
-    }
-    let mut state = compute_state(geom, q);
-    if !model.passive.is_empty() {
-        solve_closure(geom, &mut state)?;
-    }
-    check_limits(model, &state, commands)?;
-    let m = &state.measurement;
-    if !(m.translation.vector.iter().all(|x| x.is_finite())
-        && m.rotation.coords.iter().all(|x| x.is_finite()))
-    {
-        return Err(Error::Closure {
-            reason: "the pose overflowed (commands or geometry far beyond any robot)".into(),
-        });
-    }
-    Ok(state)
+    Ok(())
 }
 
+/// Fills the closure Jacobian (n_eq x n_unk, column-major, into `out`): a
+/// passive joint of a closing limb moves that limb's end by its unit twist,
+/// one of the main limb before the platform moves the platform, so every
+/// closing limb's residual by minus it.
+fn closure_jacobian(model: &Model, s: &State, n_eq: usize, out: &mut [f64]) {
+    out.fill(0.0);
+    for (c, &(l, j)) in model.passive.iter().enumerate() {
+        let xi = s.twists[l][j];
+        let col = &mut out[c * n_eq..(c + 1) * n_eq];
+        match closing_block(model, l) {
+            Some(i) => col[6 * i..6 * i + 6].copy_from_slice(xi.as_slice()),
+            None if l == model.main => {
+                for block in col.chunks_exact_mut(6) {
+                    for (v, x) in block.iter_mut().zip(xi.iter()) {
+                        *v = -x;
+                    }
+                }
+            }
+            None => {}
+        }
+    }
+}
+
+/// The contraction per step below which the closure keeps reusing its
+/// factors (chord Newton); a slower fall refactors. 0.01: a chord step from
+/// factors of a configuration a toolpath step away falls by 1e-3 or more,
+/// while from a grid neighbour 100 mm away it would crawl.
+const CHORD_CONTRACTION: f64 = 1e-3;
+
+/// The largest closure residual (mm / rad) at which a warm start begins with
+/// a chord step on the warm state's factors: the configuration moved by a
+/// fraction of a millimetre (a toolpath step, a Newton step of the IK, a
+/// calibration update), so its factors are nearly this configuration's.
+const CHORD_START: f64 = 1.0;
+
+/// Newton on the passive joints until every closing limb meets the platform.
+///
+/// Chord Newton: the LU of the closure Jacobian (kept in
+/// `state.closure_work`, so also across warm starts) is reused while the
+/// residual keeps falling a hundredfold per step, refactored otherwise. It stops
+/// below the tolerance once the residual no longer halves per step (or is
+/// below 1e-13), or after one more step when that step's residual is
+/// predicted below 1e-12: the root is reached to rounding level whatever the path.
 fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
     let model = geom.model;
-    let closing: Vec<usize> = (0..model.limbs.len())
-        .filter(|&l| model.limbs[l].closes_on_platform)
-        .collect();
-    let n_eq = 6 * closing.len();
+    let n_eq = 6 * model.limbs.iter().filter(|l| l.closes_on_platform).count();
     let n_unk = model.passive.len();
+    let mut work = std::mem::take(&mut state.closure_work);
+    if work.r.len() != n_eq.max(n_unk) || work.piv.len() != n_unk || work.lu.len() != n_eq * n_unk {
+        work = ClosureWork {
+            lu: vec![0.0; n_eq * n_unk],
+            piv: vec![0; n_unk],
+            r: vec![0.0; n_eq.max(n_unk)],
+            step: vec![0.0; n_unk],
+            valid: false,
+        };
+    }
+    let result = closure_iterations(geom, state, &mut work, n_eq, n_unk);
+    if result.is_err() {
+        work.valid = false;
+    }
+    state.closure_work = work;
+    result
+}
+
+/// The Newton iterations of [`solve_closure`] on its working memory.
+fn closure_iterations(
+    geom: &Geometry,
+    state: &mut State,
+    work: &mut ClosureWork,
+    n_eq: usize,
+    n_unk: usize,
+) -> Result<()> {
+    let model = geom.model;
+    let square = n_eq == n_unk;
+    let singular = || Error::Closure {
+        reason: "singular closure Jacobian (singular configuration)".into(),
+    };
     let mut prev = f64::INFINITY;
-    // chord Newton: the LU of the closure Jacobian is reused while the
-    // residual keeps falling tenfold per step, refactored otherwise
-    let mut lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
     let opts = geom.closure;
+    let mut chord_step = false;
     for it in 0..opts.max_iterations {
-        let r = closure_residual(model, state);
-        let norm = r.amax();
+        let mut norm = closure_residual(model, state, &mut work.r[..n_eq]);
+        if chord_step
+            && norm.partial_cmp(&prev) != Some(std::cmp::Ordering::Less)
+            && norm > opts.tolerance
+        {
+            // the reused factors (of a configuration farther away) made it
+            // worse: take the step back and refactor here
+            for (c, &(l, j)) in model.passive.iter().enumerate() {
+                state.q[l][j] -= work.step[c];
+            }
+            update_state(geom, state);
+            work.valid = false;
+            norm = closure_residual(model, state, &mut work.r[..n_eq]);
+            prev = f64::INFINITY;
+        }
         if !norm.is_finite() {
             break;
         }
@@ -282,59 +440,57 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
             state.closure_iterations = it;
             return Ok(());
         }
-        let reuse = n_eq == n_unk && lu.is_some() && norm < 0.1 * prev;
-        prev = norm;
-        if reuse {
-            let step = lu
-                .as_ref()
-                .expect("reuse")
-                .solve(&(-&r))
-                .ok_or_else(|| Error::Closure {
-                    reason: "singular closure Jacobian (singular configuration)".into(),
-                })?;
-            let mut q = std::mem::take(&mut state.q);
-            for (c, &(l, j)) in model.passive.iter().enumerate() {
-                q[l][j] += step[c];
-            }
-            *state = compute_state(geom, q);
-            continue;
-        }
-        let mut jac = DMatrix::zeros(n_eq, n_unk);
-        for (c, &(l, j)) in model.passive.iter().enumerate() {
-            let xi = state.twists[l][j];
-            if l == model.main {
-                for i in 0..closing.len() {
-                    jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&(-xi));
-                }
+        let reuse = square
+            && work.valid
+            && if it == 0 {
+                norm < CHORD_START
             } else {
-                let i = closing
-                    .iter()
-                    .position(|&x| x == l)
-                    .expect("passive joint on a closing limb");
-                jac.fixed_view_mut::<6, 1>(6 * i, c).copy_from(&xi);
+                norm < CHORD_CONTRACTION * prev
+            };
+        chord_step = reuse;
+        // below the tolerance and the next residual predicted (at this
+        // step's contraction) below rounding: take the step and stop
+        let last = norm < opts.tolerance && norm * (norm / prev) < 1e-12;
+        prev = norm;
+        if square {
+            if !reuse {
+                closure_jacobian(model, state, n_eq, &mut work.lu);
+                work.valid = crate::linalg::lu_factor_in_place(&mut work.lu, n_unk, &mut work.piv);
+                if !work.valid {
+                    return Err(singular());
+                }
             }
-        }
-        let step = if n_eq == n_unk {
-            let f = jac.lu();
-            let step = f.solve(&(-&r));
-            lu = Some(f);
-            step
+            for v in work.r.iter_mut() {
+                *v = -*v;
+            }
+            crate::linalg::lu_solve_in_place(&work.lu, n_unk, &work.piv, &mut work.r);
         } else {
-            jac.svd(true, true).solve(&(-&r), 1e-12).ok()
-        };
-        let step = step.ok_or_else(|| Error::Closure {
-            reason: "singular closure Jacobian (singular configuration)".into(),
-        })?;
-        if step.amax() > 1e4 || !step.amax().is_finite() {
+            // more closure equations than passive joints (or fewer): least squares
+            closure_jacobian(model, state, n_eq, &mut work.lu);
+            let jac = DMatrix::from_column_slice(n_eq, n_unk, &work.lu);
+            let rhs = -DVector::from_column_slice(&work.r[..n_eq]);
+            let step = jac
+                .svd(true, true)
+                .solve(&rhs, 1e-12)
+                .map_err(|_| singular())?;
+            work.r[..n_unk].copy_from_slice(step.as_slice());
+        }
+        let step = &work.r[..n_unk];
+        let amax = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if !step.iter().all(|v| v.is_finite()) || amax > 1e4 {
             return Err(Error::Closure {
                 reason: format!("Newton diverged at iteration {it}"),
             });
         }
-        let mut q = std::mem::take(&mut state.q);
         for (c, &(l, j)) in model.passive.iter().enumerate() {
-            q[l][j] += step[c];
+            state.q[l][j] += step[c];
         }
-        *state = compute_state(geom, q);
+        work.step.copy_from_slice(step);
+        update_state(geom, state);
+        if last {
+            state.closure_iterations = it + 1;
+            return Ok(());
+        }
     }
     Err(Error::Closure {
         reason: format!(
@@ -439,6 +595,34 @@ pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<V
         states.extend(c?);
     }
     Ok(states)
+}
+
+/// Forward kinematics at many commands, each warm-started from its own
+/// state in `warm` (the same poses under a slightly different geometry, as
+/// in the iterations of an identification), in parallel. An error names the
+/// pose by its position in the set.
+pub fn forward_kinematics_from_states(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    warm: &[State],
+) -> Result<Vec<State>> {
+    use rayon::prelude::*;
+    if warm.len() != commands.len() {
+        return Err(Error::Parameters {
+            reason: format!("{} warm states for {} commands", warm.len(), commands.len()),
+        });
+    }
+    commands
+        .par_iter()
+        .zip(warm)
+        .enumerate()
+        .map(|(k, (c, w))| {
+            forward_kinematics(geom, c, Some(w)).map_err(|e| Error::UnreachableInSet {
+                index: k,
+                reason: e.to_string(),
+            })
+        })
+        .collect()
 }
 
 /// A target pose of `{R_m}` in `{R_w}`.

@@ -11,6 +11,72 @@ pub(crate) mod rng;
 
 use nalgebra::{DMatrix, DVector};
 
+/// LU factorisation with partial pivoting of the n x n column-major matrix
+/// `a`, in place (`P A = L U`, L unit lower, both in `a`); `piv[k]` is the
+/// row swapped with row k at step k. Allocation-free, for the small square
+/// systems of the kinematics' inner loops (the loop closure's 18 x 18).
+/// Returns false when a pivot is zero or not finite (a singular matrix).
+pub fn lu_factor_in_place(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
+    debug_assert!(a.len() == n * n && piv.len() == n);
+    for k in 0..n {
+        let col_k = &a[k * n..(k + 1) * n];
+        let (mut p, mut best) = (k, col_k[k].abs());
+        for (i, v) in col_k.iter().enumerate().skip(k + 1) {
+            if v.abs() > best {
+                best = v.abs();
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if !(best > 0.0 && best.is_finite()) {
+            return false;
+        }
+        if p != k {
+            for col in a.chunks_exact_mut(n) {
+                col.swap(k, p);
+            }
+        }
+        let (left, right) = a.split_at_mut((k + 1) * n);
+        let col_k = &mut left[k * n..];
+        let d = 1.0 / col_k[k];
+        for v in &mut col_k[k + 1..] {
+            *v *= d;
+        }
+        let lower = &col_k[k + 1..];
+        for col_j in right.chunks_exact_mut(n) {
+            let f = col_j[k];
+            if f != 0.0 {
+                for (x, l) in col_j[k + 1..].iter_mut().zip(lower) {
+                    *x -= l * f;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Solves `A x = b` in place (`b` becomes x) with the factors of [`lu_factor_in_place`].
+pub fn lu_solve_in_place(a: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
+    for (k, &p) in piv.iter().enumerate().take(n) {
+        b.swap(k, p);
+    }
+    for (j, col) in a.chunks_exact(n).enumerate() {
+        let bj = b[j];
+        if bj != 0.0 {
+            for (x, l) in b[j + 1..].iter_mut().zip(&col[j + 1..]) {
+                *x -= l * bj;
+            }
+        }
+    }
+    for (j, col) in a.chunks_exact(n).enumerate().rev() {
+        b[j] /= col[j];
+        let bj = b[j];
+        for (x, u) in b[..j].iter_mut().zip(&col[..j]) {
+            *x -= u * bj;
+        }
+    }
+}
+
 /// Householder QR with column pivoting: `A P = Q R`, |R_11| ≥ |R_22| ≥ … .
 #[derive(Debug, Clone)]
 pub struct ColPivQr {
@@ -33,12 +99,19 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
     let forced: Vec<bool> = (0..n).map(|j| first.contains(&j)).collect();
     let mut n_forced = first.len();
     for k in 0..steps {
-        // choose pivot among remaining columns (forced ones first)
+        // choose pivot among remaining columns (forced ones first); norms
+        // within 1e-9 (relative) of each other tie, and a tie goes to the
+        // column first in canonical order: columns of equal norm (unit-scaled
+        // ones, symmetric limbs) must not be chosen by rounding noise
         let mut best = k;
         let mut best_norm = -1.0;
         for j in k..n {
             let eligible = n_forced == 0 || forced[perm[j]];
-            if eligible && norms[j] > best_norm {
+            if !eligible {
+                continue;
+            }
+            let tie = (norms[j] - best_norm).abs() <= 1e-9 * best_norm.abs();
+            if (tie && perm[j] < perm[best]) || (!tie && norms[j] > best_norm) {
                 best_norm = norms[j];
                 best = j;
             }
@@ -239,5 +312,31 @@ mod tests {
             assert!((s - e).abs() < 1e-10 * eig[0]);
         }
         assert_eq!(singular_values(&a).len(), 7);
+    }
+
+    #[test]
+    fn in_place_lu_solves_like_nalgebras_lu() {
+        for (n, seed) in [(1, 1), (6, 2), (18, 3), (24, 4)] {
+            let a = random_matrix(n, n, seed);
+            let b = random_matrix(n, 1, seed + 100);
+            let mut f = a.as_slice().to_vec();
+            let mut piv = vec![0; n];
+            assert!(lu_factor_in_place(&mut f, n, &mut piv));
+            let mut x = b.as_slice().to_vec();
+            lu_solve_in_place(&f, n, &piv, &mut x);
+            let reference = a.clone().lu().solve(&b).unwrap();
+            for (u, v) in x.iter().zip(reference.iter()) {
+                assert!(
+                    (u - v).abs() < 1e-9 * (1.0 + v.abs()),
+                    "n = {n}: {u} vs {v}"
+                );
+            }
+            // and the solution satisfies the system
+            let r = &a * DMatrix::from_column_slice(n, 1, &x) - &b;
+            assert!(r.amax() < 1e-9, "n = {n}");
+        }
+        // a singular matrix is refused, not divided by zero
+        let mut s = vec![1.0, 2.0, 2.0, 4.0];
+        assert!(!lu_factor_in_place(&mut s, 2, &mut [0, 0]));
     }
 }

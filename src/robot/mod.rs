@@ -400,29 +400,71 @@ impl Model {
 /// limb's actuation wrench along the leg), for the main limb those reciprocal
 /// to its passive joints before the platform (the UP limb's constraint wrenches).
 pub fn platform_wrenches(model: &Model, twists: &[Vec<Twist>]) -> Result<Vec<(usize, Twist)>> {
-    let Some(p) = model.platform else {
-        return Ok(Vec::new());
-    };
     let mut out = Vec::new();
+    for_each_platform_wrench(model, twists, |l, w| out.push((l, *w)))?;
+    Ok(out)
+}
+
+/// The six wrenches of [`platform_wrenches`] as the rows of `W` (Eq. (11)),
+/// with the limb of each row, without allocating (the error model's inner
+/// loop). An error when the limbs do not impose exactly six.
+pub fn platform_wrench_matrix(
+    model: &Model,
+    twists: &[Vec<Twist>],
+) -> Result<([usize; 6], Matrix6<f64>)> {
+    let (mut limbs, mut w, mut n) = ([0usize; 6], Matrix6::zeros(), 0usize);
+    for_each_platform_wrench(model, twists, |l, wr| {
+        if n < 6 {
+            limbs[n] = l;
+            w.row_mut(n).copy_from(&wr.transpose());
+        }
+        n += 1;
+    })?;
+    if n != 6 {
+        return Err(Error::Closure {
+            reason: format!("the limbs impose {n} wrenches on the platform here, not 6"),
+        });
+    }
+    Ok((limbs, w))
+}
+
+/// Calls `sink(limb, wrench)` for every wrench of [`platform_wrenches`], in order.
+fn for_each_platform_wrench(
+    model: &Model,
+    twists: &[Vec<Twist>],
+    mut sink: impl FnMut(usize, &Twist),
+) -> Result<()> {
+    let Some(p) = model.platform else {
+        return Ok(());
+    };
     for (l, limb) in model.limbs.iter().enumerate() {
         let upto = if l == model.main {
             p.joint
         } else {
             limb.joints.len()
         };
-        let passive: Vec<Twist> = (0..upto)
-            .filter(|&j| !limb.joints[j].actuated)
-            .map(|j| twists[l][j])
-            .collect();
-        let ws = crate::se3::reciprocal_wrenches(&passive).ok_or_else(|| {
+        let dependent = || {
             Error::description(
                 format!("limbs ({})", limb.name),
                 "its passive joint axes are linearly dependent",
             )
-        })?;
-        out.extend(ws.into_iter().map(|w| (l, w)));
+        };
+        let (mut passive, mut n) = ([Twist::zeros(); 6], 0usize);
+        for j in (0..upto).filter(|&j| !limb.joints[j].actuated) {
+            if n == 6 {
+                return Err(dependent());
+            }
+            passive[n] = twists[l][j];
+            n += 1;
+        }
+        let mut ws = [Twist::zeros(); 6];
+        let count =
+            crate::se3::reciprocal_wrenches_into(&passive[..n], &mut ws).ok_or_else(dependent)?;
+        for w in &ws[..count] {
+            sink(l, w);
+        }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Checks at the reference configuration that the limbs fix the platform: six

@@ -256,7 +256,18 @@ impl Translation3Ext for Pose {
 /// Unit wrenches reciprocal to `twists` (a basis of `{w : w·ξ = 0}`), by
 /// Gram–Schmidt. Returns None when the twists are linearly dependent.
 pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
-    let mut basis: Vec<Twist> = Vec::with_capacity(6);
+    let mut out = [Twist::zeros(); 6];
+    reciprocal_wrenches_into(twists, &mut out).map(|n| out[..n].to_vec())
+}
+
+/// [`reciprocal_wrenches`] without allocating: the `6 - twists.len()`
+/// wrenches go to the front of `out`, their count is returned.
+pub fn reciprocal_wrenches_into(twists: &[Twist], out: &mut [Twist; 6]) -> Option<usize> {
+    if twists.len() > 6 {
+        return None;
+    }
+    let mut basis = [Twist::zeros(); 6];
+    let mut n = 0;
     let orth = |v: &mut Twist, basis: &[Twist]| {
         for _ in 0..2 {
             for b in basis {
@@ -267,28 +278,31 @@ pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
     for t in twists {
         let scale = t.norm();
         let mut v = *t;
-        orth(&mut v, &basis);
+        orth(&mut v, &basis[..n]);
         if v.norm() < 1e-9 * scale.max(1.0) {
             return None;
         }
-        basis.push(v.normalize());
+        basis[n] = v.normalize();
+        n += 1;
     }
-    let mut wrenches = Vec::with_capacity(6 - basis.len());
-    while basis.len() < 6 {
+    let mut count = 0;
+    while n < 6 {
         let mut best = (Twist::zeros(), 0.0);
         for i in 0..6 {
             let mut v = Twist::zeros();
             v[i] = 1.0;
-            orth(&mut v, &basis);
+            orth(&mut v, &basis[..n]);
             if v.norm() > best.1 {
                 best = (v, v.norm());
             }
         }
         let w = best.0.normalize();
-        basis.push(w);
-        wrenches.push(w);
+        basis[n] = w;
+        n += 1;
+        out[count] = w;
+        count += 1;
     }
-    Some(wrenches)
+    Some(count)
 }
 
 #[cfg(test)]
