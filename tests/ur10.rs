@@ -7,7 +7,9 @@
 
 use std::path::Path;
 
-use kinecal::compensation::serial::compensate_serial;
+use kinecal::compensation::serial::{
+    compensate_serial, Compensated, SerialOptions, ACCEPT_DEG, ACCEPT_MM,
+};
 use kinecal::identification::general::{
     calibrate, predict_poses, register_base, CalibrateOptions, Calibrated, Calibration,
 };
@@ -174,47 +176,102 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
             })
             .collect();
         let seeds: Vec<Vec<f64>> = obs.iter().map(|o| o.commands.clone()).collect();
-        let res = compensate_serial(&model, cal, &targets, Some(&seeds)).unwrap();
+        let opts = SerialOptions::default();
+        let res = compensate_serial(&model, cal, &targets, Some(&seeds), &opts).unwrap();
         let failed: Vec<String> = res
             .iter()
             .filter_map(|r| r.as_ref().err().map(|e| e.to_string()))
             .collect();
+        let approximate: Vec<(usize, &Compensated)> = res
+            .iter()
+            .enumerate()
+            .filter_map(|(k, r)| r.as_ref().ok().map(|c| (k, c)))
+            .filter(|(_, c)| c.approximate.is_some())
+            .collect();
         eprintln!(
-            "{name}: {} of {} targets failed: {failed:?}",
+            "{name}: {} of {} targets failed: {failed:?}; {} approximate",
             failed.len(),
-            targets.len()
+            targets.len(),
+            approximate.len()
         );
-        // the known failures: configurations on a singularity, where the
-        // measured pose is a few hundredths of a mm / thousandths of a degree
-        // off what the calibrated arm can reach to 1e-6 mm / 1e-9 rad:
-        // B's first pose (arm stretched straight up) and four D poses with
-        // q5 = 0 (wrist axes aligned) at q2 = -90°
-        let known: &[&str] = match name {
-            "B" => &["'p00001'"],
-            "D" => &["'p00424'", "'p00433'", "'p00442'", "'p00631'"],
-            _ => &[],
-        };
-        for f in &failed {
-            assert!(
-                known.iter().any(|k| f.contains(k)),
-                "{name}: new failure {f}"
+        for (k, c) in &approximate {
+            eprintln!(
+                "  {name} approximate '{}': {:.4} mm / {:.5} deg: {}",
+                targets[*k].id,
+                c.residual_mm,
+                c.residual_deg,
+                c.approximate.as_deref().unwrap()
             );
         }
-        let ok: Vec<(usize, Vec<f64>)> = res
-            .into_iter()
-            .enumerate()
-            .filter_map(|(k, r)| r.ok().map(|c| (k, c)))
-            .collect();
-        let commands: Vec<Vec<f64>> = ok.iter().map(|(_, c)| c.clone()).collect();
+        // a pose the real arm reached is never a failure: at a singular
+        // configuration it comes back as the closest reachable pose
+        assert!(failed.is_empty(), "{name}: {failed:?}");
+        let ok: Vec<&Compensated> = res.iter().map(|r| r.as_ref().unwrap()).collect();
+        let commands: Vec<Vec<f64>> = ok.iter().map(|c| c.commands.clone()).collect();
         let reached = predict_poses(&model, cal, &commands).unwrap();
-        for ((k, _), r) in ok.iter().zip(&reached) {
-            let t = &targets[*k];
+        for ((t, c), r) in targets.iter().zip(&ok).zip(&reached) {
             let e = kinecal::kinematics::pose_error(&t.pose, r);
+            let (pos, rot) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+            // the reported residual is what the model keeps at the commands
             assert!(
-                e.fixed_rows::<3>(0).norm() < 1e-4 && e.fixed_rows::<3>(3).norm() < 1e-7,
-                "{}",
-                t.id
+                (pos - c.residual_mm).abs() < 1e-9 && (rot.to_degrees() - c.residual_deg).abs() < 1e-9,
+                "{}: reported {} mm / {} deg, model {pos} mm / {} deg",
+                t.id,
+                c.residual_mm,
+                c.residual_deg,
+                rot.to_degrees()
             );
+            if c.approximate.is_none() {
+                assert!(pos < 1e-4 && rot < 1e-7, "{}: {pos:e} mm, {rot:e} rad", t.id);
+                continue;
+            }
+            assert!(
+                pos <= ACCEPT_MM && rot.to_degrees() <= ACCEPT_DEG,
+                "{}: {pos} mm / {} deg",
+                t.id,
+                rot.to_degrees()
+            );
+            assert!(
+                c.approximate.as_deref().unwrap().contains("singular configuration"),
+                "{}: {:?}",
+                t.id,
+                c.approximate
+            );
+            // a genuine local minimum of the weighted error: no small turn of
+            // one joint, or of two in the same or opposite senses, lowers it
+            let w = opts.rot_weight;
+            let cost = |q: &[f64]| {
+                let p = predict_poses(&model, cal, &[q.to_vec()]).unwrap()[0];
+                let e = kinecal::kinematics::pose_error(&t.pose, &p);
+                e.fixed_rows::<3>(0).norm_squared() + w * w * e.fixed_rows::<3>(3).norm_squared()
+            };
+            let c0 = cost(&c.commands);
+            let mut dirs: Vec<Vec<f64>> = Vec::new();
+            for a in 0..6 {
+                for b in a..6 {
+                    for sb in [1.0, -1.0] {
+                        let mut v = vec![0.0; 6];
+                        v[a] += 1.0;
+                        v[b] += sb;
+                        if v.iter().any(|x| *x != 0.0) {
+                            dirs.push(v);
+                        }
+                    }
+                }
+            }
+            for h in [1e-5, 1e-4, 1e-3] {
+                for v in &dirs {
+                    for sg in [1.0, -1.0] {
+                        let q: Vec<f64> = c.commands.iter().zip(v).map(|(x, d)| x + sg * h * d).collect();
+                        let c1 = cost(&q);
+                        assert!(
+                            c1 >= c0 * (1.0 - 1e-6) - 1e-12,
+                            "{}: the step {h:e}·{v:?} lowers the weighted error {c0:e} to {c1:e}",
+                            t.id
+                        );
+                    }
+                }
+            }
         }
     }
     eprintln!(

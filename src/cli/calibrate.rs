@@ -217,6 +217,13 @@ pub struct CompensateArgs {
     /// Serial arms: the targets are in the robot base frame (e.g. an export's goal poses), not the tracker's.
     #[arg(long)]
     in_base: bool,
+    /// Serial arms: a target the calibrated arm cannot reach exactly (a singular configuration)
+    /// gets the commands of the closest reachable pose when that is at most this far (mm).
+    #[arg(long, default_value_t = kinecal::compensation::serial::ACCEPT_MM)]
+    accept_mm: f64,
+    /// Serial arms: the orientation counterpart of --accept-mm (deg).
+    #[arg(long, default_value_t = kinecal::compensation::serial::ACCEPT_DEG)]
+    accept_deg: f64,
 }
 
 /// `kinecal compensate`: streams the poses through the compensator. An
@@ -234,6 +241,11 @@ pub fn compensate(a: &CompensateArgs) -> Result<()> {
             a.seed_commands.as_deref(),
             &a.out.out,
             a.out.force,
+            &kinecal::compensation::serial::SerialOptions {
+                accept_mm: a.accept_mm,
+                accept_deg: a.accept_deg,
+                ..Default::default()
+            },
         );
     }
     a.out.check()?;

@@ -470,6 +470,7 @@ pub fn compensate_serial(
     seeds: Option<&Path>,
     out: &Path,
     force: bool,
+    opts: &kinecal::compensation::serial::SerialOptions,
 ) -> Result<()> {
     let (model, _, cal) = load_calibration(&Some(spec.to_string()), params)?;
     if out.exists() && !force {
@@ -509,26 +510,48 @@ pub fn compensate_serial(
         &cal,
         &targets,
         seed_rows.as_deref(),
+        opts,
     )?;
     let mut rows = Vec::new();
+    let mut approximate = Vec::new();
     let mut failed = Vec::new();
     for (t, r) in targets.iter().zip(res) {
         match r {
-            Ok(c) => rows.push(CommandRow {
-                id: t.id.clone(),
-                commands: c,
-            }),
+            Ok(c) => {
+                if let Some(why) = &c.approximate {
+                    approximate.push(format!(
+                        "'{}': {:.4} mm / {:.5} deg from the target: {why}",
+                        t.id, c.residual_mm, c.residual_deg
+                    ));
+                }
+                rows.push(CommandRow {
+                    id: t.id.clone(),
+                    commands: c.commands,
+                });
+            }
             Err(e) => failed.push(e.to_string()),
         }
     }
     write_out(out, &io::format_commands(&model, &rows), force)?;
+    for a in &approximate {
+        eprintln!("warning: approximate: {a}");
+    }
     for f in &failed {
         eprintln!("failed: {f}");
     }
     outln!(
-        "{} of {} poses compensated; {} failed{}",
+        "{} of {} poses compensated, {} of them approximate{}; {} failed{}",
         rows.len(),
         targets.len(),
+        approximate.len(),
+        if approximate.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (closest reachable pose, within {} mm / {} deg; listed above, written)",
+                opts.accept_mm, opts.accept_deg
+            )
+        },
         failed.len(),
         if failed.is_empty() {
             String::new()
@@ -536,6 +559,13 @@ pub fn compensate_serial(
             " (listed above, left out of the file)".into()
         }
     );
+    if !approximate.is_empty() {
+        eprintln!(
+            "warning: {} of {} poses are approximate (closest reachable pose at a singular configuration)",
+            approximate.len(),
+            targets.len()
+        );
+    }
     if !failed.is_empty() {
         bail!(
             "{} of {} poses could not be compensated (listed above); the others are written",
