@@ -214,7 +214,8 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
             let (pos, rot) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
             // the reported residual is what the model keeps at the commands
             assert!(
-                (pos - c.residual_mm).abs() < 1e-9 && (rot.to_degrees() - c.residual_deg).abs() < 1e-9,
+                (pos - c.residual_mm).abs() < 1e-9
+                    && (rot.to_degrees() - c.residual_deg).abs() < 1e-9,
                 "{}: reported {} mm / {} deg, model {pos} mm / {} deg",
                 t.id,
                 c.residual_mm,
@@ -222,7 +223,11 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
                 rot.to_degrees()
             );
             if c.approximate.is_none() {
-                assert!(pos < 1e-4 && rot < 1e-7, "{}: {pos:e} mm, {rot:e} rad", t.id);
+                assert!(
+                    pos < 1e-4 && rot < 1e-7,
+                    "{}: {pos:e} mm, {rot:e} rad",
+                    t.id
+                );
                 continue;
             }
             assert!(
@@ -232,7 +237,10 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
                 rot.to_degrees()
             );
             assert!(
-                c.approximate.as_deref().unwrap().contains("singular configuration"),
+                c.approximate
+                    .as_deref()
+                    .unwrap()
+                    .contains("singular configuration"),
                 "{}: {:?}",
                 t.id,
                 c.approximate
@@ -262,7 +270,12 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
             for h in [1e-5, 1e-4, 1e-3] {
                 for v in &dirs {
                     for sg in [1.0, -1.0] {
-                        let q: Vec<f64> = c.commands.iter().zip(v).map(|(x, d)| x + sg * h * d).collect();
+                        let q: Vec<f64> = c
+                            .commands
+                            .iter()
+                            .zip(v)
+                            .map(|(x, d)| x + sg * h * d)
+                            .collect();
                         let c1 = cost(&q);
                         assert!(
                             c1 >= c0 * (1.0 - 1e-6) - 1e-12,

@@ -232,7 +232,8 @@ fn compensate_one(ctx: &Context, t: &TargetPose, start: &[f64]) -> Result<Compen
         exact_jacobian: true,
         ..fast
     };
-    let descend = |s: &[f64], o: &DescentOptions| damped_descent(model, geom, cal, &t.pose, s, &t.id, o);
+    let descend =
+        |s: &[f64], o: &DescentOptions| damped_descent(model, geom, cal, &t.pose, s, &t.id, o);
     let first = match &ctx.ur {
         Some(ur) => closed_form_seed(model, geom, cal, ur, &ctx.x, &ctx.y, &t.pose, start)
             .unwrap_or_else(|| start.to_vec()),
@@ -388,7 +389,8 @@ fn singularity(ctx: &Context, q: &[f64]) -> Singularity {
             ));
             joints.extend([3, 4, 5]);
         }
-        let r = ur.a2 * q[1].cos() + ur.a3 * (q[1] + q[2]).cos() + ur.d5 * (q[1] + q[2] + q[3]).sin();
+        let r =
+            ur.a2 * q[1].cos() + ur.a3 * (q[1] + q[2]).cos() + ur.d5 * (q[1] + q[2] + q[3]).sin();
         if r.abs() < 5.0 {
             parts.push(format!(
                 "wrist over the {} axis ({r:.3} mm off it)",
@@ -398,7 +400,11 @@ fn singularity(ctx: &Context, q: &[f64]) -> Singularity {
         }
     }
     let w = ctx.opts.rot_weight;
-    let pose = |q: &[f64]| predict_state(model, &ctx.geom, ctx.cal, q).ok().map(|(s, _)| s.measurement);
+    let pose = |q: &[f64]| {
+        predict_state(model, &ctx.geom, ctx.cal, q)
+            .ok()
+            .map(|(s, _)| s.measurement)
+    };
     let weak = pose(q).and_then(|p0| {
         let h = 1e-7;
         let mut j = nalgebra::DMatrix::zeros(6, q.len());
@@ -425,8 +431,11 @@ fn singularity(ctx: &Context, q: &[f64]) -> Singularity {
     });
     if let Some((ratio, v)) = weak {
         let big: Vec<usize> = (0..q.len()).filter(|&c| v[c].abs() >= 0.3).collect();
-        let motion: Vec<String> = big.iter().map(|&c| format!("{} {:+.2}", name(c), v[c])).collect();
-        if parts.is_empty() && ratio < 1e-3 {
+        let motion: Vec<String> = big
+            .iter()
+            .map(|&c| format!("{} {:+.2}", name(c), v[c]))
+            .collect();
+        if ratio < 1e-3 {
             parts.push(format!("weakest joint motion {}", motion.join(", ")));
         }
         for c in big {
@@ -439,7 +448,10 @@ fn singularity(ctx: &Context, q: &[f64]) -> Singularity {
                 "no singular condition found: a local minimum of the pose error (σmin/σmax = {ratio:.1e})"
             )
         } else {
-            format!("singular configuration: {} (σmin/σmax = {ratio:.1e})", parts.join("; "))
+            format!(
+                "singular configuration: {} (σmin/σmax = {ratio:.1e})",
+                parts.join("; ")
+            )
         };
         return Singularity { text, joints };
     }
@@ -449,4 +461,93 @@ fn singularity(ctx: &Context, q: &[f64]) -> Singularity {
         format!("singular configuration: {}", parts.join("; "))
     };
     Singularity { text, joints }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::builtin::load_robot;
+    use crate::se3::pose_from_parts;
+    use nalgebra::Vector3;
+    use std::f64::consts::FRAC_PI_2;
+
+    /// The nominal UR10 measured at its wrist centre (the point of joint 5's
+    /// axis at `d5` above joint 4's, on joint 6's axis, `d6` behind the
+    /// flange), the arm straight up: that point is then as high as the arm
+    /// can bring it (`d1 + |a2| + |a3| + d5`), whatever joints 5 and 6 do.
+    fn candle() -> (Model, Calibration, Vec<f64>, Pose) {
+        let mut m = load_robot("ur10").unwrap();
+        m.tool_in_measurement = Pose::translation(0.0, 0.0, 92.2);
+        let cal = Calibration::nominal(&m);
+        let q = vec![0.0, -FRAC_PI_2, 0.0, -FRAC_PI_2, FRAC_PI_2, 0.0];
+        let geom = Geometry::new(&m, &cal.values).unwrap();
+        let top = predict_state(&m, &geom, &cal, &q).unwrap().0.measurement;
+        let p = top.translation.vector;
+        assert!((p.z - (127.3 + 612.0 + 572.3 + 115.7)).abs() < 1e-9, "{p}");
+        (m, cal, q, top)
+    }
+
+    fn above(top: &Pose, id: &str, dz: f64) -> TargetPose {
+        TargetPose {
+            id: id.into(),
+            pose: pose_from_parts(
+                &crate::se3::rotation_matrix(top),
+                &(top.translation.vector + Vector3::new(0.0, 0.0, dz)),
+            ),
+        }
+    }
+
+    #[test]
+    fn a_target_just_above_the_stretched_arm_is_approximate_and_one_far_above_fails() {
+        let (m, cal, q, top) = candle();
+        // no reachable point is higher than `top`, and the orientation is
+        // the target's there: the closest reachable pose is `dz` off, 0°
+        let targets = [
+            above(&top, "top", 0.0),
+            above(&top, "near", 0.05),
+            above(&top, "far", 5.0),
+        ];
+        let opts = SerialOptions::default();
+        for seeds in [None, Some(vec![q.clone(); 3])] {
+            let res = compensate_serial(&m, &cal, &targets, seeds.as_deref(), &opts).unwrap();
+            let exact = res[0].as_ref().unwrap();
+            assert!(
+                exact.approximate.is_none() && exact.residual_mm < 1e-4,
+                "{exact:?}"
+            );
+            let near = res[1].as_ref().unwrap();
+            let why = near.approximate.as_deref().expect("approximate");
+            assert!(
+                (near.residual_mm - 0.05).abs() < 1e-6 && near.residual_deg < 1e-6,
+                "{near:?}"
+            );
+            assert!(
+                why.contains("singular configuration") && why.contains("arm stretched (elbow"),
+                "{why}"
+            );
+            let e = res[2].as_ref().unwrap_err().to_string();
+            assert!(
+                e.contains("'far'") && e.contains("beyond the acceptance 1 mm / 0.1°"),
+                "{e}"
+            );
+            assert!(e.contains("5.0000 mm"), "{e}");
+            eprintln!("near: {why}\nfar: {e}");
+        }
+        // a wider acceptance takes the far target too
+        let wide = SerialOptions {
+            accept_mm: 10.0,
+            ..opts
+        };
+        let res = compensate_serial(&m, &cal, &targets[2..], None, &wide).unwrap();
+        let far = res[0].as_ref().unwrap();
+        assert!(
+            (far.residual_mm - 5.0).abs() < 1e-6 && far.approximate.is_some(),
+            "{far:?}"
+        );
+        let bad = SerialOptions {
+            accept_deg: f64::NAN,
+            ..opts
+        };
+        assert!(compensate_serial(&m, &cal, &targets, None, &bad).is_err());
+    }
 }

@@ -218,8 +218,7 @@ pub fn damped_descent(
                 None => break,
             }
         } else {
-            let j =
-                command_jacobian(geom, &s, &s.measurement).map_err(|e| fail(e.to_string()))?;
+            let j = command_jacobian(geom, &s, &s.measurement).map_err(|e| fail(e.to_string()))?;
             DMatrix::from_fn(6, n, |i, c| if i < 3 { j[(i, c)] } else { w * j[(i, c)] })
         };
         let jtj = jw.transpose() * &jw;
