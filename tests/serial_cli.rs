@@ -163,7 +163,7 @@ fn the_ur10_example_runs_as_its_readme_says() {
 }
 
 #[test]
-fn compensation_reports_failures_one_by_one_and_writes_the_rest() {
+fn compensation_lists_approximate_poses_and_failures_one_by_one_and_writes_the_rest() {
     let d = tempdir("comp");
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
@@ -190,14 +190,55 @@ fn compensation_reports_failures_one_by_one_and_writes_the_rest() {
             "B/measurements.csv",
             "--train-subset",
             "200",
+            "--compliance",
+            "2,3,4",
+            "--cyclic",
+            "1",
             "--out",
             "params.toml",
         ],
     );
-    // targets: the goal poses of the export are in the controller's frame;
-    // use a few reachable tracker-frame targets and one far away
-    let targets = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\nfar,99999,0,0,0,0,0\n";
-    std::fs::write(d.join("targets.csv"), targets).unwrap();
+    // targets: the first measured poses of B (p00001, the arm straight up,
+    // lies just beyond the calibrated model's reach: approximate) and one
+    // far away; seeds: the joints the controller reported
+    let model = kinecal::load_robot(&robot).unwrap();
+    let obs = kinecal::io::observations::read_observations(&model, &d.join("B/measurements.csv"))
+        .unwrap();
+    let mut targets: Vec<kinecal::kinematics::TargetPose> = obs[..3]
+        .iter()
+        .map(|o| match &o.measured {
+            kinecal::measurement::kinds::Measured::Pose(p) => kinecal::kinematics::TargetPose {
+                id: o.id.clone(),
+                pose: *p,
+            },
+            _ => unreachable!(),
+        })
+        .collect();
+    targets.push(kinecal::kinematics::TargetPose {
+        id: "far".into(),
+        pose: kinecal::se3::Pose::translation(99999.0, 0.0, 0.0),
+    });
+    let mut seeds: Vec<kinecal::kinematics::CommandRow> = obs[..3]
+        .iter()
+        .map(|o| kinecal::kinematics::CommandRow {
+            id: o.id.clone(),
+            commands: o.commands.clone(),
+        })
+        .collect();
+    seeds.push(kinecal::kinematics::CommandRow {
+        id: "far".into(),
+        commands: model.home_commands(),
+    });
+    std::fs::write(
+        d.join("targets.csv"),
+        kinecal::io::format_poses(&targets, &kinecal::se3::Pose::identity()),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("seeds.csv"),
+        kinecal::io::format_commands(&model, &seeds),
+    )
+    .unwrap();
     let o = kinecal(
         &d,
         &[
@@ -208,13 +249,60 @@ fn compensation_reports_failures_one_by_one_and_writes_the_rest() {
             "params.toml",
             "--poses",
             "targets.csv",
+            "--seed-commands",
+            "seeds.csv",
             "--out",
             "cmd.csv",
         ],
     );
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("'far'"), "{err}");
-    assert!(d.join("cmd.csv").exists(), "the rest is still written");
+    let out = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{out}{err}");
+    assert!(
+        !o.status.success() && err.contains("failed: pose 'far'"),
+        "{err}"
+    );
+    assert!(
+        err.contains("warning: approximate: 'p00001': ")
+            && err.contains("singular configuration")
+            && err.contains("warning: 1 of 4 poses are approximate"),
+        "{err}"
+    );
+    assert!(
+        out.contains("3 of 4 poses compensated, 1 of them approximate"),
+        "{out}"
+    );
+    let cmd = std::fs::read_to_string(d.join("cmd.csv")).unwrap();
+    assert_eq!(
+        cmd.lines().count(),
+        4,
+        "the approximate pose is written: {cmd}"
+    );
+    assert!(cmd.lines().nth(1).unwrap().starts_with("p00001,"), "{cmd}");
+    // the acceptance is a positive number
+    let o = kinecal(
+        &d,
+        &[
+            "compensate",
+            "--robot",
+            &robot,
+            "--params",
+            "params.toml",
+            "--poses",
+            "targets.csv",
+            "--seed-commands",
+            "seeds.csv",
+            "--accept-mm",
+            "nan",
+            "--out",
+            "cmd2.csv",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--accept-mm NaN"),
+        "{err}"
+    );
 }
 
 fn write(d: &Path, name: &str, text: &str) -> String {

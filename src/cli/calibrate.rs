@@ -233,6 +233,14 @@ pub struct CompensateArgs {
 pub fn compensate(a: &CompensateArgs) -> Result<()> {
     let model = a.robot.load()?;
     if a.seed_commands.is_some() || a.in_base || model.setup.serial {
+        for (flag, v, unit) in [
+            ("--accept-mm", a.accept_mm, "mm"),
+            ("--accept-deg", a.accept_deg, "deg"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{flag} {v}: must be a positive number ({unit})");
+            }
+        }
         return super::serial::compensate_serial(
             a.in_base,
             &a.robot.robot,
