@@ -462,6 +462,7 @@ pub fn import(a: &ImportArgs) -> Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn compensate_serial(
     in_base: bool,
     spec: &str,

@@ -288,8 +288,12 @@ fn compensate_one(ctx: &Context, t: &TargetPose, start: &[f64]) -> Result<Compen
     if best.reached() {
         return Ok(exact(best));
     }
+    // a target ten times the acceptance away fails whatever a small turn
+    // gains: spare the polishing of every start
+    let hopeless =
+        best.pos_mm > 10.0 * ctx.opts.accept_mm || degrees(&best) > 10.0 * ctx.opts.accept_deg;
     let sing = singularity(ctx, &best.commands);
-    for j in sing.joints.clone() {
+    for j in sing.joints.clone().into_iter().filter(|_| !hopeless) {
         for d in [1e-3, -1e-3, 1e-2, -1e-2, 5e-2, -5e-2] {
             let mut s = best.commands.clone();
             s[j] += d;
@@ -330,12 +334,13 @@ fn compensate_one(ctx: &Context, t: &TargetPose, start: &[f64]) -> Result<Compen
     })
 }
 
-/// A joint that stops at its limits at `q` (within 1e-6 rad or mm).
+/// A joint that stops at its limits at `q` (within 1e-5 rad or mm: the
+/// descent rejects every step across a limit, so it creeps up to it).
 fn at_limit(model: &Model, q: &[f64]) -> Option<String> {
     for (c, &(l, j)) in q.iter().zip(&model.actuated) {
         let joint = &model.limbs[l].joints[j];
         if let Some((lo, hi)) = joint.limits {
-            if c - lo < 1e-6 || hi - c < 1e-6 {
+            if c - lo < 1e-5 || hi - c < 1e-5 {
                 return Some(format!(
                     "joint {} stops at its limit ({c:.6} in [{lo}, {hi}] {})",
                     joint.name,
@@ -549,5 +554,27 @@ mod tests {
             ..opts
         };
         assert!(compensate_serial(&m, &cal, &targets, None, &bad).is_err());
+    }
+
+    #[test]
+    fn a_target_behind_a_joint_limit_fails_naming_the_joint() {
+        let (mut m, cal, mut q, top) = candle();
+        // the elbow may not stretch: the candle is out of its range
+        m.limbs[0].joints[2].limits = Some((0.02, 3.0));
+        q[2] = 0.1;
+        let res = compensate_serial(
+            &m,
+            &cal,
+            &[above(&top, "top", 0.0)],
+            Some(&[q]),
+            &SerialOptions::default(),
+        )
+        .unwrap();
+        let e = res[0].as_ref().unwrap_err().to_string();
+        eprintln!("{e}");
+        assert!(
+            e.contains("'top'") && e.contains("elbow stops at its limit"),
+            "{e}"
+        );
     }
 }
