@@ -217,6 +217,13 @@ pub struct CompensateArgs {
     /// Serial arms: the targets are in the robot base frame (e.g. an export's goal poses), not the tracker's.
     #[arg(long)]
     in_base: bool,
+    /// Serial arms: a target the calibrated arm cannot reach exactly (a singular configuration)
+    /// gets the commands of the closest reachable pose when that is at most this far (mm).
+    #[arg(long, default_value_t = kinecal::compensation::serial::ACCEPT_MM)]
+    accept_mm: f64,
+    /// Serial arms: the orientation counterpart of --accept-mm (deg).
+    #[arg(long, default_value_t = kinecal::compensation::serial::ACCEPT_DEG)]
+    accept_deg: f64,
 }
 
 /// `kinecal compensate`: streams the poses through the compensator. An
@@ -226,6 +233,14 @@ pub struct CompensateArgs {
 pub fn compensate(a: &CompensateArgs) -> Result<()> {
     let model = a.robot.load()?;
     if a.seed_commands.is_some() || a.in_base || model.setup.serial {
+        for (flag, v, unit) in [
+            ("--accept-mm", a.accept_mm, "mm"),
+            ("--accept-deg", a.accept_deg, "deg"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{flag} {v}: must be a positive number ({unit})");
+            }
+        }
         return super::serial::compensate_serial(
             a.in_base,
             &a.robot.robot,
@@ -234,6 +249,11 @@ pub fn compensate(a: &CompensateArgs) -> Result<()> {
             a.seed_commands.as_deref(),
             &a.out.out,
             a.out.force,
+            &kinecal::compensation::serial::SerialOptions {
+                accept_mm: a.accept_mm,
+                accept_deg: a.accept_deg,
+                ..Default::default()
+            },
         );
     }
     a.out.check()?;
