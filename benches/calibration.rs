@@ -12,10 +12,11 @@ use kinecal::identification::diagnosis::{diagnose, Scaling};
 use kinecal::identification::{identify, identify_with, Method, Options, Reference};
 use kinecal::ik::closed_form::NominalIk;
 use kinecal::kinematics::Geometry;
-use kinecal::plan::{identification_plan, verification_plan};
+use kinecal::plan::{identification_plan, raster_toolpath, verification_plan};
 use kinecal::robot::builtin::load_robot;
 use kinecal::study::experiment::{
-    plan_commands, run_experiment, simulate_measured, ExperimentSettings,
+    experiment_identification_plan, plan_commands, run_experiment, simulate_measured,
+    ExperimentSettings,
 };
 use kinecal::study::simulation::{draw_truth, TrackerSettings, TruthSigmas};
 
@@ -34,6 +35,43 @@ fn benches(c: &mut Criterion) {
         b.iter(|| ik.solve(&m, black_box(&target), "p").unwrap())
     });
     let reference = Reference::new(&m).unwrap();
+    // the default plan of the experiment (the grid tilted 10°), default method
+    let tilted = experiment_identification_plan(&m, ExperimentSettings::default().id_tilt_deg);
+    let tilted_cmds = plan_commands(&m, &tilted).unwrap();
+    let tilted_measured =
+        simulate_measured(&truth, &tilted_cmds, &TrackerSettings::default(), 1).unwrap();
+    let mut g = c.benchmark_group("identify, default plan and method (map), poses");
+    g.sample_size(20);
+    let big_plan = |n: usize| {
+        // n poses: the tilted grid on n / 36 layers between z = -100 and 100
+        let layers: Vec<f64> = (0..n / 36)
+            .map(|k| -100.0 + 200.0 * k as f64 / ((n / 36).max(2) - 1) as f64)
+            .collect();
+        kinecal::plan::tilted_grid_plan(&m, &layers, 6, 500.0, 10f64.to_radians())
+    };
+    for n in [36usize, 108, 324, 1008] {
+        let measured = if n == 108 {
+            tilted_measured.clone()
+        } else {
+            let plan = big_plan(n);
+            let cmds = plan_commands(&m, &plan).unwrap();
+            simulate_measured(&truth, &cmds, &TrackerSettings::default(), 1).unwrap()
+        };
+        g.throughput(criterion::Throughput::Elements(measured.len() as u64));
+        g.bench_function(format!("{}", measured.len()), |b| {
+            b.iter(|| {
+                identify_with(
+                    &m,
+                    &reference,
+                    black_box(&measured),
+                    &zero,
+                    &Options::default(),
+                )
+                .unwrap()
+            })
+        });
+    }
+    g.finish();
     let mut g = c.benchmark_group("identify 108 poses");
     g.sample_size(20);
     for method in [
@@ -51,7 +89,10 @@ fn benches(c: &mut Criterion) {
             b.iter(|| identify_with(&m, &reference, black_box(&measured), &zero, &opts).unwrap())
         });
     }
-    let opts = Options::default();
+    let opts = Options {
+        method: Method::Ls,
+        ..Options::default()
+    };
     g.bench_function("ls, with the robot's reference recomputed", |b| {
         b.iter(|| identify(&m, black_box(&measured), &zero, &opts).unwrap())
     });
@@ -89,6 +130,33 @@ fn benches(c: &mut Criterion) {
     c.bench_function("compensate one pose (iterated)", |b| {
         b.iter(|| comp.compensate(black_box(&target), "p").unwrap())
     });
+    // a toolpath: 0.5 mm steps, the tool tilted 10°; compensate_one warm-started pose to pose
+    let path = raster_toolpath(&m, 20, 500, 0.5, 5.0, 0.0, 10f64.to_radians());
+    c.bench_function("compensate_one along a toolpath (per pose, warm)", |b| {
+        let mut work = comp.workspace();
+        let mut out = vec![0.0; 6];
+        let mut k = 0;
+        b.iter(|| {
+            comp.compensate_one(black_box(&path[k].pose), "t", &mut work, &mut out)
+                .unwrap();
+            k = (k + 1) % path.len();
+            if k == 0 {
+                work = comp.workspace();
+            }
+        })
+    });
+    latency_distribution(&comp, &path);
+    let mut g = c.benchmark_group("compensate a toolpath (2 threads), poses");
+    g.sample_size(10);
+    for n in [1_000usize, 10_000, 100_000] {
+        let rows = n / 500;
+        let targets = raster_toolpath(&m, rows, 500, 0.5, 5.0 * 20.0 / rows as f64, 0.0, 0.1);
+        g.throughput(criterion::Throughput::Elements(n as u64));
+        g.bench_function(format!("{n}"), |b| {
+            b.iter(|| comp.compensate_batch(black_box(&targets), &|_| {}))
+        });
+    }
+    g.finish();
     c.bench_function("compensate one pose (linear, Eq. (38))", |b| {
         b.iter(|| lin.compensate(black_box(&target), "p").unwrap())
     });
@@ -99,6 +167,31 @@ fn benches(c: &mut Criterion) {
         |b| b.iter(|| run_experiment(&m, black_box(&ExperimentSettings::default())).unwrap()),
     );
     g.finish();
+}
+
+/// p50 / p99 / max latency of `compensate_one` over a toolpath (one core),
+/// printed beside criterion's figures: what a controller's cycle sees.
+fn latency_distribution(comp: &Compensator, path: &[kinecal::kinematics::TargetPose]) {
+    let mut work = comp.workspace();
+    let mut out = vec![0.0; 6];
+    let mut lat: Vec<f64> = path
+        .iter()
+        .map(|t| {
+            let t0 = std::time::Instant::now();
+            comp.compensate_one(&t.pose, &t.id, &mut work, &mut out)
+                .unwrap();
+            t0.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    lat.sort_by(f64::total_cmp);
+    let q = |p: f64| lat[((lat.len() - 1) as f64 * p) as usize];
+    println!(
+        "compensate_one latency over {} toolpath poses: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        lat.len(),
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    );
 }
 
 criterion_group!(all, benches);

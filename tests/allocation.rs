@@ -41,21 +41,12 @@ fn compensation_and_the_closure_allocate_nothing_per_pose() {
     let m = load_robot("paper").unwrap();
     let estimate = draw_truth(&m, &TruthSigmas::default(), 3);
     let comp = Compensator::new(&m, &estimate, CompensationMethod::Iterated).unwrap();
-    // a raster toolpath of 0.5 mm steps about the reference pose, tool tilted 5°
-    let r = m.reference_pose();
-    let tilt = kinecal::se3::exp_so3(&nalgebra::Vector3::new(0.0, 5f64.to_radians(), 0.0));
-    let path: Vec<kinecal::se3::Pose> = (0..400)
-        .map(|k| {
-            let (ix, iy) = (k % 100, k / 100);
-            let x = if iy % 2 == 0 { ix } else { 99 - ix } as f64 * 0.5 - 25.0;
-            let mut p = r;
-            p.rotation = nalgebra::UnitQuaternion::from_matrix(
-                &(tilt * p.rotation.to_rotation_matrix().into_inner()),
-            );
-            p.translation.vector += nalgebra::Vector3::new(x, 10.0 * iy as f64 - 15.0, 5.0);
-            p
-        })
-        .collect();
+    // a raster toolpath of 0.5 mm steps, tool tilted 5°
+    let path: Vec<kinecal::se3::Pose> =
+        kinecal::plan::raster_toolpath(&m, 4, 100, 0.5, 10.0, 5.0, 5f64.to_radians())
+            .into_iter()
+            .map(|t| t.pose)
+            .collect();
     let start = allocations();
     let mut work = comp.workspace();
     let mut out = vec![0.0; 6];

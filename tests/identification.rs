@@ -272,6 +272,7 @@ fn every_identification_reports_how_it_stopped() {
         &poses,
         &zero,
         &Options {
+            method: Method::Ls,
             iterations: 3,
             ..Options::default()
         },

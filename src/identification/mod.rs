@@ -155,7 +155,8 @@ impl Method {
 /// Options of [`identify`]. Defaults are documented on each field.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// The estimator (default `ls`, Eq. (32)).
+    /// The estimator (default `map`, as the `identify` command's: it
+    /// predicts best on every check set, issue 9).
     pub method: Method,
     /// Gauss-Newton relinearisations of the linear methods (default 1: the
     /// paper's linear estimator; `lm` iterates on its own).
@@ -172,7 +173,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            method: Method::Ls,
+            method: Method::Map,
             iterations: 1,
             tracker_sigma: 0.010,
             pca_scaling: Scaling::Unit,
@@ -294,6 +295,7 @@ pub fn identify_ls(
         poses,
         initial,
         &Options {
+            method: Method::Ls,
             iterations,
             ..Options::default()
         },

@@ -1,6 +1,5 @@
 //! commands.csv: joint commands in the robot's command order, `{joint}_{mm|deg}`.
 
-use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -117,7 +116,7 @@ pub fn parse_commands(model: &Model, text: &str, file: &str) -> Result<Vec<Comma
     let mut cols = vec!["pose".to_string()];
     cols.extend(cc.iter().cloned());
     let t = Table::parse(text, file, &cols)?;
-    let mut seen = HashSet::new();
+    let mut seen = crate::io::csv::IdSet::default();
     let mut out = Vec::with_capacity(t.lines.len());
     for line in &t.lines {
         let id = t.unique_id(line, &mut seen)?;

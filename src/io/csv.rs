@@ -57,6 +57,89 @@ pub(crate) fn split_fields(raw: &str) -> Vec<String> {
         .collect()
 }
 
+/// The pose ids of a file seen so far, for the duplicate check, in one of
+/// two modes:
+/// - *ordered*: while every id is greater (as a string) than the one before
+///   (the zero-padded ids of a CAM toolpath, `t0000001` ...), no id can
+///   repeat, and only the last is kept: constant memory for a streamed
+///   toolpath of any length;
+/// - *hashed*: a 64-bit hash of each id (deterministic SipHash), 8 bytes
+///   per pose. Two different ids share a hash with probability about
+///   n²/2^65 (3e-8 for 10^6 ids): such a pair is refused as a duplicate,
+///   never let through.
+///
+/// A stream leaves the ordered mode at its first id out of order, after
+/// [`IdSet::hash_all`] of the ids before it (read again from the file).
+#[derive(Debug)]
+pub(crate) struct IdSet {
+    count: usize,
+    last: Option<String>,
+    hashes: Option<HashSet<u64>>,
+}
+
+impl Default for IdSet {
+    /// The hashed mode (a file read whole).
+    fn default() -> Self {
+        IdSet {
+            count: 0,
+            last: None,
+            hashes: Some(HashSet::new()),
+        }
+    }
+}
+
+fn id_hash(id: &str) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    id.hash(&mut h);
+    h.finish()
+}
+
+impl IdSet {
+    /// The ordered mode (a streamed file).
+    pub(crate) fn ordered() -> Self {
+        IdSet {
+            count: 0,
+            last: None,
+            hashes: None,
+        }
+    }
+
+    /// In the ordered mode, `id` is not greater than the last: the ids
+    /// before it must be hashed ([`IdSet::hash_all`]) before it is inserted.
+    pub(crate) fn breaks_order(&self, id: &str) -> bool {
+        self.hashes.is_none() && self.last.as_deref().is_some_and(|l| id <= l)
+    }
+
+    /// Switches to the hashed mode with `ids`: every id recorded so far.
+    pub(crate) fn hash_all<'a>(&mut self, ids: impl IntoIterator<Item = &'a str>) {
+        let set: HashSet<u64> = ids.into_iter().map(id_hash).collect();
+        self.count = set.len();
+        self.hashes = Some(set);
+    }
+
+    /// Records `id`; false when it (or its hash) was seen before.
+    pub(crate) fn insert(&mut self, id: &str) -> bool {
+        let fresh = match &mut self.hashes {
+            Some(h) => h.insert(id_hash(id)),
+            None => {
+                let fresh = self.last.as_deref().is_none_or(|l| id > l);
+                if fresh {
+                    self.last = Some(id.to_string());
+                }
+                fresh
+            }
+        };
+        self.count += usize::from(fresh);
+        fresh
+    }
+
+    /// The ids recorded.
+    pub(crate) fn len(&self) -> usize {
+        self.count
+    }
+}
+
 impl Table {
     /// A table with the header on line `number`, checked against `expected`.
     pub(crate) fn with_header(
@@ -229,9 +312,9 @@ impl Table {
     }
 
     /// The pose id of a line, refusing one already seen in this file.
-    pub(crate) fn unique_id(&self, line: &Line, seen: &mut HashSet<String>) -> Result<String> {
+    pub(crate) fn unique_id(&self, line: &Line, seen: &mut IdSet) -> Result<String> {
         let id = self.id(line)?;
-        if !seen.insert(id.clone()) {
+        if !seen.insert(&id) {
             return Err(Error::Data {
                 file: self.file.clone(),
                 line: line.number,

@@ -1,7 +1,6 @@
 //! poses.csv: target poses of `{R_m}` in `{R_w}` (position mm, rotation
 //! vector from the reference orientation, deg), whole or streamed in chunks.
 
-use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -36,7 +35,7 @@ pub fn format_poses(poses: &[TargetPose], reference: &Pose) -> String {
 pub fn parse_poses(text: &str, file: &str, reference: &Pose) -> Result<Vec<TargetPose>> {
     let t = Table::parse(text, file, &pose_columns())?;
     let rref = rotation_matrix(reference);
-    let mut seen = HashSet::new();
+    let mut seen = crate::io::csv::IdSet::default();
     let mut coords = 0.0f64;
     let out = t
         .lines
@@ -56,7 +55,7 @@ fn target_pose(
     t: &Table,
     line: &Line,
     rref: &Matrix3<f64>,
-    seen: &mut HashSet<String>,
+    seen: &mut crate::io::csv::IdSet,
     max_coord: &mut f64,
 ) -> Result<TargetPose> {
     let id = t.unique_id(line, seen)?;
@@ -77,6 +76,18 @@ pub fn read_poses(path: &Path, reference: &Pose) -> Result<Vec<TargetPose>> {
     parse_poses(&read_text(path)?, &path.display().to_string(), reference)
 }
 
+/// The pose ids of the data lines of `file` before line `number` (already
+/// checked by the stream that asks).
+fn ids_before(file: &str, number: usize) -> Result<Vec<String>> {
+    let text = read_text(Path::new(file))?;
+    let t = Table::parse(&text, file, &pose_columns())?;
+    t.lines
+        .iter()
+        .take_while(|l| l.number < number)
+        .map(|l| t.id(l))
+        .collect()
+}
+
 /// poses.csv read in chunks, for toolpaths too long to hold in memory: the
 /// same checks as [`read_poses`], the whole-file ones (no rows, metres) in
 /// [`PoseStream::finish`].
@@ -85,7 +96,7 @@ pub struct PoseStream {
     table: Table,
     number: usize,
     rref: Matrix3<f64>,
-    seen: HashSet<String>,
+    seen: crate::io::csv::IdSet,
     max_coord: f64,
     first_line: Option<usize>,
 }
@@ -123,7 +134,7 @@ impl PoseStream {
             table,
             number,
             rref: rotation_matrix(reference),
-            seen: HashSet::new(),
+            seen: crate::io::csv::IdSet::ordered(),
             max_coord: 0.0,
             first_line: None,
         })
@@ -150,10 +161,23 @@ impl PoseStream {
             }
         }
         let t = &self.table;
-        t.lines
-            .iter()
-            .map(|line| target_pose(t, line, &self.rref, &mut self.seen, &mut self.max_coord))
-            .collect()
+        let mut out = Vec::with_capacity(t.lines.len());
+        for line in &t.lines {
+            if self.seen.breaks_order(&t.id(line)?) {
+                // the first id out of order: from here on every id is kept
+                // (hashed), those before it read again from the file
+                let before = ids_before(&t.file, line.number)?;
+                self.seen.hash_all(before.iter().map(String::as_str));
+            }
+            out.push(target_pose(
+                t,
+                line,
+                &self.rref,
+                &mut self.seen,
+                &mut self.max_coord,
+            )?);
+        }
+        Ok(out)
     }
 
     /// The whole-file checks, after the last chunk: returns the number of poses.
@@ -164,5 +188,52 @@ impl PoseStream {
         self.table
             .check_not_metres(&pose_columns()[1..4], self.max_coord, first)?;
         Ok(self.seen.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stream_ids(name: &str, ids: &[&str]) -> Result<usize> {
+        let path = std::env::temp_dir().join(format!("kinecal-{}-{name}.csv", std::process::id()));
+        let mut text = String::from("pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n");
+        for (k, id) in ids.iter().enumerate() {
+            text.push_str(&format!("{id},{}.0,2.0,3.0,0,0,0\n", k + 10));
+        }
+        std::fs::write(&path, text).unwrap();
+        let mut s = PoseStream::open(&path, &Pose::identity())?;
+        let r = (|| {
+            while !s.next_chunk(2)?.is_empty() {}
+            s.finish()
+        })();
+        std::fs::remove_file(&path).unwrap();
+        r
+    }
+
+    #[test]
+    fn a_stream_finds_repeated_ids_in_order_or_not() {
+        // increasing ids: the ordered mode, nothing kept but the last
+        assert_eq!(
+            stream_ids("inc", &["t1", "t2", "t3", "t4", "t5"]).unwrap(),
+            5
+        );
+        // out of order but unique: hashed from the break on, the ids before read again
+        assert_eq!(
+            stream_ids("unordered", &["b", "c", "a", "d", "e"]).unwrap(),
+            5
+        );
+        // a repeat of an id from before the break, and one after it
+        for (name, ids, line) in [
+            ("before", vec!["b", "c", "d", "a", "c"], 6),
+            ("after", vec!["b", "c", "a", "e", "a"], 6),
+            ("at-once", vec!["b", "c", "c"], 4),
+        ] {
+            let e = stream_ids(name, &ids).unwrap_err().to_string();
+            assert!(
+                e.contains("duplicate pose") && e.contains(&format!(".csv:{line}:")),
+                "{name}: {e}"
+            );
+        }
     }
 }

@@ -160,6 +160,39 @@ impl GridSpec {
     }
 }
 
+/// A polishing toolpath: a boustrophedon raster of `rows` lines of `per_row`
+/// poses, `step` (mm) apart along x and `row_gap` (mm) between lines,
+/// centred on the reference pose `z` (mm) above it, the tool tilted by
+/// `tilt` (rad) about y. Consecutive poses are a step apart, as a
+/// controller streams them (the workload of toolpath compensation).
+pub fn raster_toolpath(
+    model: &Model,
+    rows: usize,
+    per_row: usize,
+    step: f64,
+    row_gap: f64,
+    z: f64,
+    tilt: f64,
+) -> Vec<TargetPose> {
+    let reference = model.reference_pose();
+    let r = crate::se3::exp_so3(&(Vector3::y() * tilt)) * crate::se3::rotation_matrix(&reference);
+    let (w, h) = (
+        step * per_row.saturating_sub(1) as f64,
+        row_gap * rows.saturating_sub(1) as f64,
+    );
+    (0..rows * per_row)
+        .map(|k| {
+            let (row, i) = (k / per_row, k % per_row);
+            let i = if row % 2 == 0 { i } else { per_row - 1 - i };
+            let offset = Vector3::new(step * i as f64 - w / 2.0, row_gap * row as f64 - h / 2.0, z);
+            TargetPose {
+                id: format!("t{k:07}"),
+                pose: crate::se3::pose_from_parts(&r, &(reference.translation.vector + offset)),
+            }
+        })
+        .collect()
+}
+
 /// The paper's 108 identification poses (layers +60, 0, -60).
 pub fn identification_plan(model: &Model) -> Vec<TargetPose> {
     grid_plan(model, &[60.0, 0.0, -60.0], 6, 500.0)
