@@ -1,8 +1,11 @@
 //! Speed of identification, compensation and the whole experiment on the
-//! paper robot. Targets (issues 4-5, 2-core machines): the whole `identify`
-//! for 108 poses (H, reduction, diagnosis, estimate) <= 5 ms, `lm` <= 100 ms, `map` <= 20 ms (issue 9),
-//! iterated compensation <= 50 us per pose on one core, the default
-//! experiment <= 2 s. Baseline in the same run: one nominal closed-form IK.
+//! paper robot. Targets (issues 4, 5, 9, 11; 2-core machines): `identify`
+//! with the default method (map) on 108 poses <= 20 ms (issue 9; issue 11
+//! asks 5 ms), `lm` <= 100 ms; `compensate_one` along a toolpath <= 10 us
+//! per pose on one core, with its p50/p99 latency printed; the default
+//! experiment <= 2 s. Baseline in the same run: one nominal closed-form IK
+//! (with the check of the passive joints' limits). Scaling: identify over
+//! 36 ... 1,008 poses, compensation over 10^3 ... 10^5 poses.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
