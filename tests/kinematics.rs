@@ -159,3 +159,31 @@ fn closed_form_ik_agrees_with_newton_at_180_poses_and_is_only_for_its_structure(
     assert!(pose_error(&s.measurement, &t).norm() < 1e-9);
     assert!(TriceptWristIk::from_model(&load_robot("6r").unwrap()).is_none());
 }
+
+#[test]
+fn the_nominal_geometry_is_the_geometry_of_zero_errors() {
+    for name in ["paper", "6r", "ur10"] {
+        let m = load_robot(name).unwrap();
+        let fast = Geometry::nominal(&m);
+        let zero = Geometry::new(&m, &vec![0.0; m.n_parameters()]).unwrap();
+        for (a, b) in fast
+            .transforms
+            .iter()
+            .flatten()
+            .zip(zero.transforms.iter().flatten())
+        {
+            assert!(
+                (a.to_homogeneous() - b.to_homogeneous()).amax() == 0.0,
+                "{name}"
+            );
+        }
+        for (a, b) in fast
+            .left_jacobians
+            .iter()
+            .flatten()
+            .zip(zero.left_jacobians.iter().flatten())
+        {
+            assert!((a - b).amax() == 0.0, "{name}");
+        }
+    }
+}

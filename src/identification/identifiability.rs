@@ -101,11 +101,12 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     let zero: Vec<usize> = (0..h.ncols()).filter(|&j| zero_mask[j]).collect();
     let hl = DMatrix::from_fn(h.nrows(), live.len(), |i, c| h[(i, live[c])]);
     let (scaled, _) = unit_columns(&hl);
-    // the singular values are those of the triangular factor R of
-    // `scaled = Q R` (live x live): one tall factorisation for them, the
-    // pivoted QR below the other (it stays on the tall matrix: its columns
-    // all have unit norm, so which of near-equal pivots wins is decided by
-    // rounding, and the irreducible set it names must not change with it)
+    // Everything below depends on the scaled columns only through their
+    // inner products, which the triangular factor R of `scaled = Q R` keeps:
+    // the singular values and the pivoted QR are taken of R (live x live),
+    // one tall factorisation instead of three. (The pivoted QR names the
+    // same set on R as on the tall matrix because its ties, of unit-norm
+    // columns, go to canonical order, not to rounding.)
     let small = if scaled.nrows() > scaled.ncols() && scaled.iter().all(|x| x.is_finite()) {
         scaled.clone().qr().r()
     } else {
@@ -116,7 +117,7 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     let offsets: Vec<usize> = (0..live.len())
         .filter(|&c| model.parameters[live[c]].is_offset())
         .collect();
-    let qr = col_piv_qr(&scaled, &offsets, Some(rank));
+    let qr = col_piv_qr(&small, &offsets, Some(rank));
     let irreducible: Vec<usize> = qr.perm[..rank].iter().map(|&c| live[c]).collect();
     let r0 = qr.r_diag.first().copied().unwrap_or(1.0);
     let pivot_strength = qr.r_diag.iter().map(|r| r / r0).collect();

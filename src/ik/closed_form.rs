@@ -376,10 +376,11 @@ impl NominalIk {
         model: &Model,
         targets: &[crate::kinematics::TargetPose],
     ) -> Result<Vec<crate::kinematics::CommandRow>> {
+        let (nominal, mut warm) = (Geometry::nominal(model), None);
         targets
             .iter()
             .map(|t| {
-                self.solve(model, &t.pose, &t.id)
+                self.solve_with(&nominal, &t.pose, &t.id, &mut warm)
                     .map(|commands| crate::kinematics::CommandRow {
                         id: t.id.clone(),
                         commands,
@@ -397,14 +398,34 @@ impl NominalIk {
     /// # Errors
     /// [`Error::Unreachable`] naming `pose`, with the joint and its limits.
     pub fn solve(&self, model: &Model, target: &Pose, pose: &str) -> Result<Vec<f64>> {
+        self.solve_with(&Geometry::nominal(model), target, pose, &mut None)
+    }
+
+    /// [`NominalIk::solve`] for a sequence of targets: `nominal` is the
+    /// nominal geometry (made once for all), `warm` the state of the last
+    /// pose checked, from which the check of the passive joints starts (and
+    /// which it updates).
+    ///
+    /// # Errors
+    /// As [`NominalIk::solve`].
+    pub fn solve_with(
+        &self,
+        nominal: &Geometry,
+        target: &Pose,
+        pose: &str,
+        warm: &mut Option<crate::kinematics::State>,
+    ) -> Result<Vec<f64>> {
+        let model = nominal.model;
         let c = self.solve_unchecked(model, target, pose)?;
         if matches!(self, NominalIk::ClosedForm(_)) && closing_limbs_have_limits(model) {
-            crate::kinematics::forward_kinematics(&Geometry::nominal(model), &c, None).map_err(
-                |e| Error::Unreachable {
-                    pose: pose.to_string(),
-                    reason: e.to_string(),
-                },
-            )?;
+            let s =
+                crate::kinematics::forward_kinematics(nominal, &c, warm.as_ref()).map_err(|e| {
+                    Error::Unreachable {
+                        pose: pose.to_string(),
+                        reason: e.to_string(),
+                    }
+                })?;
+            *warm = Some(s);
         }
         Ok(c)
     }

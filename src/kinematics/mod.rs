@@ -35,10 +35,20 @@ pub struct Geometry<'m> {
 }
 
 impl<'m> Geometry<'m> {
-    /// The nominal robot (all source errors zero).
+    /// The nominal robot (all source errors zero): the model's transforms
+    /// as they are, identity left Jacobians (`exp(0) = I`, `J_l(0) = I`).
     pub fn nominal(model: &'m Model) -> Self {
-        Self::new(model, &vec![0.0; model.n_parameters()])
-            .expect("zero errors have the right length")
+        Geometry {
+            model,
+            errors: vec![0.0; model.n_parameters()],
+            transforms: model.limbs.iter().map(|l| l.transforms.clone()).collect(),
+            left_jacobians: model
+                .limbs
+                .iter()
+                .map(|l| vec![Matrix6::identity(); l.transforms.len()])
+                .collect(),
+            closure: ClosureOptions::default(),
+        }
     }
 
     /// The actual robot with source errors `errors` (canonical order, mm and rad).
@@ -176,21 +186,61 @@ pub fn compute_state(geom: &Geometry, q: Vec<Vec<f64>>) -> State {
 /// Recomputes, in place and without allocating, the frames, twists, limb
 /// ends and measurement frame of `s` from its joint values `s.q`.
 pub fn update_state(geom: &Geometry, s: &mut State) {
-    let model = geom.model;
-    for (li, limb) in model.limbs.iter().enumerate() {
-        let ts = &geom.transforms[li];
-        let (q, fr, tw) = (&s.q[li], &mut s.frames[li], &mut s.twists[li]);
-        let mut g = Pose::identity();
-        fr[0] = g;
-        for (j, joint) in limb.joints.iter().enumerate() {
-            let a = g * ts[j];
-            tw[j] = joint.kind.spatial_twist(&a);
-            g = a * joint.displacement(q[j]);
-            fr[j + 1] = g;
-        }
-        s.ends[li] = g * ts[limb.joints.len()];
+    for (li, limb) in geom.model.limbs.iter().enumerate() {
+        update_limb(geom, s, li, 0, limb.joints.len());
     }
+    update_measurement(geom.model, s);
+}
+
+/// Frames and twists of limb `li` for joints `from..upto`, from the frame
+/// `s.frames[li][from]`; with `upto` its last joint, the limb's end too.
+fn update_limb(geom: &Geometry, s: &mut State, li: usize, from: usize, upto: usize) {
+    let limb = &geom.model.limbs[li];
+    let ts = &geom.transforms[li];
+    let (q, fr, tw) = (&s.q[li], &mut s.frames[li], &mut s.twists[li]);
+    if from == 0 {
+        fr[0] = Pose::identity();
+    }
+    let mut g = fr[from];
+    for j in from..upto {
+        let a = g * ts[j];
+        tw[j] = limb.joints[j].kind.spatial_twist(&a);
+        g = a * limb.joints[j].displacement(q[j]);
+        fr[j + 1] = g;
+    }
+    if upto == limb.joints.len() {
+        s.ends[li] = g * ts[upto];
+    }
+}
+
+fn update_measurement(model: &Model, s: &mut State) {
     s.measurement = model.base_in_world * s.ends[model.main] * model.tool_in_measurement.inverse();
+}
+
+/// What the closure needs, in place: every closing limb, and the main limb
+/// up to the platform (the serial chain after it waits for [`finish_main`]).
+fn update_closure_part(geom: &Geometry, s: &mut State, platform_joint: usize) {
+    for (li, limb) in geom.model.limbs.iter().enumerate() {
+        let upto = if li == geom.model.main {
+            platform_joint
+        } else {
+            limb.joints.len()
+        };
+        update_limb(geom, s, li, 0, upto);
+    }
+}
+
+/// The main limb after the platform and the measurement frame, once the closure is solved.
+fn finish_main(geom: &Geometry, s: &mut State, platform_joint: usize) {
+    let main = geom.model.main;
+    update_limb(
+        geom,
+        s,
+        main,
+        platform_joint,
+        geom.model.limbs[main].joints.len(),
+    );
+    update_measurement(geom.model, s);
 }
 
 /// The state at the joints' home values (the closure not yet solved).
@@ -300,10 +350,14 @@ pub fn forward_kinematics_into(geom: &Geometry, commands: &[f64], state: &mut St
     for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
         state.q[l][j] = c + geom.offset(l, j);
     }
-    update_state(geom, state);
     state.closure_iterations = 0;
-    if !model.passive.is_empty() {
-        solve_closure(geom, state)?;
+    match model.platform {
+        Some(p) if !model.passive.is_empty() => {
+            update_closure_part(geom, state, p.joint);
+            solve_closure(geom, state, p.joint)?;
+            finish_main(geom, state, p.joint);
+        }
+        _ => update_state(geom, state),
     }
     check_limits(model, state, commands)?;
     let m = &state.measurement;
@@ -379,7 +433,7 @@ const CHORD_START: f64 = 1.0;
 /// below the tolerance once the residual no longer halves per step (or is
 /// below 1e-13), or after one more step when that step's residual is
 /// predicted below 1e-12: the root is reached to rounding level whatever the path.
-fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
+fn solve_closure(geom: &Geometry, state: &mut State, platform_joint: usize) -> Result<()> {
     let model = geom.model;
     let n_eq = 6 * model.limbs.iter().filter(|l| l.closes_on_platform).count();
     let n_unk = model.passive.len();
@@ -393,7 +447,7 @@ fn solve_closure(geom: &Geometry, state: &mut State) -> Result<()> {
             valid: false,
         };
     }
-    let result = closure_iterations(geom, state, &mut work, n_eq, n_unk);
+    let result = closure_iterations(geom, state, &mut work, (n_eq, n_unk), platform_joint);
     if result.is_err() {
         work.valid = false;
     }
@@ -406,8 +460,8 @@ fn closure_iterations(
     geom: &Geometry,
     state: &mut State,
     work: &mut ClosureWork,
-    n_eq: usize,
-    n_unk: usize,
+    (n_eq, n_unk): (usize, usize),
+    platform_joint: usize,
 ) -> Result<()> {
     let model = geom.model;
     let square = n_eq == n_unk;
@@ -428,7 +482,7 @@ fn closure_iterations(
             for (c, &(l, j)) in model.passive.iter().enumerate() {
                 state.q[l][j] -= work.step[c];
             }
-            update_state(geom, state);
+            update_closure_part(geom, state, platform_joint);
             work.valid = false;
             norm = closure_residual(model, state, &mut work.r[..n_eq]);
             prev = f64::INFINITY;
@@ -486,7 +540,7 @@ fn closure_iterations(
             state.q[l][j] += step[c];
         }
         work.step.copy_from_slice(step);
-        update_state(geom, state);
+        update_closure_part(geom, state, platform_joint);
         if last {
             state.closure_iterations = it + 1;
             return Ok(());

@@ -215,15 +215,16 @@ pub fn excitation_poses(model: &Model) -> crate::Result<Vec<crate::error_model::
     let geom = Geometry::nominal(model);
     if model.platform.is_some() {
         let ik = crate::ik::closed_form::NominalIk::for_model(model);
-        let grid: crate::Result<Vec<PoseCommand>> = identification_plan(model)
-            .iter()
-            .map(|p| {
-                ik.solve(model, &p.pose, &p.id).map(|commands| PoseCommand {
-                    commands,
+        let plan = identification_plan(model);
+        let grid: crate::Result<Vec<PoseCommand>> = ik.solve_all(model, &plan).map(|rows| {
+            rows.into_iter()
+                .zip(&plan)
+                .map(|(r, p)| PoseCommand {
+                    commands: r.commands,
                     reference: p.pose,
                 })
-            })
-            .collect();
+                .collect()
+        });
         if grid.is_ok() {
             return grid;
         }

@@ -31,7 +31,9 @@ pub struct CheckSet {
 /// Whether the nominal robot reaches every pose of `plan` (with a margin:
 /// a grid at the edge of the limits may not be compensable).
 fn reachable(model: &Model, ik: &NominalIk, plan: &[TargetPose]) -> bool {
-    plan.iter().all(|p| ik.solve(model, &p.pose, &p.id).is_ok())
+    let (nominal, mut warm) = (crate::kinematics::Geometry::nominal(model), None);
+    plan.iter()
+        .all(|p| ik.solve_with(&nominal, &p.pose, &p.id, &mut warm).is_ok())
 }
 
 /// The largest grid of `layers` from half-side `start` down by 25 mm that is reachable.
@@ -59,6 +61,7 @@ pub fn random_tilted_poses(model: &Model, n: usize, tilt_max: f64, seed: u64) ->
     let reference = model.reference_pose();
     let r0 = rotation_matrix(&reference);
     let mut rng = Rng::new(seed);
+    let (nominal, mut warm) = (crate::kinematics::Geometry::nominal(model), None);
     let mut out = Vec::with_capacity(n);
     for _ in 0..50 * n {
         if out.len() == n {
@@ -84,7 +87,7 @@ pub fn random_tilted_poses(model: &Model, n: usize, tilt_max: f64, seed: u64) ->
             id: format!("r{:03}", out.len()),
             pose,
         };
-        if ik.solve(model, &t.pose, &t.id).is_ok() {
+        if ik.solve_with(&nominal, &t.pose, &t.id, &mut warm).is_ok() {
             out.push(t);
         }
     }

@@ -17,10 +17,11 @@ use crate::study::simulation::{draw_truth, simulate_measurements, TrackerSetting
 
 /// Nominal commands for every pose of a plan.
 pub fn plan_commands(model: &Model, plan: &[TargetPose]) -> Result<Vec<(String, Vec<f64>)>> {
-    let ik = NominalIk::for_model(model);
-    plan.iter()
-        .map(|p| Ok((p.id.clone(), ik.solve(model, &p.pose, &p.id)?)))
-        .collect()
+    Ok(NominalIk::for_model(model)
+        .solve_all(model, plan)?
+        .into_iter()
+        .map(|r| (r.id, r.commands))
+        .collect())
 }
 
 /// What the virtual tracker measures at `commands` on the robot `truth`,

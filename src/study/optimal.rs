@@ -46,6 +46,7 @@ pub fn tilted_candidates(model: &Model, tilt_max: f64, seed: u64) -> Vec<TargetP
     let ik = NominalIk::for_model(model);
     let reference = model.reference_pose();
     let r0 = rotation_matrix(&reference);
+    let (nominal, mut warm) = (Geometry::nominal(model), None);
     let mut rng = Rng::new(seed);
     let mut out = Vec::new();
     for z in [60.0, 0.0, -60.0] {
@@ -67,7 +68,7 @@ pub fn tilted_candidates(model: &Model, tilt_max: f64, seed: u64) -> Vec<TargetP
                         id: format!("z{z:+}_x{x:+}_y{y:+}_t{j}"),
                         pose,
                     };
-                    if ik.solve(model, &t.pose, &t.id).is_ok() {
+                    if ik.solve_with(&nominal, &t.pose, &t.id, &mut warm).is_ok() {
                         out.push(t);
                     }
                 }
@@ -86,16 +87,15 @@ pub fn candidate_rows(
     sigma: f64,
     reps: usize,
 ) -> Result<Vec<DMatrix<f64>>> {
-    let ik = NominalIk::for_model(model);
-    let poses: Vec<PoseCommand> = candidates
-        .iter()
-        .map(|c| {
-            Ok(PoseCommand {
-                commands: ik.solve(model, &c.pose, &c.id)?,
-                reference: c.pose,
-            })
+    let poses: Vec<PoseCommand> = NominalIk::for_model(model)
+        .solve_all(model, candidates)?
+        .into_iter()
+        .zip(candidates)
+        .map(|(r, c)| PoseCommand {
+            commands: r.commands,
+            reference: c.pose,
         })
-        .collect::<Result<_>>()?;
+        .collect();
     let (h, _) = identification_jacobian(&Geometry::nominal(model), &poses)?;
     let n = model.n_parameters();
     Ok(candidates
