@@ -77,16 +77,24 @@ pub fn accuracy(
     let by_id: std::collections::HashMap<&str, &TargetPose> =
         plan.iter().map(|t| (t.id.as_str(), t)).collect();
     let mut out = Vec::with_capacity(commands.len());
+    // each pose's closure starts from the last one solved
+    let mut state = crate::kinematics::home_state(truth);
     for (id, c) in commands {
         let target = by_id.get(id.as_str()).ok_or_else(|| crate::Error::Option {
             option: "commands".into(),
             reason: format!("pose '{id}' of the commands is not among the targets"),
         })?;
-        let s = forward_kinematics(truth, c, None).map_err(|e| crate::Error::Unreachable {
+        let unreachable = |e: crate::Error| crate::Error::Unreachable {
             pose: id.clone(),
             reason: e.to_string(),
-        })?;
-        out.push(pose_result(id, &target.pose, &[s.measurement]));
+        };
+        if let Err(e) = crate::kinematics::forward_kinematics_into(truth, c, &mut state) {
+            // from home before giving up (as the cold solve would)
+            state = crate::kinematics::home_state(truth);
+            crate::kinematics::forward_kinematics_into(truth, c, &mut state)
+                .map_err(|_| unreachable(e))?;
+        }
+        out.push(pose_result(id, &target.pose, &[state.measurement]));
     }
     Ok(summarise(out))
 }

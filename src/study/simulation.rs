@@ -167,8 +167,9 @@ pub fn simulate_measurements(
     let model = truth.model;
     let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
     let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);
+    // each pose's closure starts from the last one solved (the poses of a plan are neighbours)
+    let mut warm = None;
     for (id, cmd) in commands {
-        let mut warm = None;
         for rep in 1..=settings.reps {
             let noisy: Vec<f64> = cmd
                 .iter()
