@@ -36,6 +36,29 @@ fn eq_27_paper_robot_rank_and_irreducible_set_regression_values() {
 }
 
 #[test]
+fn the_irreducible_columns_are_independent_not_rounding_noise() {
+    // every pivot of the irreducible set carries a genuine direction: a
+    // column whose remaining norm is rounding noise must not be pivoted
+    // before a weak but real one (checked independently by the singular
+    // values of the chosen columns alone)
+    let m = load_robot("paper").unwrap();
+    let (h, id) = analyse_poses(&m, &excitation_poses(&m).unwrap()).unwrap();
+    let weakest = id.pivot_strength[..id.rank]
+        .iter()
+        .fold(f64::INFINITY, |a, &b| a.min(b));
+    assert!(weakest > 1e-8, "weakest pivot {weakest:.2e}");
+    let hi = nalgebra::DMatrix::from_fn(h.nrows(), id.rank, |i, c| h[(i, id.irreducible[c])]);
+    let (scaled, _) = kinecal::linalg::unit_columns(&hi);
+    let sv = kinecal::linalg::singular_values(&scaled);
+    let (mx, mn) = (sv[0], sv[sv.len() - 1]);
+    assert!(
+        mn > 1e-8 * mx,
+        "σmin/σmax of the irreducible columns {:.2e}",
+        mn / mx
+    );
+}
+
+#[test]
 fn ideal_u_and_s_joints_leave_rank_43() {
     // docs/paper-robot.md: with UPS errors only in T01 and T67 the rank is 43.
     let m = load_robot("paper").unwrap();

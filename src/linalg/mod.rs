@@ -133,18 +133,10 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
             block -= &v * w.transpose();
         }
         for j in k + 1..n {
-            // downdate, recompute when cancellation is severe
-            let rkj = r[(k, j)];
-            norms[j] -= rkj * rkj;
-            if norms[j]
-                < 1e-8
-                    * r.view((k + 1, j), (m - k - 1, 1))
-                        .norm_squared()
-                        .max(1e-300)
-                || norms[j] < 0.0
-            {
-                norms[j] = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
-            }
+            // the remaining norm, recomputed (not downdated: a downdate of a
+            // column that has become dependent keeps rounding noise of its
+            // original norm, which can outrank a weak but genuine column)
+            norms[j] = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
         }
     }
     ColPivQr { perm, r_diag }
@@ -338,5 +330,34 @@ mod tests {
         // a singular matrix is refused, not divided by zero
         let mut s = vec![1.0, 2.0, 2.0, 4.0];
         assert!(!lu_factor_in_place(&mut s, 2, &mut [0, 0]));
+    }
+
+    #[test]
+    fn a_dependent_column_does_not_outrank_a_weak_genuine_one() {
+        // c0 = u, c1 = u / 2 (dependent), c2 = u / 2 + 1e-9 v (weak, genuine):
+        // after c0 the second pivot must be c2, whose remaining norm is 1e-9,
+        // not c1, whose remaining norm is rounding noise
+        for seed in 0..20 {
+            let u = random_matrix(40, 1, 700 + seed).normalize();
+            let mut v = random_matrix(40, 1, 900 + seed);
+            v -= &u * u.dot(&v);
+            let v = v.normalize();
+            let c1 = &u * 0.5;
+            let c2 = &u * 0.5 + &v * 1e-9;
+            let a = DMatrix::from_columns(&[u.column(0), c1.column(0), c2.column(0)]);
+            let qr = col_piv_qr(&a, &[], None);
+            assert_eq!(
+                qr.perm[..2],
+                [0, 2],
+                "seed {seed}: {:?} {:?}",
+                qr.perm,
+                qr.r_diag
+            );
+            assert!(
+                (qr.r_diag[1] - 1e-9).abs() < 1e-12,
+                "seed {seed}: {:?}",
+                qr.r_diag
+            );
+        }
     }
 }
