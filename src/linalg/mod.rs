@@ -132,11 +132,11 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
             let w = block.tr_mul(&v) * (2.0 / vn); // (n-k) x 1
             block -= &v * w.transpose();
         }
-        for j in k + 1..n {
-            // the remaining norm, recomputed (not downdated: a downdate of a
-            // column that has become dependent keeps rounding noise of its
-            // original norm, which can outrank a weak but genuine column)
-            norms[j] = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
+        // the remaining norms, recomputed (not downdated: a downdate of a
+        // column that has become dependent keeps rounding noise of its
+        // original norm, which can outrank a weak but genuine column)
+        for (j, norm) in norms.iter_mut().enumerate().skip(k + 1) {
+            *norm = r.view((k + 1, j), (m - k - 1, 1)).norm_squared();
         }
     }
     ColPivQr { perm, r_diag }
