@@ -68,28 +68,17 @@ impl<'m> Compensator<'m> {
     /// [`Error::Unreachable`] naming `pose` when the nominal or the
     /// compensated commands leave the workspace or do not converge.
     pub fn compensate(&self, target: &Pose, pose: &str) -> Result<Vec<f64>> {
-        self.compensate_from(target, pose, None).map(|(c, _)| c)
-    }
-
-    /// [`Compensator::compensate`] with the closure warm-started from a nearby
-    /// pose's state; returns the state reached too (None for `linear`).
-    pub fn compensate_from(
-        &self,
-        target: &Pose,
-        pose: &str,
-        warm: Option<&State>,
-    ) -> Result<(Vec<f64>, Option<State>)> {
         let c0 = self.ik.solve_unchecked(self.model, target, pose)?;
         match self.method {
             CompensationMethod::Iterated => inverse_kinematics_from(
                 &self.identified,
                 target,
                 Some(&c0),
-                warm,
+                None,
                 COMPENSATION_TOL,
                 pose,
             )
-            .map(|(c, s)| (c, Some(s))),
+            .map(|(c, _)| c),
             CompensationMethod::Linear => {
                 let unreachable = |e: Error| Error::Unreachable {
                     pose: pose.to_string(),
@@ -107,7 +96,7 @@ impl<'m> Compensator<'m> {
                         })?;
                 let c: Vec<f64> = c0.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
                 forward_kinematics(&self.identified, &c, None).map_err(unreachable)?;
-                Ok((c, None))
+                Ok(c)
             }
         }
     }
@@ -155,9 +144,7 @@ impl<'m> Compensator<'m> {
         if r.is_ok() {
             work.previous += 1;
         } else {
-            work.previous = 0;
-            work.jacobian = None;
-            work.state = crate::kinematics::home_state(&self.identified);
+            *work = self.workspace();
         }
         r
     }
@@ -170,14 +157,13 @@ impl<'m> Compensator<'m> {
         out: &mut [f64],
     ) -> Result<()> {
         let m = self.model.n_commands();
-        if out.len() != m || self.method == CompensationMethod::Linear || m != 6 {
-            let c = self.compensate(target, pose)?;
-            if out.len() != m {
-                return Err(Error::Parameters {
-                    reason: format!("{} command slots for {m} commands", out.len()),
-                });
-            }
-            out.copy_from_slice(&c);
+        if out.len() != m {
+            return Err(Error::Parameters {
+                reason: format!("{} command slots for {m} commands", out.len()),
+            });
+        }
+        if self.method == CompensationMethod::Linear || m != 6 {
+            out.copy_from_slice(&self.compensate(target, pose)?);
             return Ok(());
         }
         match &self.ik {
@@ -343,5 +329,35 @@ mod tests {
                 p.id
             );
         }
+    }
+
+    #[test]
+    fn compensate_one_refuses_bad_slots_and_unreachable_poses_then_goes_on() {
+        let m = load_robot("paper").unwrap();
+        let params = draw_truth(&m, &TruthSigmas::default(), 2);
+        let comp = Compensator::new(&m, &params, CompensationMethod::Iterated).unwrap();
+        let plan = verification_plan(&m);
+        let mut work = comp.workspace();
+        let mut short = vec![0.0; 5];
+        let e = comp
+            .compensate_one(&plan[0].pose, "p0", &mut work, &mut short)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("5 command slots for 6 commands"), "{e}");
+        let mut out = vec![0.0; 6];
+        comp.compensate_one(&plan[0].pose, "p0", &mut work, &mut out)
+            .unwrap();
+        // 2 m above the workspace: refused by name, and the next pose still compensates
+        let mut far = plan[1].pose;
+        far.translation.vector.z += 2000.0;
+        let e = comp
+            .compensate_one(&far, "far", &mut work, &mut out)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'far'"), "{e}");
+        comp.compensate_one(&plan[2].pose, "p2", &mut work, &mut out)
+            .unwrap();
+        let err = comp.predicted_error(&out, &plan[2].pose).unwrap();
+        assert!(err.fixed_rows::<3>(0).norm() < 1e-6 && err.fixed_rows::<3>(3).norm() < 1e-9);
     }
 }

@@ -194,26 +194,17 @@ pub fn map_fit(
     pose_weights: &[f64],
 ) -> Result<MapFit> {
     let mean = vec![0.0; model.n_parameters()];
-    let apply = |mut dp: DVector<f64>| {
-        for (k, w) in weights.iter().enumerate() {
-            let d = w * dp.fixed_rows::<6>(6 * k) * pose_weights[k];
-            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
-        }
-        dp
-    };
-    // each linearisation warm-starts every pose's closure from the last one
-    let states: std::sync::Mutex<Option<Vec<crate::kinematics::State>>> = Default::default();
+    // each pose's whitening times its robust weight
+    let rows: Vec<Matrix6<f64>> = weights
+        .iter()
+        .zip(pose_weights)
+        .map(|(w, p)| w * *p)
+        .collect();
+    let warm = super::WarmLinearisation::default();
     let linearise = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let mut cache = states.lock().unwrap_or_else(|e| e.into_inner());
-        let (mut h, dp, s) =
-            super::jacobian_and_residual_from(&Geometry::new(model, x)?, poses, cache.as_deref())?;
-        *cache = Some(s);
-        drop(cache);
-        for (k, w) in weights.iter().enumerate() {
-            let hk = w * h.rows(6 * k, 6) * pose_weights[k];
-            h.rows_mut(6 * k, 6).copy_from(&hk);
-        }
-        Ok((h, apply(dp)))
+        let (mut h, mut dp) = warm.jacobian_and_residual(&Geometry::new(model, x)?, poses)?;
+        super::whiten(&mut h, &mut dp, &rows);
+        Ok((h, dp))
     };
     map_solve(initial, &mean, &model.prior_sigmas, &linearise)
 }

@@ -72,6 +72,32 @@ pub fn jacobian_and_residual_from(
     Ok((h, dp, rows.into_iter().map(|r| r.state).collect()))
 }
 
+/// `H` and `δP` ([`jacobian_and_residual`]) at the successive geometries of
+/// one estimator on one data set, every pose's closure warm-started from its
+/// state at the last linearisation (an estimator's steps move the geometry
+/// little, so the closure starts next to its answer).
+#[derive(Default)]
+pub(crate) struct WarmLinearisation(std::sync::Mutex<Option<Vec<crate::kinematics::State>>>);
+
+impl WarmLinearisation {
+    /// Starting from the states of a first linearisation.
+    pub(crate) fn from_states(states: Vec<crate::kinematics::State>) -> Self {
+        WarmLinearisation(std::sync::Mutex::new(Some(states)))
+    }
+
+    /// `H` and `δP` about `geom`, keeping the states for the next call.
+    pub(crate) fn jacobian_and_residual(
+        &self,
+        geom: &Geometry,
+        poses: &[MeasuredPose],
+    ) -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let (h, dp, s) = jacobian_and_residual_from(geom, poses, warm.as_deref())?;
+        *warm = Some(s);
+        Ok((h, dp))
+    }
+}
+
 /// An estimator of the source errors. With the `cli` feature it is also the
 /// `--method` flag (its values are the kebab-case variant names).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -370,7 +396,7 @@ pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
 }
 
 /// Multiplies each pose's six rows of `h` and `dp` by its whitening matrix.
-fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
+pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
     for (k, wk) in w.iter().enumerate() {
         let hk = wk * h.rows(6 * k, 6);
         h.rows_mut(6 * k, 6).copy_from(&hk);
@@ -602,17 +628,12 @@ pub fn identify_with(
     } else {
         Vec::new()
     };
-    // every linearisation warm-starts each pose's closure from the last one
-    let states = std::sync::Mutex::new(states0);
+    let warm = WarmLinearisation::from_states(states0);
     let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
         let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
             (h0.clone(), dp0.clone())
         } else {
-            let mut warm = states.lock().unwrap_or_else(|e| e.into_inner());
-            let (h, dp, s) =
-                jacobian_and_residual_from(&Geometry::new(model, values)?, poses, Some(&warm))?;
-            *warm = s;
-            (h, dp)
+            warm.jacobian_and_residual(&Geometry::new(model, values)?, poses)?
         };
         if !weights.is_empty() {
             whiten(&mut h, &mut dp, &weights);
