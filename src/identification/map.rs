@@ -28,10 +28,22 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 use crate::error::{Error, Result};
 use crate::error_model::pose_rows;
 use crate::kinematics::{forward_kinematics, Geometry};
+use crate::linalg::{cholesky_inverse, gram};
 use crate::robot::Model;
 
-/// The whitened `J = W H S` (or the unscaled `W H`) and `r = W δP` at a parameter vector.
-pub type WhitenedLinearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+/// What a [`WhitenedLinearise`] call must deliver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Need {
+    /// `W H` and `W δP`.
+    JacobianAndResidual,
+    /// `W δP` only (forward kinematics, no `B`): the returned `H` is ignored
+    /// and may be empty.
+    Residual,
+}
+
+/// The whitened `(W H, W δP)` (unscaled columns, all parameters) at a
+/// parameter vector, or only `W δP` when [`Need::Residual`] asks.
+pub type WhitenedLinearise<'a> = dyn Fn(&[f64], Need) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
 
 /// A MAP fit.
 #[derive(Debug, Clone)]
@@ -40,7 +52,7 @@ pub struct MapFit {
     pub values: Vec<f64>,
     /// Posterior covariance (n x n, mm and rad).
     pub covariance: DMatrix<f64>,
-    /// The whitened `W H` at the estimate (unscaled columns).
+    /// The whitened `W H` of the last linearisation (unscaled columns).
     pub whitened_h: DMatrix<f64>,
     /// The whitened residual `W δP` at the estimate.
     pub whitened_residual: DVector<f64>,
@@ -54,6 +66,17 @@ pub struct MapFit {
 
 /// Iteration limits of [`map_solve`].
 pub const MAX_ITERATIONS: usize = 30;
+
+/// The largest undamped Gauss-Newton step (in prior sigmas) over which the
+/// model counts as linear: its trial is evaluated by the residual alone, and
+/// the steps after it reuse the current linearisation's `J` and factors
+/// (chord Gauss-Newton) with the residual at each new point. About a
+/// calibrated robot the second step is below 0.1 σ, and `J` changes by
+/// about 1e-6 of itself over the steps that remain, so the estimate is the
+/// Gauss-Newton one to that order (tested on nonlinear models against the
+/// optimality condition); a chord step that fails to lower the cost falls
+/// back to Gauss-Newton from a fresh linearisation.
+const CHORD_BELOW: f64 = 0.25;
 
 /// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
 /// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
@@ -75,28 +98,37 @@ pub fn map_solve(
     }
     let mut x = initial.to_vec();
     let z_of = |x: &[f64]| DVector::from_fn(n, |i, _| (x[i] - mean[i]) / sigmas[i]);
-    let (mut h, mut r) = linearise(&x)?;
+    let (mut h, mut r) = linearise(&x, Need::JacobianAndResidual)?;
+    let mut j = scale_columns(&h, sigmas);
     let mut cost = r.norm_squared() + z_of(&x).norm_squared();
     let mut mu = 0.0;
     let mut iterations = 0;
     let (mut stop, mut final_step) = (super::Stop::IterationLimit, 0.0f64);
-    // the Cholesky factor of JᵀJ + I at the current linearisation, for the posterior
-    let mut info: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> = None;
+    // the Cholesky factor of JᵀJ + (1 + μ) I at the last linearisation, with its μ
+    let mut factor: Option<(f64, nalgebra::Cholesky<f64, nalgebra::Dyn>)> = None;
+    // J (and its factors) are of an earlier point than x: chord steps
+    let mut stale = false;
     while iterations < MAX_ITERATIONS {
         iterations += 1;
-        let j = scale_columns(&h, sigmas);
-        let z = z_of(&x);
-        let mut a = j.transpose() * &j;
-        for i in 0..n {
-            a[(i, i)] += 1.0 + mu;
+        if factor.as_ref().is_none_or(|(m, _)| *m != mu) {
+            let mut a = gram(&j);
+            for i in 0..n {
+                a[(i, i)] += 1.0 + mu;
+            }
+            match a.cholesky() {
+                Some(c) => factor = Some((mu, c)),
+                None => {
+                    factor = None;
+                    mu = (mu * 10.0).max(1e-6);
+                    continue;
+                }
+            }
         }
-        let g = j.transpose() * &r - &z;
-        let Some(chol) = a.cholesky() else {
-            mu = (mu * 10.0).max(1e-6);
+        let Some((_, chol)) = factor.as_ref() else {
             continue;
         };
+        let g = j.tr_mul(&r) - z_of(&x);
         let dz = chol.solve(&g);
-        info = if mu == 0.0 { Some(chol) } else { None };
         // the decrease the linear model predicts (cost units: χ²); below 1e-3
         // nothing of statistical meaning is left to gain (the step moves the
         // estimate by about 0.03 posterior sigmas)
@@ -105,12 +137,36 @@ pub fn map_solve(
             break;
         }
         let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
-        // about a calibrated robot the model is nearly linear: linearise at the
-        // trial at once (H with the residual) and keep it when the cost fell;
-        // a trial where the closure fails is a rejected step
-        let accepted = match linearise(&trial) {
+        let cost_at = |rt: &DVector<f64>| rt.norm_squared() + z_of(&trial).norm_squared();
+        if mu == 0.0 && dz.amax() < CHORD_BELOW {
+            // a small undamped step: the residual alone at the trial, and the
+            // next steps on this linearisation's J and factors (chord)
+            if let Ok((_, rt)) = linearise(&trial, Need::Residual) {
+                let tc = cost_at(&rt);
+                if tc <= cost {
+                    (x, r, cost) = (trial, rt, tc);
+                    final_step = dz.amax();
+                    stale = true;
+                    continue;
+                }
+            }
+            if stale {
+                // J is of an earlier point: Gauss-Newton from a fresh one here
+                (h, r) = linearise(&x, Need::JacobianAndResidual)?;
+                j = scale_columns(&h, sigmas);
+                cost = r.norm_squared() + z_of(&x).norm_squared();
+                (factor, stale) = (None, false);
+            } else {
+                // no descent on a fresh linearisation: damp as any rejected step
+                mu = 1e-3;
+            }
+            continue;
+        }
+        // linearise at the trial at once (H with the residual) and keep it
+        // when the cost fell; a trial where the closure fails is a rejected step
+        let accepted = match linearise(&trial, Need::JacobianAndResidual) {
             Ok((ht, rt)) => {
-                let tc = rt.norm_squared() + z_of(&trial).norm_squared();
+                let tc = cost_at(&rt);
                 if tc <= cost {
                     (x, h, r, cost) = (trial, ht, rt, tc);
                     final_step = dz.amax();
@@ -122,7 +178,8 @@ pub fn map_solve(
             Err(_) => false,
         };
         if accepted {
-            info = None;
+            j = scale_columns(&h, sigmas);
+            (factor, stale) = (None, false);
             mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
         } else {
             mu = (mu * 10.0).max(1e-3);
@@ -132,21 +189,19 @@ pub fn map_solve(
             }
         }
     }
-    // posterior at the final linearisation: (JᵀJ + I)⁻¹, and
+    // posterior at the last linearisation: (JᵀJ + I)⁻¹, and
     // p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹
-    let inv = match info {
-        Some(chol) => chol.inverse(),
-        None => {
-            let j = scale_columns(&h, sigmas);
-            let mut a = j.transpose() * &j;
+    let inv = match factor {
+        Some((0.0, chol)) => cholesky_inverse(chol.l_dirty()),
+        _ => {
+            let mut a = gram(&j);
             for i in 0..n {
                 a[(i, i)] += 1.0;
             }
-            a.cholesky()
-                .map(|c| c.inverse())
-                .ok_or_else(|| Error::Identification {
-                    reason: "the posterior information matrix is not positive definite".into(),
-                })?
+            let chol = a.cholesky().ok_or_else(|| Error::Identification {
+                reason: "the posterior information matrix is not positive definite".into(),
+            })?;
+            cholesky_inverse(chol.l_dirty())
         }
     };
     let p_eff = n as f64 - inv.trace();
@@ -201,10 +256,8 @@ pub fn map_fit(
         .map(|(w, p)| w * *p)
         .collect();
     let warm = super::WarmLinearisation::default();
-    let linearise = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, mut dp) = warm.jacobian_and_residual(&Geometry::new(model, x)?, poses)?;
-        super::whiten(&mut h, &mut dp, &rows);
-        Ok((h, dp))
+    let linearise = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        warm.whitened(&Geometry::new(model, x)?, poses, &rows, need)
     };
     map_solve(initial, &mean, &model.prior_sigmas, &linearise)
 }
@@ -282,7 +335,7 @@ mod tests {
         let sigmas: Vec<f64> = (0..n).map(|i| 0.1 + 0.05 * i as f64).collect();
         let wsqrt =
             DMatrix::from_diagonal(&DVector::from_iterator(m, wdiag.iter().map(|w| w.sqrt())));
-        let lin = |x: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let lin = |x: &[f64], _: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
             let xv = DVector::from_column_slice(x);
             Ok((&wsqrt * &h, &wsqrt * (&y - &h * xv)))
         };
@@ -315,6 +368,61 @@ mod tests {
         let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin).unwrap();
         for i in 0..n {
             assert!((fit2.values[i] - closed[i]).abs() < 1e-8 * (1.0 + closed[i].abs()));
+        }
+    }
+
+    /// On nonlinear models (quadratic terms of 0.2 %, 4 % and 20 % of the
+    /// linear ones) the estimate meets the MAP optimality condition
+    /// `J(x̂)ᵀ r(x̂) = x̂ / σ²` with `J` at the estimate itself, to the
+    /// solver's tolerance (`gᵀ A⁻¹ g` in χ² units, the chord steps' lag
+    /// included); the weakly nonlinear one takes chord steps (fewer
+    /// Jacobians than residuals).
+    #[test]
+    fn map_of_a_nonlinear_model_meets_the_optimality_condition() {
+        let (m, n) = (60, 10);
+        let h = random_matrix(m, n, 21);
+        let truth: Vec<f64> = (0..n).map(|i| 0.3 * (i as f64 - 4.5)).collect();
+        let noise = random_matrix(m, 1, 22).column(0) * 0.1;
+        for c2 in [0.002, 0.04, 0.2] {
+            let f = |x: &[f64]| (&h * DVector::from_column_slice(x)).map(|v| v + c2 * v * v);
+            let jac = |x: &[f64]| {
+                let l = &h * DVector::from_column_slice(x);
+                DMatrix::from_fn(m, n, |i, c| h[(i, c)] * (1.0 + 2.0 * c2 * l[i]))
+            };
+            let y = f(&truth) + &noise;
+            let (jacobians, residuals) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
+            let lin = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+                residuals.set(residuals.get() + 1);
+                let jx = match need {
+                    Need::JacobianAndResidual => {
+                        jacobians.set(jacobians.get() + 1);
+                        jac(x)
+                    }
+                    Need::Residual => DMatrix::zeros(0, 0),
+                };
+                Ok((jx, &y - f(x)))
+            };
+            let sigmas = vec![2.0; n];
+            let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin).unwrap();
+            assert_eq!(fit.convergence.stop, crate::identification::Stop::Converged);
+            let x = &fit.values;
+            let j = jac(x) * 2.0; // prior-scaled
+            let z = DVector::from_iterator(n, x.iter().map(|v| v / 2.0));
+            let g = j.transpose() * (&y - f(x)) - &z;
+            let mut a = j.transpose() * &j;
+            for i in 0..n {
+                a[(i, i)] += 1.0;
+            }
+            let chi2 = g.dot(&(a.try_inverse().unwrap() * &g));
+            assert!(chi2 < 1e-3, "c2 = {c2}: gᵀA⁻¹g = {chi2:e}");
+            if c2 < 0.01 {
+                assert!(
+                    jacobians.get() < residuals.get(),
+                    "c2 = {c2}: {} Jacobians for {} residuals",
+                    jacobians.get(),
+                    residuals.get()
+                );
+            }
         }
     }
 
@@ -360,7 +468,7 @@ mod tests {
 
     #[test]
     fn a_bad_prior_is_refused() {
-        let lin = |_: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let lin = |_: &[f64], _: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
             Ok((DMatrix::zeros(2, 2), DVector::zeros(2)))
         };
         assert!(map_solve(&[0.0; 2], &[0.0; 2], &[1.0, 0.0], &lin).is_err());

@@ -22,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::error_model::stack;
 use crate::identification::diagnosis::{diagnose, Scaling};
 use crate::identification::identifiability::{analyse, rank_by_gap, Identifiability};
+use crate::identification::map::Need;
 use crate::kinematics::{forward_kinematics_many, pose_error, Geometry};
 use crate::linalg::{col_piv_qr, singular_values, thin_svd, unit_columns, ThinSvd};
 use crate::plan::excitation_poses;
@@ -35,12 +36,17 @@ pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
     let states = forward_kinematics_many(geom, &commands)
         .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+    Ok(residual_of(poses, &states))
+}
+
+/// `δP`: each measured pose's error against the model's pose in its state.
+fn residual_of(poses: &[MeasuredPose], states: &[crate::kinematics::State]) -> DVector<f64> {
     let mut dp = DVector::zeros(6 * poses.len());
-    for (k, (p, s)) in poses.iter().zip(&states).enumerate() {
+    for (k, (p, s)) in poses.iter().zip(states).enumerate() {
         dp.fixed_rows_mut::<6>(6 * k)
             .copy_from(&pose_error(&p.attained, &s.measurement));
     }
-    Ok(dp)
+    dp
 }
 
 /// `H` and `δP` about `geom` at the measured poses: `δP_k` is the measured
@@ -83,6 +89,38 @@ impl WarmLinearisation {
     /// Starting from the states of a first linearisation.
     pub(crate) fn from_states(states: Vec<crate::kinematics::State>) -> Self {
         WarmLinearisation(std::sync::Mutex::new(Some(states)))
+    }
+
+    /// The whitened `(W H, W δP)` about `geom` (rows of pose k multiplied by
+    /// `weights[k]`, none when `weights` is empty), or only `W δP` (forward
+    /// kinematics, an empty `H`) when `need` says so; keeps the states.
+    pub(crate) fn whitened(
+        &self,
+        geom: &Geometry,
+        poses: &[MeasuredPose],
+        weights: &[Matrix6<f64>],
+        need: Need,
+    ) -> Result<(DMatrix<f64>, DVector<f64>)> {
+        let (mut h, mut dp) = match need {
+            Need::JacobianAndResidual => self.jacobian_and_residual(geom, poses)?,
+            Need::Residual => (DMatrix::zeros(0, 0), self.residual(geom, poses)?),
+        };
+        whiten(&mut h, &mut dp, weights);
+        Ok((h, dp))
+    }
+
+    /// `δP` about `geom` (forward kinematics only), keeping the states.
+    pub(crate) fn residual(&self, geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
+        let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+        let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let states = match warm.as_deref() {
+            Some(w) => crate::kinematics::forward_kinematics_from_states(geom, &commands, w),
+            None => forward_kinematics_many(geom, &commands),
+        }
+        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+        let dp = residual_of(poses, &states);
+        *warm = Some(states);
+        Ok(dp)
     }
 
     /// `H` and `δP` about `geom`, keeping the states for the next call.
@@ -396,10 +434,14 @@ pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
 }
 
 /// Multiplies each pose's six rows of `h` and `dp` by its whitening matrix.
+/// An empty `h` (a residual alone) stays empty.
 pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
+    let with_h = h.nrows() > 0;
     for (k, wk) in w.iter().enumerate() {
-        let hk = wk * h.rows(6 * k, 6);
-        h.rows_mut(6 * k, 6).copy_from(&hk);
+        if with_h {
+            let hk = wk * h.rows(6 * k, 6);
+            h.rows_mut(6 * k, 6).copy_from(&hk);
+        }
         let dk = wk * dp.fixed_rows::<6>(6 * k);
         dp.fixed_rows_mut::<6>(6 * k).copy_from(&dk);
     }
@@ -629,16 +671,13 @@ pub fn identify_with(
         Vec::new()
     };
     let warm = WarmLinearisation::from_states(states0);
-    let linearise = |values: &[f64]| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, mut dp) = if values.iter().all(|v| *v == 0.0) {
-            (h0.clone(), dp0.clone())
-        } else {
-            warm.jacobian_and_residual(&Geometry::new(model, values)?, poses)?
-        };
-        if !weights.is_empty() {
+    let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        if values.iter().all(|v| *v == 0.0) {
+            let (mut h, mut dp) = (h0.clone(), dp0.clone());
             whiten(&mut h, &mut dp, &weights);
+            return Ok((h, dp));
         }
-        Ok((h, dp))
+        warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
     };
     let mut notes = Vec::new();
     // map needs the data's identifiability only to refuse poor data and to
@@ -745,7 +784,7 @@ pub fn identify_with(
         let mut last = None;
         let mut final_step = 0.0f64;
         for _ in 0..opts.iterations {
-            let (h, dp) = linearise(&values)?;
+            let (h, dp) = linearise(&values, Need::JacobianAndResidual)?;
             let sv = ScaledSvd::new(&h, &id.irreducible);
             let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv);
             for (c, &i) in cols.iter().enumerate() {
@@ -825,7 +864,7 @@ pub fn identify_with(
 }
 
 /// `H` and `δP` (weighted) about a parameter vector.
-type Linearise<'a> = dyn Fn(&[f64]) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+type Linearise<'a> = map::WhitenedLinearise<'a>;
 
 /// Levenberg-Marquardt over the parameters `cols`, damped in the space of
 /// unit-scaled columns (Marquardt's diagonal scaling). Stops when a step
@@ -837,7 +876,7 @@ fn lm(
     cols: &[usize],
     linearise: &Linearise,
 ) -> Result<(DMatrix<f64>, Convergence)> {
-    let (mut h, mut dp) = linearise(values)?;
+    let (mut h, mut dp) = linearise(values, Need::JacobianAndResidual)?;
     let mut cost = dp.norm_squared();
     let mut mu = 1e-6;
     let mut report = Convergence {
@@ -863,7 +902,7 @@ fn lm(
             trial[i] += step[c] / scales[c];
         }
         // a trial outside the workspace or where the closure fails is a rejected step
-        let accepted = match linearise(&trial) {
+        let accepted = match linearise(&trial, Need::JacobianAndResidual) {
             Ok((ht, dt)) if dt.norm_squared() < cost => {
                 let tc = dt.norm_squared();
                 let converged = (cost - tc) < LM_MIN_GAIN * cost.max(1e-300);

@@ -67,10 +67,10 @@ pub fn flat_directions(
     // small eigenvalues to rounding: its condition is the square of J's)
     let nf = noise_factor.max(1e-300);
     let norms: Vec<f64> = (0..cols.len()).map(|c| j.column(c).norm()).collect();
-    let svd = crate::linalg::thin_svd(&j);
+    let (sv, sv_v) = crate::linalg::singular_values_and_vectors(&j);
     // singular values J lacks (fewer rows than columns) are zero
-    let lambda = |k: usize| svd.s.get(k).map_or(0.0, |s| s * s / nf);
-    let flat: Vec<usize> = (0..svd.v.ncols()).filter(|&k| lambda(k) < 1.0).collect();
+    let lambda = |k: usize| sv.get(k).map_or(0.0, |s| s * s / nf);
+    let flat: Vec<usize> = (0..sv_v.ncols()).filter(|&k| lambda(k) < 1.0).collect();
     if flat.is_empty() {
         return Vec::new();
     }
@@ -79,7 +79,7 @@ pub fn flat_directions(
     // limbs 2 and 3). A sparse basis of the same subspace: pivot the k
     // parameters that weigh most in it (column-pivoted QR of Vᵀ) and take
     // B = V V[piv, :]⁻¹, each column 1 at its own pivot and 0 at the others.
-    let v = DMatrix::from_fn(cols.len(), flat.len(), |i, c| svd.v[(i, flat[c])]);
+    let v = DMatrix::from_fn(cols.len(), flat.len(), |i, c| sv_v[(i, flat[c])]);
     let k = flat.len();
     let piv = crate::linalg::col_piv_qr(&v.transpose(), &[], Some(k)).perm;
     let vp = DMatrix::from_fn(k, k, |a, b| v[(piv[a], b)]);

@@ -8,6 +8,9 @@
 //! well inside the budgets, without a second matrix type system.
 
 pub(crate) mod rng;
+pub mod spd;
+
+pub use spd::{cholesky_inverse, gram};
 
 use nalgebra::{DMatrix, DVector};
 
@@ -159,47 +162,61 @@ pub struct ThinSvd {
 /// not end on it. It gets singular values and vectors of NaN at once, which
 /// every rank decision downstream reads as nothing identified.
 pub fn thin_svd(a: &DMatrix<f64>) -> ThinSvd {
+    let (u, s, v) = svd_parts(a, true);
+    ThinSvd {
+        u: u.unwrap_or_else(|| DMatrix::zeros(a.nrows(), 0)),
+        s,
+        v,
+    }
+}
+
+/// The singular values (nonincreasing) and right singular vectors `V` of
+/// [`thin_svd`], without forming `U` (for a tall matrix neither `Q` nor `U`
+/// is formed: about half the work).
+pub fn singular_values_and_vectors(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    let (_, s, v) = svd_parts(a, false);
+    (s, v)
+}
+
+/// `(U if asked, Σ, V)`, sorted nonincreasing.
+fn svd_parts(a: &DMatrix<f64>, with_u: bool) -> (Option<DMatrix<f64>>, DVector<f64>, DMatrix<f64>) {
     let (m, n) = a.shape();
+    let k = m.min(n);
     if !a.iter().all(|x| x.is_finite()) {
-        let k = m.min(n);
-        return ThinSvd {
-            u: DMatrix::from_element(m, k, f64::NAN),
-            s: DVector::from_element(k, f64::NAN),
-            v: DMatrix::from_element(n, k, f64::NAN),
-        };
+        return (
+            with_u.then(|| DMatrix::from_element(m, k, f64::NAN)),
+            DVector::from_element(k, f64::NAN),
+            DMatrix::from_element(n, k, f64::NAN),
+        );
     }
     if m == 0 || n == 0 {
-        return ThinSvd {
-            u: DMatrix::zeros(m, 0),
-            s: DVector::zeros(0),
-            v: DMatrix::zeros(n, 0),
-        };
+        return (
+            with_u.then(|| DMatrix::zeros(m, 0)),
+            DVector::zeros(0),
+            DMatrix::zeros(n, 0),
+        );
     }
     let (u, s, v) = if m > 2 * n {
         let qr = a.clone().qr();
-        let (q, r) = (qr.q(), qr.r());
-        let svd = r.svd(true, true);
+        let r = qr.r();
+        let svd = r.svd(with_u, true);
         (
-            q * svd.u.expect("u"),
+            svd.u.map(|su| qr.q() * su),
             svd.singular_values,
             svd.v_t.expect("v").transpose(),
         )
     } else {
-        let svd = a.clone().svd(true, true);
-        (
-            svd.u.expect("u"),
-            svd.singular_values,
-            svd.v_t.expect("v").transpose(),
-        )
+        let svd = a.clone().svd(with_u, true);
+        (svd.u, svd.singular_values, svd.v_t.expect("v").transpose())
     };
     // sort nonincreasing
     let mut idx: Vec<usize> = (0..s.len()).collect();
     idx.sort_by(|&i, &j| s[j].total_cmp(&s[i]));
-    ThinSvd {
-        u: DMatrix::from_fn(u.nrows(), idx.len(), |r, c| u[(r, idx[c])]),
-        s: DVector::from_iterator(idx.len(), idx.iter().map(|&i| s[i])),
-        v: DMatrix::from_fn(v.nrows(), idx.len(), |r, c| v[(r, idx[c])]),
-    }
+    (
+        u.map(|u| DMatrix::from_fn(u.nrows(), idx.len(), |r, c| u[(r, idx[c])])),
+        DVector::from_iterator(idx.len(), idx.iter().map(|&i| s[i])),
+        DMatrix::from_fn(v.nrows(), idx.len(), |r, c| v[(r, idx[c])]),
+    )
 }
 
 /// Singular values (nonincreasing) only.

@@ -1,0 +1,125 @@
+//! Symmetric positive definite kernels of the normal equations: the Gram
+//! matrix `AᵀA` of a tall stacked matrix, and the inverse of an SPD matrix
+//! from its Cholesky factor (the posterior covariance of a MAP fit).
+//!
+//! Both go through nalgebra's GEMM (matrixmultiply underneath, which picks
+//! its SIMD kernel at run time) on strided views, so no transposed copy is
+//! made and only the blocks on and below the diagonal are multiplied.
+
+use nalgebra::{DMatrix, DMatrixView};
+
+/// Columns per block of [`gram`]: the blocks above the diagonal (about a
+/// third of the work for 174 columns) are mirrored, not multiplied.
+const BLOCK: usize = 48;
+
+/// The dimension up to which nalgebra's GEMM takes its generic loop, which
+/// must not see the strided view of `Aᵀ` (it assumes unit row strides): such
+/// blocks are dot products here, larger ones go to matrixmultiply.
+const GEMM_MIN: usize = 5;
+
+/// `AᵀA` (n x n, exactly symmetric) of `a` (m x n).
+pub fn gram(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let (m, n) = a.shape();
+    let mut g = DMatrix::zeros(n, n);
+    if m == 0 || n == 0 {
+        return g;
+    }
+    // Aᵀ as a view: element (i, r) is a[(r, i)] = data[r + i m]
+    let at = DMatrixView::from_slice_with_strides(a.as_slice(), n, m, m, 1);
+    for j0 in (0..n).step_by(BLOCK) {
+        let w = BLOCK.min(n - j0);
+        if m > GEMM_MIN && w > GEMM_MIN && n - j0 > GEMM_MIN {
+            // G[j0.., j0..j0+w] = A[:, j0..]ᵀ A[:, j0..j0+w]
+            g.view_mut((j0, j0), (n - j0, w)).gemm(
+                1.0,
+                &at.rows(j0, n - j0),
+                &a.columns(j0, w),
+                0.0,
+            );
+        } else {
+            for c in j0..j0 + w {
+                for i in c..n {
+                    g[(i, c)] = a.column(i).dot(&a.column(c));
+                }
+            }
+        }
+    }
+    mirror_lower(&mut g);
+    g
+}
+
+/// Copies the lower triangle of the square `g` onto its upper one.
+fn mirror_lower(g: &mut DMatrix<f64>) {
+    let n = g.nrows();
+    for j in 1..n {
+        for i in 0..j {
+            g[(i, j)] = g[(j, i)];
+        }
+    }
+}
+
+/// `A⁻¹ = L⁻ᵀ L⁻¹` from the lower Cholesky factor `l` of `A` (`A = L Lᵀ`):
+/// `L⁻¹` by forward substitution on the columns of the identity (`n³/6`
+/// multiply-adds on contiguous columns), then its Gram matrix. Exactly
+/// symmetric. `l` must have a nonzero diagonal (a Cholesky factor has).
+pub fn cholesky_inverse(l: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = l.nrows();
+    debug_assert_eq!(l.ncols(), n);
+    // column j of L⁻¹ solves L x = e_j; it is zero above row j
+    let mut inv = DMatrix::<f64>::zeros(n, n);
+    let ls = l.as_slice();
+    for j in 0..n {
+        let x = &mut inv.as_mut_slice()[j * n..(j + 1) * n];
+        x[j] = 1.0;
+        for k in j..n {
+            let col = &ls[k * n..(k + 1) * n];
+            let xk = x[k] / col[k];
+            x[k] = xk;
+            if xk != 0.0 {
+                for (xi, lik) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
+                    *xi -= lik * xk;
+                }
+            }
+        }
+    }
+    gram(&inv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::random_matrix;
+
+    #[test]
+    fn gram_is_the_product_with_the_transpose() {
+        for (m, n) in [(648, 174), (30, 7), (5, 5), (100, 48), (100, 49), (3, 0)] {
+            let a = random_matrix(m, n, 11 + n as u64);
+            let g = gram(&a);
+            let reference = a.transpose() * &a;
+            let scale = reference.amax().max(1.0);
+            assert!((&g - &reference).amax() <= 1e-13 * scale, "{m} x {n}");
+            assert_eq!(g, g.transpose(), "exactly symmetric");
+        }
+    }
+
+    #[test]
+    fn cholesky_inverse_inverts() {
+        for n in [1usize, 2, 17, 174] {
+            let b = random_matrix(n + 3, n, 5 + n as u64);
+            let mut a = b.transpose() * &b;
+            for i in 0..n {
+                a[(i, i)] += 1.0;
+            }
+            let chol = a.clone().cholesky().unwrap();
+            let inv = cholesky_inverse(&chol.l());
+            let reference = chol.inverse();
+            let scale = reference.amax();
+            assert!((&inv - &reference).amax() <= 1e-11 * scale, "n = {n}");
+            assert!(
+                (&a * &inv - DMatrix::identity(n, n)).amax() < 1e-9,
+                "n = {n}"
+            );
+            assert_eq!(inv, inv.transpose());
+        }
+    }
+}
