@@ -19,6 +19,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
+use crate::ik::passive::LegPassive;
 use crate::kinematics::{compute_state, Geometry};
 use crate::robot::{home_values, JointKind, Model};
 use crate::se3::{exp_so3, rotation_matrix, Pose};
@@ -59,6 +60,9 @@ pub struct TriceptWristIk {
     /// Names of those nine joints, for errors.
     names: [String; 9],
     base_in_world: Pose,
+    /// The closing legs' passive joints in closed form (None when a leg's
+    /// structure has none: its joints then come from the loop closure).
+    legs_passive: Option<Vec<LegPassive>>,
 }
 
 fn axis(s: &crate::kinematics::State, l: usize, j: usize) -> Vector3<f64> {
@@ -169,6 +173,17 @@ impl TriceptWristIk {
             }
             legs.push((a, b));
         }
+        let origins: Vec<Vec<Vector3<f64>>> = (0..model.limbs.len())
+            .map(|l| {
+                (0..model.limbs[l].joints.len())
+                    .map(|j| origin(l, j))
+                    .collect()
+            })
+            .collect();
+        let legs_passive = closing
+            .iter()
+            .map(|&l| LegPassive::from_home(model, &s, &origins, l))
+            .collect::<Option<Vec<_>>>();
         let tool = s.ends[m];
         let rt_ref = rp_home.transpose() * rotation_matrix(&tool);
         let meas_in_base = tool * model.tool_in_measurement.inverse();
@@ -220,6 +235,7 @@ impl TriceptWristIk {
             r_tm: rotation_matrix(&model.tool_in_measurement),
             order,
             base_in_world: model.base_in_world,
+            legs_passive,
         })
     }
 
@@ -241,6 +257,15 @@ impl TriceptWristIk {
     /// # Errors
     /// As [`TriceptWristIk::solve`].
     pub fn solve_array(&self, target: &Pose, pose: &str) -> Result<[f64; 6]> {
+        self.solve_parts(target, pose).map(|(c, _, _)| c)
+    }
+
+    /// The commands with the platform's rotation and origin (`{R_0}`).
+    fn solve_parts(
+        &self,
+        target: &Pose,
+        pose: &str,
+    ) -> Result<([f64; 6], Matrix3<f64>, Vector3<f64>)> {
         let bad = |reason: &str| Error::Unreachable {
             pose: pose.to_string(),
             reason: reason.to_string(),
@@ -333,9 +358,34 @@ impl TriceptWristIk {
         for (k, &i) in self.order.iter().enumerate() {
             out[i] = cmd[k];
         }
-        Ok(out)
+        Ok((out, rp, c))
+    }
+
+    /// The passive joints of every closing leg at `target` in closed form:
+    /// `(limb, values of its joints 0, 1, 3, 4, 5)` (U then S angles, rad),
+    /// with the commands. None when a leg's structure has no closed form, or
+    /// at an S joint's singularity.
+    ///
+    /// # Errors
+    /// As [`TriceptWristIk::solve`].
+    #[allow(clippy::type_complexity)]
+    pub fn solve_legs(
+        &self,
+        target: &Pose,
+        pose: &str,
+    ) -> Result<([f64; 6], Option<Vec<(usize, [f64; 5])>>)> {
+        let (cmd, rp, c) = self.solve_parts(target, pose)?;
+        let legs = self.legs_passive.as_ref().and_then(|legs| {
+            legs.iter()
+                .map(|leg| leg.joints(&rp, &c).map(|q| (leg.limb, q)))
+                .collect::<Option<Vec<_>>>()
+        });
+        Ok((cmd, legs))
     }
 }
+
+/// The joints 0, 1, 3, 4, 5 of a U-P-S leg: its passive ones.
+const LEG_PASSIVE: [usize; 5] = [0, 1, 3, 4, 5];
 
 /// Whether a passive joint of a limb that closes on the platform has limits.
 fn closing_limbs_have_limits(model: &Model) -> bool {
@@ -416,6 +466,24 @@ impl NominalIk {
         warm: &mut Option<crate::kinematics::State>,
     ) -> Result<Vec<f64>> {
         let model = nominal.model;
+        if let NominalIk::ClosedForm(cf) = self {
+            if closing_limbs_have_limits(model) {
+                // every passive joint in closed form: checked without the closure
+                if let (c, Some(legs)) = cf.solve_legs(target, pose)? {
+                    for (l, q) in legs {
+                        let limb = &model.limbs[l];
+                        for (j, v) in LEG_PASSIVE.iter().zip(q) {
+                            crate::kinematics::check_joint_limit(limb, &limb.joints[*j], v)
+                                .map_err(|e| Error::Unreachable {
+                                    pose: pose.to_string(),
+                                    reason: e.to_string(),
+                                })?;
+                        }
+                    }
+                    return Ok(c.to_vec());
+                }
+            }
+        }
         let c = self.solve_unchecked(model, target, pose)?;
         if matches!(self, NominalIk::ClosedForm(_)) && closing_limbs_have_limits(model) {
             let s =
