@@ -205,7 +205,7 @@ fn update_limb(geom: &Geometry, s: &mut State, li: usize, from: usize, upto: usi
     for j in from..upto {
         let a = g * ts[j];
         tw[j] = limb.joints[j].kind.spatial_twist(&a);
-        g = a * limb.joints[j].displacement(q[j]);
+        g = limb.joints[j].displaced(&a, q[j]);
         fr[j + 1] = g;
     }
     if upto == limb.joints.len() {

@@ -39,7 +39,7 @@ impl JointKind {
     /// `a`, without forming the 6x6 adjoint. A revolute about `z_a` through
     /// `p_a` has `(p × z; z)`, a prismatic `(z; 0)`.
     pub fn spatial_twist(self, a: &Pose) -> Twist {
-        let z = a.rotation * nalgebra::Vector3::z();
+        let z = z_axis(a);
         match self {
             JointKind::Revolute => {
                 let v = a.translation.vector.cross(&z);
@@ -48,6 +48,18 @@ impl JointKind {
             JointKind::Prismatic => Twist::new(z.x, z.y, z.z, 0.0, 0.0, 0.0),
         }
     }
+}
+
+/// The z axis of `a` in its reference frame: the third column of its
+/// rotation, from the unit quaternion `(w, x, y, z)` directly.
+fn z_axis(a: &Pose) -> nalgebra::Vector3<f64> {
+    let q = a.rotation.quaternion();
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    nalgebra::Vector3::new(
+        2.0 * (x * z + w * y),
+        2.0 * (y * z - w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
 }
 
 /// One joint of a limb.
@@ -85,6 +97,33 @@ impl Joint {
                 Pose::from_parts(nalgebra::Translation3::identity(), rot)
             }
             JointKind::Prismatic => Pose::translation(0.0, 0.0, q),
+        }
+    }
+
+    /// `a · J(q)` ([`Joint::displacement`]) without the general product:
+    /// a turn about `a`'s own z changes only its rotation (a quaternion
+    /// product with two nonzero terms), a slide along it only its origin.
+    /// The inner loop of the forward kinematics.
+    pub fn displaced(&self, a: &Pose, q: f64) -> Pose {
+        match self.kind {
+            JointKind::Revolute => {
+                let (s, c) = (0.5 * q).sin_cos();
+                let r = a.rotation.quaternion();
+                let rot = nalgebra::Quaternion::new(
+                    r.w * c - r.k * s,
+                    r.i * c + r.j * s,
+                    r.j * c - r.i * s,
+                    r.k * c + r.w * s,
+                );
+                Pose::from_parts(a.translation, nalgebra::UnitQuaternion::new_unchecked(rot))
+            }
+            JointKind::Prismatic => {
+                let z = z_axis(a);
+                Pose::from_parts(
+                    nalgebra::Translation3::from(a.translation.vector + z * q),
+                    a.rotation,
+                )
+            }
         }
     }
 
@@ -548,6 +587,32 @@ mod tests {
                 let a = j.displacement(q).to_homogeneous();
                 let b = exp_se3(&(j.local_twist() * q)).to_homogeneous();
                 assert!((a - b).amax() < 1e-12, "{kind:?} {q}");
+            }
+        }
+    }
+
+    /// The specialised `a · J(q)` and z axis against the general product and
+    /// the rotation matrix, at random frames.
+    #[test]
+    fn displaced_is_the_product_with_the_displacement() {
+        let mut r = crate::linalg::rng::Rng::new(8);
+        for kind in [JointKind::Revolute, JointKind::Prismatic] {
+            let j = Joint {
+                name: "j".into(),
+                kind,
+                actuated: false,
+                home: 0.0,
+                limits: None,
+            };
+            for _ in 0..100 {
+                let xi = crate::se3::Twist::from_fn(|_, _| r.normal() * 2.0);
+                let a = exp_se3(&xi);
+                let q = r.normal() * 2.0;
+                let got = j.displaced(&a, q).to_homogeneous();
+                let want = (a * j.displacement(q)).to_homogeneous();
+                assert!((got - want).amax() < 1e-12 * (1.0 + want.amax()));
+                let z = a.to_homogeneous().fixed_view::<3, 1>(0, 2).into_owned();
+                assert!((z_axis(&a) - z).amax() < 1e-14);
             }
         }
     }
