@@ -7,6 +7,7 @@
 //! every joint frame and the spatial unit twist of every joint, all in `{R_0}`.
 
 pub mod nongeometric;
+mod schur;
 
 use nalgebra::{DMatrix, DVector, Matrix6};
 
@@ -145,7 +146,10 @@ pub struct ClosureWork {
     piv: Vec<usize>,
     r: Vec<f64>,
     step: Vec<f64>,
-    /// The factors in `lu` are those of a (nearby) closure Jacobian.
+    /// The block factors ([`schur`]) where the closure has their structure
+    /// (then `lu` is unused).
+    blocks: Option<schur::BlockFactors>,
+    /// The factors in `lu` (or `blocks`) are those of a (nearby) closure Jacobian.
     valid: bool,
 }
 
@@ -439,11 +443,17 @@ fn solve_closure(geom: &Geometry, state: &mut State, platform_joint: usize) -> R
     let n_unk = model.passive.len();
     let mut work = std::mem::take(&mut state.closure_work);
     if work.r.len() != n_eq.max(n_unk) || work.piv.len() != n_unk || work.lu.len() != n_eq * n_unk {
+        let blocks = if n_eq == n_unk {
+            schur::BlockFactors::for_model(model)
+        } else {
+            None
+        };
         work = ClosureWork {
             lu: vec![0.0; n_eq * n_unk],
             piv: vec![0; n_unk],
             r: vec![0.0; n_eq.max(n_unk)],
             step: vec![0.0; n_unk],
+            blocks,
             valid: false,
         };
     }
@@ -508,8 +518,13 @@ fn closure_iterations(
         prev = norm;
         if square {
             if !reuse {
-                closure_jacobian(model, state, n_eq, &mut work.lu);
-                work.valid = crate::linalg::lu_factor_in_place(&mut work.lu, n_unk, &mut work.piv);
+                work.valid = match work.blocks.as_mut() {
+                    Some(b) => b.factor(model, state),
+                    None => {
+                        closure_jacobian(model, state, n_eq, &mut work.lu);
+                        crate::linalg::lu_factor_in_place(&mut work.lu, n_unk, &mut work.piv)
+                    }
+                };
                 if !work.valid {
                     return Err(singular());
                 }
@@ -517,7 +532,10 @@ fn closure_iterations(
             for v in work.r.iter_mut() {
                 *v = -*v;
             }
-            crate::linalg::lu_solve_in_place(&work.lu, n_unk, &work.piv, &mut work.r);
+            match work.blocks.as_mut() {
+                Some(b) => b.solve(&mut work.r),
+                None => crate::linalg::lu_solve_in_place(&work.lu, n_unk, &work.piv, &mut work.r),
+            }
         } else {
             // more closure equations than passive joints (or fewer): least squares
             closure_jacobian(model, state, n_eq, &mut work.lu);
