@@ -257,15 +257,12 @@ impl TriceptWristIk {
     /// # Errors
     /// As [`TriceptWristIk::solve`].
     pub fn solve_array(&self, target: &Pose, pose: &str) -> Result<[f64; 6]> {
-        self.solve_parts(target, pose).map(|(c, _, _)| c)
+        self.solve_parts(target, pose).map(|p| p.commands)
     }
 
-    /// The commands with the platform's rotation and origin (`{R_0}`).
-    fn solve_parts(
-        &self,
-        target: &Pose,
-        pose: &str,
-    ) -> Result<([f64; 6], Matrix3<f64>, Vector3<f64>)> {
+    /// The commands with the platform's rotation and origin (`{R_0}`), and
+    /// the values of the main limb's six joints.
+    fn solve_parts(&self, target: &Pose, pose: &str) -> Result<Parts> {
         let bad = |reason: &str| Error::Unreachable {
             pose: pose.to_string(),
             reason: reason.to_string(),
@@ -358,7 +355,13 @@ impl TriceptWristIk {
         for (k, &i) in self.order.iter().enumerate() {
             out[i] = cmd[k];
         }
-        Ok((out, rp, c))
+        let main = [values[0], values[1], values[2], cmd[3], cmd[4], cmd[5]];
+        Ok(Parts {
+            commands: out,
+            rp,
+            c,
+            main,
+        })
     }
 
     /// The passive joints of every closing leg at `target` in closed form:
@@ -374,14 +377,52 @@ impl TriceptWristIk {
         target: &Pose,
         pose: &str,
     ) -> Result<([f64; 6], Option<Vec<(usize, [f64; 5])>>)> {
-        let (cmd, rp, c) = self.solve_parts(target, pose)?;
+        let p = self.solve_parts(target, pose)?;
         let legs = self.legs_passive.as_ref().and_then(|legs| {
             legs.iter()
-                .map(|leg| leg.joints(&rp, &c).map(|q| (leg.limb, q)))
+                .map(|leg| leg.joints(&p.rp, &p.c).map(|q| (leg.limb, q)))
                 .collect::<Option<Vec<_>>>()
         });
-        Ok((cmd, legs))
+        Ok((p.commands, legs))
     }
+
+    /// Every joint of the nominal robot at `target`, written into `q` (per
+    /// limb, as [`crate::kinematics::State::q`]) without allocating: a start
+    /// for the loop closure of an actual robot near it. False (and `q` left
+    /// as it was) when the target is out of reach or a leg has no closed form.
+    pub fn joints_into(&self, model: &Model, target: &Pose, q: &mut [Vec<f64>]) -> bool {
+        let (Ok(p), Some(legs)) = (self.solve_parts(target, ""), self.legs_passive.as_ref()) else {
+            return false;
+        };
+        let mut leg_q = [[0.0; 5]; 8];
+        if legs.len() > leg_q.len() {
+            return false;
+        }
+        for (leg, out) in legs.iter().zip(leg_q.iter_mut()) {
+            match leg.joints(&p.rp, &p.c) {
+                Some(v) => *out = v,
+                None => return false,
+            }
+        }
+        q[model.main].copy_from_slice(&p.main);
+        for (k, (leg, v)) in legs.iter().zip(&leg_q).enumerate() {
+            let ql = &mut q[leg.limb];
+            for (j, x) in LEG_PASSIVE.iter().zip(v) {
+                ql[*j] = *x;
+            }
+            ql[2] = p.commands[self.order[k]];
+        }
+        true
+    }
+}
+
+/// The nominal inverse kinematics' result: commands (model order), the
+/// platform's rotation and origin (`{R_0}`), the main limb's joint values.
+struct Parts {
+    commands: [f64; 6],
+    rp: Matrix3<f64>,
+    c: Vector3<f64>,
+    main: [f64; 6],
 }
 
 /// The joints 0, 1, 3, 4, 5 of a U-P-S leg: its passive ones.
@@ -496,6 +537,15 @@ impl NominalIk {
             *warm = Some(s);
         }
         Ok(c)
+    }
+
+    /// Every joint of the nominal robot at `target` into `q` (per limb), for
+    /// the closed form ([`TriceptWristIk::joints_into`]); false otherwise.
+    pub fn joints_into(&self, model: &Model, target: &Pose, q: &mut [Vec<f64>]) -> bool {
+        match self {
+            NominalIk::ClosedForm(c) => c.joints_into(model, target, q),
+            NominalIk::Newton => false,
+        }
     }
 
     /// [`NominalIk::solve`] without the check of the closing limbs' passive

@@ -183,6 +183,19 @@ mod tests {
             }
         }
         assert!(worst < 1e-9, "largest difference {worst:e} rad");
+        // every joint at once: the nominal robot there closes and reaches the target
+        let mut s = crate::kinematics::home_state(&nominal);
+        for t in &targets {
+            assert!(cf.joints_into(&model, &t.pose, &mut s.q));
+            crate::kinematics::update_state(&nominal, &mut s);
+            let e = crate::kinematics::pose_error(&s.measurement, &t.pose);
+            assert!(e.amax() < 1e-9, "{}: {e:?}", t.id);
+            let c = cf.solve(&t.pose, &t.id).unwrap();
+            let solved = forward_kinematics(&nominal, &c, None).unwrap();
+            for (a, b) in solved.q.iter().flatten().zip(s.q.iter().flatten()) {
+                assert!((a - b).abs() < 1e-9);
+            }
+        }
         // a limit on leg 1's middle S joint that the first target breaks
         let t = &targets[0];
         let (c, legs) = cf.solve_legs(&t.pose, &t.id).unwrap();

@@ -162,6 +162,11 @@ impl State {
     pub fn measurement_in_base(&self, model: &Model) -> Pose {
         model.base_in_world.inverse() * self.measurement
     }
+    /// Forgets the closure's factors (the joints were set from elsewhere).
+    pub fn forget_closure_factors(&mut self) {
+        self.closure_work.valid = false;
+    }
+
     /// The platform frame in `{R_0}` (None for a serial robot).
     pub fn platform(&self, model: &Model) -> Option<Pose> {
         model.platform.map(|p| self.frames[model.main][p.joint])

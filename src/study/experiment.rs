@@ -77,13 +77,18 @@ pub fn accuracy(
     let by_id: std::collections::HashMap<&str, &TargetPose> =
         plan.iter().map(|t| (t.id.as_str(), t)).collect();
     let mut out = Vec::with_capacity(commands.len());
-    // each pose's closure starts from the last one solved
+    // each pose's closure starts from the nominal robot's joints at its
+    // target (closed form) where there is one, else from the last pose solved
+    let ik = crate::ik::closed_form::NominalIk::for_model(truth.model);
     let mut state = crate::kinematics::home_state(truth);
     for (id, c) in commands {
         let target = by_id.get(id.as_str()).ok_or_else(|| crate::Error::Option {
             option: "commands".into(),
             reason: format!("pose '{id}' of the commands is not among the targets"),
         })?;
+        if ik.joints_into(truth.model, &target.pose, &mut state.q) {
+            state.forget_closure_factors();
+        }
         let unreachable = |e: crate::Error| crate::Error::Unreachable {
             pose: id.clone(),
             reason: e.to_string(),
