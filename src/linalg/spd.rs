@@ -19,6 +19,12 @@ const GEMM_MIN: usize = 5;
 
 /// `AᵀA` (n x n, exactly symmetric) of `a` (m x n).
 pub fn gram(a: &DMatrix<f64>) -> DMatrix<f64> {
+    gram_of(a, false)
+}
+
+/// [`gram`]; with `lower` (a square lower-triangular `a`), the rows above
+/// each block's first column, zero there, are left out of its product.
+fn gram_of(a: &DMatrix<f64>, lower: bool) -> DMatrix<f64> {
     let (m, n) = a.shape();
     let mut g = DMatrix::zeros(n, n);
     if m == 0 || n == 0 {
@@ -28,18 +34,23 @@ pub fn gram(a: &DMatrix<f64>) -> DMatrix<f64> {
     let at = DMatrixView::from_slice_with_strides(a.as_slice(), n, m, m, 1);
     for j0 in (0..n).step_by(BLOCK) {
         let w = BLOCK.min(n - j0);
-        if m > GEMM_MIN && w > GEMM_MIN && n - j0 > GEMM_MIN {
-            // G[j0.., j0..j0+w] = A[:, j0..]ᵀ A[:, j0..j0+w]
+        // rows of A that can be nonzero in columns j0..
+        let r0 = if lower { j0.min(m) } else { 0 };
+        if m - r0 > GEMM_MIN && w > GEMM_MIN && n - j0 > GEMM_MIN {
+            // G[j0.., j0..j0+w] = A[r0.., j0..]ᵀ A[r0.., j0..j0+w]
             g.view_mut((j0, j0), (n - j0, w)).gemm(
                 1.0,
-                &at.rows(j0, n - j0),
-                &a.columns(j0, w),
+                &at.view((j0, r0), (n - j0, m - r0)),
+                &a.view((r0, j0), (m - r0, w)),
                 0.0,
             );
         } else {
             for c in j0..j0 + w {
                 for i in c..n {
-                    g[(i, c)] = a.column(i).dot(&a.column(c));
+                    g[(i, c)] = a
+                        .column(i)
+                        .rows(r0, m - r0)
+                        .dot(&a.column(c).rows(r0, m - r0));
                 }
             }
         }
@@ -82,7 +93,7 @@ pub fn cholesky_inverse(l: &DMatrix<f64>) -> DMatrix<f64> {
             }
         }
     }
-    gram(&inv)
+    gram_of(&inv, true)
 }
 
 #[cfg(test)]
