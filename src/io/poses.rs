@@ -76,16 +76,42 @@ pub fn read_poses(path: &Path, reference: &Pose) -> Result<Vec<TargetPose>> {
     parse_poses(&read_text(path)?, &path.display().to_string(), reference)
 }
 
-/// The pose ids of the data lines of `file` before line `number` (already
-/// checked by the stream that asks).
-fn ids_before(file: &str, number: usize) -> Result<Vec<String>> {
-    let text = read_text(Path::new(file))?;
-    let t = Table::parse(&text, file, &pose_columns())?;
-    t.lines
-        .iter()
-        .take_while(|l| l.number < number)
-        .map(|l| t.id(l))
-        .collect()
+/// Records in `seen` (hashed) the pose ids of the data lines of `file`
+/// before line `number` (already checked by the stream that asks), read
+/// again line by line: memory does not grow with the lines before.
+fn hash_ids_before(file: &str, number: usize, seen: &mut crate::io::csv::IdSet) -> Result<()> {
+    use std::io::BufRead;
+    let io = |e| Error::Io {
+        path: file.to_string(),
+        cause: e,
+    };
+    let mut reader = std::io::BufReader::new(std::fs::File::open(file).map_err(io)?);
+    let (mut raw, mut line_no) = (String::new(), 0);
+    let mut table: Option<Table> = None;
+    seen.hash_all(std::iter::empty::<&str>());
+    while line_no + 1 < number {
+        raw.clear();
+        if reader.read_line(&mut raw).map_err(io)? == 0 {
+            break;
+        }
+        line_no += 1;
+        if !is_data(&raw) {
+            continue;
+        }
+        match table.as_mut() {
+            None => {
+                let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
+                table = Some(Table::with_header(file, &pose_columns(), header, line_no)?);
+            }
+            Some(t) => {
+                t.lines.clear();
+                t.push(&raw, line_no, !raw.ends_with('\n'))?;
+                let id = t.id(&t.lines[0])?;
+                seen.insert(&id);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// poses.csv read in chunks, for toolpaths too long to hold in memory: the
@@ -166,8 +192,7 @@ impl PoseStream {
             if self.seen.breaks_order(&t.id(line)?) {
                 // the first id out of order: from here on every id is kept
                 // (hashed), those before it read again from the file
-                let before = ids_before(&t.file, line.number)?;
-                self.seen.hash_all(before.iter().map(String::as_str));
+                hash_ids_before(&t.file, line.number, &mut self.seen)?;
             }
             out.push(target_pose(
                 t,
