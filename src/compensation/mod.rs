@@ -41,6 +41,12 @@ pub struct CompensationWork {
     previous: usize,
 }
 
+/// A change of a nominal command (mm or rad) from one pose to the next
+/// beyond which the pose is a jump, not a toolpath's step (0.5 mm and a
+/// few mrad): the closure then starts from the nominal robot's joints at the
+/// target, about a calibration error from the answer.
+const FAR_COMMAND_STEP: f64 = 0.05;
+
 /// A compensator for one identified parameter vector.
 pub struct Compensator<'m> {
     model: &'m Model,
@@ -166,15 +172,27 @@ impl<'m> Compensator<'m> {
             out.copy_from_slice(&self.compensate(target, pose)?);
             return Ok(());
         }
+        // a jump from the last pose (a grid's neighbour, not a toolpath's
+        // step): the closure starts from the nominal robot's joints at the
+        // target rather than from the last pose's
+        let mut far = work.previous == 0;
         match &self.ik {
-            NominalIk::ClosedForm(c) => work.nominal.copy_from_slice(&c.solve_array(target, pose)?),
+            NominalIk::ClosedForm(c) => {
+                let nominal = c.solve_array(target, pose)?;
+                far |= nominal
+                    .iter()
+                    .zip(&work.nominal)
+                    .any(|(a, b)| (a - b).abs() > FAR_COMMAND_STEP);
+                work.nominal.copy_from_slice(&nominal);
+            }
             NominalIk::Newton => {
                 work.nominal = self.ik.solve_unchecked(self.model, target, pose)?;
             }
         }
         // the start: the nominal commands plus the correction, and the passive
         // joints, extrapolated linearly from the last two poses (a toolpath
-        // moves smoothly), or taken from the last pose
+        // moves smoothly), or taken from the last pose (after a jump: the
+        // last correction, and the nominal robot's joints)
         let passive = &self.model.passive;
         let start = work
             .nominal
@@ -183,9 +201,9 @@ impl<'m> Compensator<'m> {
             .zip(&work.last_correction);
         for (o, ((nom, corr), last)) in out.iter_mut().zip(start) {
             *o = nom
-                + match work.previous {
-                    0 => 0.0,
-                    1 => *corr,
+                + match (work.previous, far) {
+                    (0, _) => 0.0,
+                    (1, _) | (_, true) => *corr,
                     _ => 2.0 * corr - last,
                 };
         }
@@ -195,6 +213,11 @@ impl<'m> Compensator<'m> {
                 work.state.q[l][j] = 2.0 * q - work.last_passive[c];
             }
             work.last_passive[c] = q;
+        }
+        if far && self.ik.joints_into(self.model, target, &mut work.state.q) {
+            // and the last pose's factors (closure, command Jacobian) do not fit here
+            work.state.forget_closure_factors();
+            work.jacobian = None;
         }
         let unreachable = |reason: String| Error::Unreachable {
             pose: pose.to_string(),
