@@ -41,11 +41,13 @@ pub struct CompensationWork {
     previous: usize,
 }
 
-/// A change of a nominal command (mm or rad) from one pose to the next
-/// beyond which the pose is a jump, not a toolpath's step (0.5 mm and a
-/// few mrad): the closure then starts from the nominal robot's joints at the
-/// target, about a calibration error from the answer.
-const FAR_COMMAND_STEP: f64 = 0.05;
+/// A change of a nominal command from one pose to the next (mm for a
+/// prismatic joint, rad for a revolute one) beyond which the pose is a jump,
+/// not a toolpath's step (a fraction of a millimetre, a few mrad): the
+/// closure then starts from the nominal robot's joints at the target, about
+/// a calibration error from the answer. A grid's neighbour 100 mm away moves
+/// the legs by tens of millimetres.
+const FAR_COMMAND_STEP: (f64, f64) = (5.0, 0.05);
 
 /// A compensator for one identified parameter vector.
 pub struct Compensator<'m> {
@@ -182,7 +184,14 @@ impl<'m> Compensator<'m> {
                 far |= nominal
                     .iter()
                     .zip(&work.nominal)
-                    .any(|(a, b)| (a - b).abs() > FAR_COMMAND_STEP);
+                    .zip(self.model.actuated_joints())
+                    .any(|((a, b), j)| {
+                        let limit = match j.kind {
+                            crate::robot::JointKind::Prismatic => FAR_COMMAND_STEP.0,
+                            crate::robot::JointKind::Revolute => FAR_COMMAND_STEP.1,
+                        };
+                        (a - b).abs() > limit
+                    });
                 work.nominal.copy_from_slice(&nominal);
             }
             NominalIk::Newton => {
