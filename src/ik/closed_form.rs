@@ -277,8 +277,7 @@ impl TriceptWristIk {
         if wt.x.is_nan() || wt.x.abs() > 1.0 || wt.z <= 0.0 || q4 <= 0.0 {
             return Err(bad("the platform cannot point there"));
         }
-        let th2 = wt.x.asin();
-        let th1 = (-wt.y).atan2(wt.z);
+        let (th1, th2) = crate::ik::passive::u_joint_angles(&wt, 1.0);
         let (a1, a2) = (
             self.triad.column(0).into_owned(),
             self.triad.column(1).into_owned(),

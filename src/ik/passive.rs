@@ -98,10 +98,7 @@ impl LegPassive {
         let s = c + rp * self.b;
         let u = (s - self.a).normalize();
         let ut = self.triad.transpose() * u;
-        // a left-handed triad (a2 × a3 = -a1) turns the signs of both U angles' sines
-        let d = self.triad.determinant().signum();
-        let th2 = (d * ut.x).clamp(-1.0, 1.0).asin();
-        let th1 = (-d * ut.y).atan2(ut.z);
+        let (th1, th2) = u_joint_angles(&ut, self.triad.determinant().signum());
         let (a1, a2) = (
             self.triad.column(0).into_owned(),
             self.triad.column(1).into_owned(),
@@ -112,6 +109,15 @@ impl LegPassive {
         let h = &self.homes;
         Some([h[0] + th1, h[1] + th2, h[2] + p1, h[3] + p2, h[4] + p3])
     }
+}
+
+/// The angles `(θ1, θ2)` of a U joint that turn its slider's home direction
+/// `a3` into the unit direction whose coordinates in the triad `(a1, a2, a3)`
+/// (U axes and slider at home, handedness `d = ±1`) are `ut`:
+/// `θ2 = asin(d ut·a1)`, `θ1 = atan2(-d ut·a2, ut·a3)`. A left-handed triad
+/// (`a2 × a3 = -a1`) turns the signs of both sines.
+pub(crate) fn u_joint_angles(ut: &Vector3<f64>, d: f64) -> (f64, f64) {
+    ((-d * ut.y).atan2(ut.z), (d * ut.x).clamp(-1.0, 1.0).asin())
 }
 
 /// The angles `(φ1, φ2, φ3)` with `exp(e1 φ1) exp(e2 φ2) exp(e3 φ3) = a`

@@ -76,39 +76,54 @@ pub fn read_poses(path: &Path, reference: &Pose) -> Result<Vec<TargetPose>> {
     parse_poses(&read_text(path)?, &path.display().to_string(), reference)
 }
 
+/// `path` opened and read up to its header: the reader, the (empty) table
+/// of its columns, the header's line number.
+fn open_header(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, Table, usize)> {
+    use std::io::BufRead;
+    let file = path.display().to_string();
+    let io = |e| Error::Io {
+        path: file.clone(),
+        cause: e,
+    };
+    let mut reader = std::io::BufReader::new(std::fs::File::open(path).map_err(io)?);
+    let (mut raw, mut number) = (String::new(), 0);
+    loop {
+        raw.clear();
+        if reader.read_line(&mut raw).map_err(io)? == 0 {
+            return Err(Table::empty_file(&file));
+        }
+        number += 1;
+        if is_data(&raw) {
+            break;
+        }
+    }
+    let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
+    let table = Table::with_header(&file, &pose_columns(), header, number)?;
+    Ok((reader, table, number))
+}
+
 /// Records in `seen` (hashed) the pose ids of the data lines of `file`
 /// before line `number` (already checked by the stream that asks), read
 /// again line by line: memory does not grow with the lines before.
 fn hash_ids_before(file: &str, number: usize, seen: &mut crate::io::csv::IdSet) -> Result<()> {
     use std::io::BufRead;
-    let io = |e| Error::Io {
-        path: file.to_string(),
-        cause: e,
-    };
-    let mut reader = std::io::BufReader::new(std::fs::File::open(file).map_err(io)?);
-    let (mut raw, mut line_no) = (String::new(), 0);
-    let mut table: Option<Table> = None;
+    let (mut reader, mut table, mut line_no) = open_header(Path::new(file))?;
+    let mut raw = String::new();
     seen.hash_all(std::iter::empty::<&str>());
     while line_no + 1 < number {
         raw.clear();
-        if reader.read_line(&mut raw).map_err(io)? == 0 {
+        let read = reader.read_line(&mut raw).map_err(|e| Error::Io {
+            path: file.to_string(),
+            cause: e,
+        })?;
+        if read == 0 {
             break;
         }
         line_no += 1;
-        if !is_data(&raw) {
-            continue;
-        }
-        match table.as_mut() {
-            None => {
-                let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
-                table = Some(Table::with_header(file, &pose_columns(), header, line_no)?);
-            }
-            Some(t) => {
-                t.lines.clear();
-                t.push(&raw, line_no, !raw.ends_with('\n'))?;
-                let id = t.id(&t.lines[0])?;
-                seen.insert(&id);
-            }
+        if is_data(&raw) {
+            table.lines.clear();
+            table.push(&raw, line_no, !raw.ends_with('\n'))?;
+            seen.insert(&table.id(&table.lines[0])?);
         }
     }
     Ok(())
@@ -130,31 +145,7 @@ pub struct PoseStream {
 impl PoseStream {
     /// Opens `path` and reads up to its header.
     pub fn open(path: &Path, reference: &Pose) -> Result<Self> {
-        use std::io::BufRead;
-        let file = path.display().to_string();
-        let f = std::fs::File::open(path).map_err(|e| Error::Io {
-            path: file.clone(),
-            cause: e,
-        })?;
-        let mut reader = std::io::BufReader::new(f);
-        let mut number = 0;
-        let mut raw = String::new();
-        loop {
-            raw.clear();
-            let n = reader.read_line(&mut raw).map_err(|e| Error::Io {
-                path: file.clone(),
-                cause: e,
-            })?;
-            if n == 0 {
-                return Err(Table::empty_file(&file));
-            }
-            number += 1;
-            if is_data(&raw) {
-                break;
-            }
-        }
-        let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
-        let table = Table::with_header(&file, &pose_columns(), header, number)?;
+        let (reader, table, number) = open_header(path)?;
         Ok(PoseStream {
             reader,
             table,

@@ -20,21 +20,11 @@
 use crate::kinematics::{closing_block, State};
 use crate::robot::Model;
 
-/// Which column of the closure Jacobian a passive joint is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Column {
-    /// Column `t` of closing block `i`'s own twists.
-    Own(usize, usize),
-    /// Column `t` of the shared (main limb) twists.
-    Shared(usize),
-}
-
 /// The block factors of one closure Jacobian, and their layout.
 #[derive(Debug, Clone)]
 pub(crate) struct BlockFactors {
-    /// Per passive joint (in `model.passive` order): its column.
-    layout: Vec<Column>,
-    /// Per closing block: the passive indices of its own columns; the shared ones.
+    /// Per closing block: the indices (into `model.passive`) of its own
+    /// columns; those of the shared ones.
     own: Vec<[usize; 6]>,
     shared: [usize; 6],
     /// Per closing block: passive joints of its own (k_i ≤ 5).
@@ -61,18 +51,15 @@ impl BlockFactors {
         let n_blocks = model.limbs.iter().filter(|l| l.closes_on_platform).count();
         let mut k = vec![0usize; n_blocks];
         let mut m = 0;
-        let mut layout = Vec::with_capacity(model.passive.len());
         let mut own = vec![[0usize; 6]; n_blocks];
         let mut shared = [0usize; 6];
         for (c, &(l, _)) in model.passive.iter().enumerate() {
             match closing_block(model, l) {
                 Some(i) if k[i] < 6 => {
-                    layout.push(Column::Own(i, k[i]));
                     own[i][k[i]] = c;
                     k[i] += 1;
                 }
                 None if l == model.main && m < 6 => {
-                    layout.push(Column::Shared(m));
                     shared[m] = c;
                     m += 1;
                 }
@@ -84,7 +71,6 @@ impl BlockFactors {
             return None;
         }
         Some(BlockFactors {
-            layout,
             own,
             shared,
             q: vec![[[0.0; 6]; 6]; n_blocks],
@@ -100,12 +86,17 @@ impl BlockFactors {
 
     /// Factors the closure Jacobian of `s`; false when it is singular.
     pub(crate) fn factor(&mut self, model: &Model, s: &State) -> bool {
-        for (col, &(l, j)) in self.layout.iter().zip(&model.passive) {
-            let xi: [f64; 6] = s.twists[l][j].into();
-            match *col {
-                Column::Own(i, t) => self.r[i][t] = xi,
-                Column::Shared(t) => self.c[t] = xi,
+        let twist = |c: usize| -> [f64; 6] {
+            let (l, j) = model.passive[c];
+            s.twists[l][j].into()
+        };
+        for (i, r) in self.r.iter_mut().enumerate() {
+            for (t, col) in r.iter_mut().enumerate().take(self.k[i]) {
+                *col = twist(self.own[i][t]);
             }
+        }
+        for t in 0..self.m {
+            self.c[t] = twist(self.shared[t]);
         }
         let mut scale = 0.0f64;
         for i in 0..self.k.len() {

@@ -573,16 +573,20 @@ mod tests {
     use super::*;
     use crate::se3::exp_se3;
 
+    fn test_joint(kind: JointKind) -> Joint {
+        Joint {
+            name: "j".into(),
+            kind,
+            actuated: true,
+            home: 0.0,
+            limits: None,
+        }
+    }
+
     #[test]
     fn eq_1_joint_displacement_is_the_exponential_of_its_twist() {
         for kind in [JointKind::Revolute, JointKind::Prismatic] {
-            let j = Joint {
-                name: "j".into(),
-                kind,
-                actuated: true,
-                home: 0.0,
-                limits: None,
-            };
+            let j = test_joint(kind);
             for q in [-2.5, -0.3, 0.0, 1e-9, 0.7, 3.0, 250.0] {
                 let a = j.displacement(q).to_homogeneous();
                 let b = exp_se3(&(j.local_twist() * q)).to_homogeneous();
@@ -597,13 +601,7 @@ mod tests {
     fn displaced_is_the_product_with_the_displacement() {
         let mut r = crate::linalg::rng::Rng::new(8);
         for kind in [JointKind::Revolute, JointKind::Prismatic] {
-            let j = Joint {
-                name: "j".into(),
-                kind,
-                actuated: false,
-                home: 0.0,
-                limits: None,
-            };
+            let j = test_joint(kind);
             for _ in 0..100 {
                 let xi = crate::se3::Twist::from_fn(|_, _| r.normal() * 2.0);
                 let a = exp_se3(&xi);
