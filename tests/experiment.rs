@@ -5,7 +5,7 @@ use std::process::Command;
 
 use kinecal::report::{experiment_json, html::experiment_html};
 use kinecal::robot::builtin::load_robot;
-use kinecal::study::experiment::{run_experiment, ExperimentSettings};
+use kinecal::study::experiment::{monte_carlo, run_experiment, ExperimentSettings};
 
 #[test]
 fn three_loops_bring_the_verification_error_to_hundredths_of_a_millimetre() {
@@ -29,6 +29,42 @@ fn three_loops_bring_the_verification_error_to_hundredths_of_a_millimetre() {
         &run_experiment(&m, &ExperimentSettings::default()).unwrap(),
     );
     assert_eq!(j, again);
+}
+
+#[test]
+fn each_monte_carlo_run_is_the_experiment_at_its_seeds() {
+    // the Monte Carlo computes only the verification before and after, with
+    // the plans and the reference shared: the figures must be the full
+    // experiment's for the same truth and noise seeds
+    let m = load_robot("paper").unwrap();
+    let settings = ExperimentSettings {
+        loops: 2,
+        truth_seed: 11,
+        seed: 3,
+        pose_study: false,
+        checks: false,
+        ..ExperimentSettings::default()
+    };
+    let runs = monte_carlo(&m, &settings, 2, &|| {}).unwrap();
+    assert_eq!(runs.len(), 2);
+    for (k, (before, after)) in runs.iter().enumerate() {
+        let r = run_experiment(
+            &m,
+            &ExperimentSettings {
+                truth_seed: settings.truth_seed + k as u64,
+                seed: settings.seed + 1000 * k as u64,
+                ..settings.clone()
+            },
+        )
+        .unwrap();
+        assert_eq!(before, &r.before.all, "run {k}");
+        assert_eq!(after, &r.after().all, "run {k}");
+        assert!(
+            after.pos_max_mm < 0.1 * before.pos_max_mm,
+            "run {k}: {after:?}"
+        );
+    }
+    assert_ne!(runs[0].1, runs[1].1, "each run has its own truth");
 }
 
 fn chromium() -> Option<&'static str> {

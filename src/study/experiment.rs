@@ -368,58 +368,72 @@ pub fn compensated_commands(
         .collect()
 }
 
-/// Runs the experiment: 108-pose plan, nominal commands, simulated tracker,
-/// identify, compensate, measure again with the compensated commands and
-/// identify relative to the last estimate, `loops` times; verification on the
-/// 72 poses of layers z = +30 / -30 after each loop.
-pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
-    settings.validate()?;
-    let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
-    let truth = Geometry::new(model, &truth_values)?;
-    let id_plan = match &settings.plan {
-        Some(p) => p.clone(),
-        None => experiment_identification_plan(model, settings.id_tilt_deg),
-    };
-    let ver_plan = verification_plan(model);
-    let nominal_id = plan_commands(model, &id_plan)?;
-    let nominal_ver = plan_commands(model, &ver_plan)?;
-    let identification_before = accuracy(&truth, &id_plan, &nominal_id)?;
-    let before = accuracy(&truth, &ver_plan, &nominal_ver)?;
-    // Tables 2-4 on the nominal robot at the plan's commands
-    let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
-    let (identifiability, diagnosis) = crate::identification::diagnosis::diagnose_commands(
-        model,
-        &refs,
-        crate::identification::diagnosis::Scaling::Paper,
-    )?;
+/// What the experiment needs of the robot alone, the same for every truth:
+/// the two plans, their nominal commands and the identification reference.
+struct Setup {
+    id_plan: Vec<TargetPose>,
+    ver_plan: Vec<TargetPose>,
+    nominal_id: Vec<(String, Vec<f64>)>,
+    nominal_ver: Vec<(String, Vec<f64>)>,
+    reference: crate::identification::Reference,
+}
 
-    let reference = crate::identification::Reference::new(model)?;
+impl Setup {
+    fn new(model: &Model, settings: &ExperimentSettings) -> Result<Self> {
+        let id_plan = match &settings.plan {
+            Some(p) => p.clone(),
+            None => experiment_identification_plan(model, settings.id_tilt_deg),
+        };
+        let ver_plan = verification_plan(model);
+        Ok(Setup {
+            nominal_id: plan_commands(model, &id_plan)?,
+            nominal_ver: plan_commands(model, &ver_plan)?,
+            id_plan,
+            ver_plan,
+            reference: crate::identification::Reference::new(model)?,
+        })
+    }
+
+    /// The verification of `estimate` on `truth`: the compensated commands
+    /// and the noise-free accuracy they reach.
+    fn verify(
+        &self,
+        truth: &Geometry,
+        estimate: &[f64],
+    ) -> Result<(Vec<(String, Vec<f64>)>, Evaluation)> {
+        let cmds = compensated_commands(truth.model, estimate, &self.ver_plan)?;
+        let eval = accuracy(truth, &self.ver_plan, &cmds)?;
+        Ok((cmds, eval))
+    }
+}
+
+/// The measure-identify-compensate loops on the virtual robot `truth`:
+/// measure at the commands (nominal first), identify (from the pooled
+/// measurements when `settings.pool_loops`), compensate the identification
+/// plan for the next loop. `after_loop` sees each loop's measurements and
+/// identification; the last identification is returned.
+fn calibration_loops(
+    model: &Model,
+    settings: &ExperimentSettings,
+    setup: &Setup,
+    truth: &Geometry,
+    mut after_loop: impl FnMut(&[MeasuredPose], &crate::identification::Identification) -> Result<()>,
+) -> Result<crate::identification::Identification> {
     let mut estimate = vec![0.0; model.n_parameters()];
-    let mut commands = nominal_id.clone();
-    let mut loops = Vec::with_capacity(settings.loops);
-    let mut identification_notes = Vec::new();
+    let mut commands = setup.nominal_id.clone();
     let mut pooled: Vec<MeasuredPose> = Vec::new();
-    let mut last_cov = None;
-    let mut last_ver_cmds = Vec::new();
+    let opts = Options {
+        method: settings.method,
+        ..Options::default()
+    };
+    let mut last = None;
     for k in 0..settings.loops {
         let measured = simulate_measured(
-            &truth,
+            truth,
             &commands,
             &settings.tracker,
             settings.seed + k as u64,
         )?;
-        let targets: std::collections::HashMap<&str, &TargetPose> =
-            id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
-        let seen = summarise(
-            measured
-                .iter()
-                .map(|m| pose_result(&m.id, &targets[m.id.as_str()].pose, &[m.attained]))
-                .collect(),
-        );
-        let opts = Options {
-            method: settings.method,
-            ..Options::default()
-        };
         let data = if settings.pool_loops {
             pooled.extend(measured.iter().cloned().map(|mut p| {
                 p.id = format!("loop{}/{}", k + 1, p.id);
@@ -429,28 +443,72 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         } else {
             &measured
         };
-        let est = crate::identification::identify_with(model, &reference, data, &estimate, &opts)?;
-        identification_notes = est.notes.clone();
-        identification_notes.extend(est.flat.iter().map(|f| {
-            format!(
-                "practically unidentifiable: {} (data σ / prior σ = {:.1})",
-                f.name(model),
-                f.ratio
-            )
-        }));
-        estimate = est.values;
-        last_cov = est.covariance;
-        commands = compensated_commands(model, &estimate, &id_plan)?;
-        let ver_cmds = compensated_commands(model, &estimate, &ver_plan)?;
-        last_ver_cmds = ver_cmds.clone();
-        let verification = accuracy(&truth, &ver_plan, &ver_cmds)?;
+        let est =
+            crate::identification::identify_with(model, &setup.reference, data, &estimate, &opts)?;
+        after_loop(&measured, &est)?;
+        estimate.clone_from(&est.values);
+        if k + 1 < settings.loops {
+            // the next loop measures at the commands this estimate compensates
+            commands = compensated_commands(model, &estimate, &setup.id_plan)?;
+        }
+        last = Some(est);
+    }
+    // `settings.validate` guarantees at least one loop
+    last.ok_or_else(|| crate::Error::Option {
+        option: "loops".into(),
+        reason: "0: at least one loop".into(),
+    })
+}
+
+/// Runs the experiment: 108-pose plan, nominal commands, simulated tracker,
+/// identify, compensate, measure again with the compensated commands and
+/// identify relative to the last estimate, `loops` times; verification on the
+/// 72 poses of layers z = +30 / -30 after each loop.
+pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
+    settings.validate()?;
+    let setup = Setup::new(model, settings)?;
+    let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
+    let truth = Geometry::new(model, &truth_values)?;
+    let (id_plan, ver_plan) = (&setup.id_plan, &setup.ver_plan);
+    let identification_before = accuracy(&truth, id_plan, &setup.nominal_id)?;
+    let before = accuracy(&truth, ver_plan, &setup.nominal_ver)?;
+    // Tables 2-4 on the nominal robot at the plan's commands
+    let refs: Vec<&[f64]> = setup.nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
+    let (identifiability, diagnosis) = crate::identification::diagnosis::diagnose_commands(
+        model,
+        &refs,
+        crate::identification::diagnosis::Scaling::Paper,
+    )?;
+    let targets: std::collections::HashMap<&str, &TargetPose> =
+        id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
+    let mut loops = Vec::with_capacity(settings.loops);
+    let mut last_ver_cmds = Vec::new();
+    let last = calibration_loops(model, settings, &setup, &truth, |measured, est| {
+        let seen = summarise(
+            measured
+                .iter()
+                .map(|m| pose_result(&m.id, &targets[m.id.as_str()].pose, &[m.attained]))
+                .collect(),
+        );
+        let (ver_cmds, verification) = setup.verify(&truth, &est.values)?;
+        last_ver_cmds = ver_cmds;
         loops.push(LoopResult {
             measured: seen,
             residual_rms: est.residual_rms,
-            estimate: estimate.clone(),
+            estimate: est.values.clone(),
             verification,
         });
-    }
+        Ok(())
+    })?;
+    let mut identification_notes = last.notes.clone();
+    identification_notes.extend(last.flat.iter().map(|f| {
+        format!(
+            "practically unidentifiable: {} (data σ / prior σ = {:.1})",
+            f.name(model),
+            f.ratio
+        )
+    }));
+    let (estimate, last_cov) = (last.values, last.covariance);
     let uncertainty = match &last_cov {
         None => None,
         Some(cov) => {
@@ -501,7 +559,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         identification_notes,
         uncertainty,
         pose_study: if settings.pose_study {
-            pose_study(model, &truth, &reference, &ver_plan, settings)?
+            pose_study(model, &truth, &setup.reference, ver_plan, settings)?
         } else {
             Vec::new()
         },
@@ -554,8 +612,11 @@ fn pose_study(
 }
 
 /// Runs the experiment over `n` truth seeds from `settings.truth_seed` (and
-/// noise seeds `settings.seed + 1000 k`), in parallel; returns (before, after) verification statistics per run, in
-/// seed order. `progress` is called after each run.
+/// noise seeds `settings.seed + 1000 k`), in parallel; returns (before, after)
+/// verification statistics per run, in seed order, the same as
+/// [`run_experiment`] gives for those seeds. Only those are computed: no
+/// diagnosis, check sets, uncertainty or pose study, and the plans and the
+/// identification reference once for all runs. `progress` is called after each run.
 pub fn monte_carlo(
     model: &Model,
     settings: &ExperimentSettings,
@@ -568,6 +629,9 @@ pub fn monte_carlo(
     )>,
 > {
     use rayon::prelude::*;
+    settings.validate()?;
+    // the plans and the reference are the robot's, the same for every run
+    let setup = Setup::new(model, settings)?;
     (0..n)
         .into_par_iter()
         .map(|k| {
@@ -575,12 +639,19 @@ pub fn monte_carlo(
             let s = ExperimentSettings {
                 truth_seed: settings.truth_seed + k,
                 seed: settings.seed + 1000 * k,
-                pose_study: false,
                 ..settings.clone()
             };
-            let r = run_experiment(model, &s)?;
+            // only what is summarised: the verification before and after the
+            // last loop, as `run_experiment` computes them
+            let truth = Geometry::new(
+                model,
+                &draw_truth(model, &TruthSigmas::default(), s.truth_seed),
+            )?;
+            let before = accuracy(&truth, &setup.ver_plan, &setup.nominal_ver)?;
+            let last = calibration_loops(model, &s, &setup, &truth, |_, _| Ok(()))?;
+            let (_, after) = setup.verify(&truth, &last.values)?;
             progress();
-            Ok((r.before.all.clone(), r.after().all.clone()))
+            Ok((before.all, after.all))
         })
         .collect()
 }
