@@ -368,13 +368,16 @@ pub fn compensated_commands(
         .collect()
 }
 
+/// Commands by pose id, in plan order.
+type Commands = Vec<(String, Vec<f64>)>;
+
 /// What the experiment needs of the robot alone, the same for every truth:
 /// the two plans, their nominal commands and the identification reference.
 struct Setup {
     id_plan: Vec<TargetPose>,
     ver_plan: Vec<TargetPose>,
-    nominal_id: Vec<(String, Vec<f64>)>,
-    nominal_ver: Vec<(String, Vec<f64>)>,
+    nominal_id: Commands,
+    nominal_ver: Commands,
     reference: crate::identification::Reference,
 }
 
@@ -396,11 +399,7 @@ impl Setup {
 
     /// The verification of `estimate` on `truth`: the compensated commands
     /// and the noise-free accuracy they reach.
-    fn verify(
-        &self,
-        truth: &Geometry,
-        estimate: &[f64],
-    ) -> Result<(Vec<(String, Vec<f64>)>, Evaluation)> {
+    fn verify(&self, truth: &Geometry, estimate: &[f64]) -> Result<(Commands, Evaluation)> {
         let cmds = compensated_commands(truth.model, estimate, &self.ver_plan)?;
         let eval = accuracy(truth, &self.ver_plan, &cmds)?;
         Ok((cmds, eval))
