@@ -10,7 +10,7 @@ use kinecal::identification::general::{
     calibrate, data_identifiability, predict_poses, register_base, set_base, set_tool,
     CalibrateOptions, Calibration,
 };
-use kinecal::kinematics::nongeometric::{gravity_torques, select_terms};
+use kinecal::kinematics::nongeometric::{gravity_torques, select_terms, Cyclic, Term};
 use kinecal::measurement::kinds::{Measured, Observation};
 use kinecal::nalgebra::{Matrix4, Point3, Vector3};
 use kinecal::se3::{exp_se3, pose_from_parts, rotation_matrix, Pose, Twist};
@@ -101,7 +101,8 @@ fn identifiability_is_4r_2p_6_in_full_pose_and_4r_2p_3_with_one_point() {
 }
 
 /// A virtual UR10: every source error drawn, the base 3 m away and turned,
-/// the probe 93 mm out and turned -90°, joint compliance on joints 2-4.
+/// the probe 93 mm out and turned -90°, joint compliance on joints 2-4 and
+/// a 17-per-turn error of joint 2 (0.22 mrad, as the real UR10 shows).
 fn truth(model: &Model, seed: u64) -> Calibration {
     let mut rng = Rng(seed);
     let mut values: Vec<f64> = model
@@ -123,11 +124,19 @@ fn truth(model: &Model, seed: u64) -> Calibration {
     );
     set_base(model, &mut values, &x);
     set_tool(model, &mut values, &y);
-    let terms = select_terms(model, &[2, 3, 4], &[]).unwrap();
+    let terms = select_terms(
+        model,
+        &[2, 3, 4],
+        &[Cyclic {
+            joint: 2,
+            order: 17,
+        }],
+    )
+    .unwrap();
     Calibration {
         values,
         terms,
-        extra: vec![1.3e-5, 1.5e-5, -6.0e-5],
+        extra: vec![1.3e-5, 1.5e-5, -6.0e-5, 1.2e-4, 1.8e-4],
     }
 }
 
@@ -230,6 +239,75 @@ fn position_only_identification_recovers_the_virtual_robot() {
         let d = ((p * Point3::from(point)) - (r * Point3::from(point))).norm();
         assert!(d < 1e-6, "{d:e} mm");
     }
+}
+
+#[test]
+fn cyclic_terms_are_named_parsed_and_checked() {
+    let m = load_robot("ur10").unwrap();
+    let terms = select_terms(
+        &m,
+        &[],
+        &[Cyclic::once_per_turn(1), Cyclic::parse(" 2 : 17 ").unwrap()],
+    )
+    .unwrap();
+    let names: Vec<String> = terms.iter().map(|t| t.name(&m)).collect();
+    assert_eq!(
+        names,
+        [
+            "cyclic_sin.shoulder_pan",
+            "cyclic_cos.shoulder_pan",
+            "cyclic_sin_17.shoulder_lift",
+            "cyclic_cos_17.shoulder_lift"
+        ]
+    );
+    for (t, n) in terms.iter().zip(&names) {
+        assert_eq!(Term::parse(&m, n), Some(*t), "{n}");
+    }
+    // one spelling per term: no order 1 written out, no zero-padded or signed order
+    for bad in [
+        "cyclic_sin_1.shoulder_pan",
+        "cyclic_sin_017.shoulder_lift",
+        "cyclic_sin_+17.shoulder_lift",
+        "cyclic_tan_17.shoulder_lift",
+        "cyclic_sin_17.no_such_joint",
+    ] {
+        assert_eq!(Term::parse(&m, bad), None, "{bad}");
+    }
+    assert_eq!(Cyclic::parse("2:x"), None);
+    assert_eq!(Cyclic::parse("two"), None);
+    // the feature is sin(17 q), cos(17 q) of the joint's command
+    let q = [0.3, -1.1, 0.7, -0.2, 0.5, 0.1];
+    let f = kinecal::kinematics::nongeometric::features(&m, &terms[2..], &q).unwrap();
+    assert!(
+        (f[0] - (17.0f64 * -1.1).sin()).abs() < 1e-15
+            && (f[1] - (17.0f64 * -1.1).cos()).abs() < 1e-15
+    );
+    for (c, what) in [
+        (Cyclic { joint: 2, order: 0 }, "order 0"),
+        (
+            Cyclic {
+                joint: 2,
+                order: 361,
+            },
+            "order 361",
+        ),
+        (Cyclic { joint: 7, order: 2 }, "joint 7"),
+    ] {
+        let e = select_terms(&m, &[], &[c]).unwrap_err().to_string();
+        assert!(e.starts_with("cyclic: "), "{what}: {e}");
+    }
+    let twice = select_terms(
+        &m,
+        &[],
+        &[Cyclic {
+            joint: 2,
+            order: 17,
+        }; 2],
+    )
+    .unwrap_err();
+    assert!(twice.to_string().contains("twice"), "{twice}");
+    let twice = select_terms(&m, &[3, 3], &[]).unwrap_err();
+    assert!(twice.to_string().contains("twice"), "{twice}");
 }
 
 #[test]

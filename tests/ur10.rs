@@ -11,10 +11,11 @@ use kinecal::compensation::serial::{
     compensate_serial, Compensated, SerialOptions, ACCEPT_DEG, ACCEPT_MM,
 };
 use kinecal::identification::general::{
-    calibrate, predict_poses, register_base, CalibrateOptions, Calibrated, Calibration,
+    calibrate, predict_poses, register_base, registration_options, CalibrateOptions, Calibrated,
+    Calibration, REGISTER_ROT_WEIGHT,
 };
 use kinecal::io::import::import_files;
-use kinecal::kinematics::nongeometric::select_terms;
+use kinecal::kinematics::nongeometric::{select_terms, Cyclic};
 use kinecal::kinematics::TargetPose;
 use kinecal::measurement::kinds::{Measured, Observation};
 use kinecal::study::predict::{even_subset, predict, summarise, PredictionSummary};
@@ -52,7 +53,11 @@ fn show(name: &str, s: &PredictionSummary) {
 struct Figures {
     b: PredictionSummary,
     c: PredictionSummary,
+    /// D with its base refitted on positions only (the default registration)
     d: PredictionSummary,
+    /// D with its base refitted at the identification's weight (1000 mm/rad):
+    /// the full-pose figure the choice of terms is judged by
+    d_pose: PredictionSummary,
     cal: Calibrated,
     d_cal: Calibration,
 }
@@ -64,7 +69,7 @@ fn run(
     c: &[Observation],
     d: &[Observation],
     compliance: &[usize],
-    cyclic: &[usize],
+    cyclic: &[Cyclic],
 ) -> Figures {
     let opts = CalibrateOptions {
         terms: select_terms(model, compliance, cyclic).unwrap(),
@@ -73,12 +78,21 @@ fn run(
     let cal = calibrate(model, train, &opts).unwrap();
     let b = summarise(&predict(model, &cal.calibration, rest).unwrap());
     let cs = summarise(&predict(model, &cal.calibration, c).unwrap());
-    let d_cal = register_base(model, &cal.calibration, d, &opts).unwrap();
+    let d_cal = register_base(
+        model,
+        &cal.calibration,
+        d,
+        &registration_options(REGISTER_ROT_WEIGHT),
+    )
+    .unwrap();
     let ds = summarise(&predict(model, &d_cal, d).unwrap());
+    let d_pose = register_base(model, &cal.calibration, d, &opts).unwrap();
+    let d_pose = summarise(&predict(model, &d_pose, d).unwrap());
     Figures {
         b,
         c: cs,
         d: ds,
+        d_pose,
         cal,
         d_cal,
     }
@@ -109,30 +123,72 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
         .filter(|i| idx.binary_search(i).is_err())
         .map(|i| b[i].clone())
         .collect();
-    let best = run(&model, &train, &rest, &c, &d, &[2, 3, 4], &[1]);
+    // compliance on joints 2-4, the once-per-turn error of joint 1 and the
+    // 17-per-turn error of joint 2
+    let cyclic = [
+        Cyclic::once_per_turn(1),
+        Cyclic {
+            joint: 2,
+            order: 17,
+        },
+    ];
+    let best = run(&model, &train, &rest, &c, &d, &[2, 3, 4], &cyclic);
     let secs = t0.elapsed().as_secs_f64();
     eprintln!("import + identify + predict B, C, D: {secs:.2} s");
     show("best B rest", &best.b);
     show("best C", &best.c);
     show("best D", &best.d);
     assert_eq!(best.cal.estimated.len(), 30);
-    // measured 0.372/0.423/2.062, 0.0455; 0.673/0.749/1.973, 0.0776; 0.521/0.575/1.460, 0.0663
-    within(&best.b, 0.380, 0.432, 2.10, 0.0465, "B rest");
-    within(&best.c, 0.687, 0.764, 2.01, 0.0792, "C");
-    within(&best.d, 0.532, 0.587, 1.49, 0.0677, "D re-registered");
+    assert_eq!(best.cal.calibration.extra.len(), 7);
+    // measured 0.345/0.397/2.267, 0.0448; 0.633/0.704/1.914, 0.0755; 0.446/0.492/1.480, 0.0747
+    within(&best.b, 0.352, 0.400, 2.31, 0.0457, "B rest");
+    within(&best.c, 0.646, 0.718, 1.95, 0.0770, "C");
+    within(&best.d, 0.455, 0.500, 1.51, 0.0762, "D re-registered");
+    // the 17-per-turn amplitude: 0.22 mrad (45"), the same as series D alone gives
+    let amp = best.cal.calibration.extra[5].hypot(best.cal.calibration.extra[6]);
+    assert!((2.0e-4..2.4e-4).contains(&amp), "{amp:e}");
     assert!(secs < 20.0, "the calibration took {secs:.1} s");
 
-    // each non-geometric term is kept because it improves held-out C and D
+    // each non-geometric term is kept because it improves held-out C and D:
+    // without it, C's position RMS and D's full-pose prediction (base refitted
+    // at the identification's weight) are both worse. (D's positions-only
+    // figure alone would not judge a term: without compliance it reads 0.479
+    // mm, because the refitted base absorbs part of the sag, while its
+    // orientation error grows from 0.075° to 0.105° and C from 0.704 to 0.909 mm.)
+    // measured at 1000 mm/rad: D 0.532 mm, 0.0662°
+    within(
+        &best.d_pose,
+        0.494,
+        0.543,
+        1.45,
+        0.0676,
+        "D re-registered at 1000 mm/rad",
+    );
     let geo = run(&model, &train, &rest, &c, &d, &[], &[]);
-    let comp = run(&model, &train, &rest, &c, &d, &[2, 3, 4], &[]);
-    show("geometric B rest", &geo.b);
-    show("geometric C", &geo.c);
-    show("geometric D", &geo.d);
-    show("compliance B rest", &comp.b);
-    show("compliance C", &comp.c);
-    show("compliance D", &comp.d);
-    assert!(comp.c.pos_rms_mm < geo.c.pos_rms_mm && comp.d.pos_rms_mm < geo.d.pos_rms_mm);
-    assert!(best.c.pos_rms_mm < comp.c.pos_rms_mm && best.d.pos_rms_mm < comp.d.pos_rms_mm);
+    let mut ablations = vec![("geometric", geo)];
+    for (name, compliance, cyc) in [
+        ("without compliance", &[][..], &cyclic[..]),
+        ("without cyclic joint 1", &[2, 3, 4][..], &cyclic[1..]),
+        (
+            "without cyclic joint 2 (17/turn)",
+            &[2, 3, 4][..],
+            &cyclic[..1],
+        ),
+    ] {
+        ablations.push((name, run(&model, &train, &rest, &c, &d, compliance, cyc)));
+    }
+    for (name, f) in &ablations {
+        show(&format!("{name} B rest"), &f.b);
+        show(&format!("{name} C"), &f.c);
+        show(&format!("{name} D"), &f.d);
+        show(&format!("{name} D at 1000 mm/rad"), &f.d_pose);
+        assert!(
+            best.c.pos_rms_mm < f.c.pos_rms_mm && best.d_pose.pos_rms_mm < f.d_pose.pos_rms_mm,
+            "{name}: C {} D {}",
+            f.c.pos_rms_mm,
+            f.d_pose.pos_rms_mm
+        );
+    }
 
     // one point per pose (the probe origin, orientation dropped): within 1.2x of 6-D on B
     let mut pm = model.clone();
@@ -146,7 +202,7 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
         &one(&c),
         &one(&d),
         &[2, 3, 4],
-        &[1],
+        &cyclic,
     );
     show("position-only B rest", &pos.b);
     show("position-only C", &pos.c);

@@ -39,7 +39,8 @@ pub struct SerialFlags {
     /// Serial arms: joint compliance on these joints (1-based, comma-separated; needs link masses).
     #[arg(long)]
     pub(super) compliance: Option<String>,
-    /// Serial arms: cyclic (sin q, cos q) error on these joints (1-based, comma-separated).
+    /// Serial arms: cyclic error on these joints (1-based, comma-separated): `J` is
+    /// sin q, cos q of joint J; `J:N` is sin Nq, cos Nq (N periods per turn), e.g. `1,2:17`.
     #[arg(long)]
     pub(super) cyclic: Option<String>,
     /// Serial arms: identify on N configurations spread evenly over the file (round(k (n-1)/(N-1))).
@@ -76,8 +77,8 @@ pub struct PredictArgs {
     /// Refit the 6 base parameters on these measurements first (another tracker station).
     #[arg(long)]
     register_base: bool,
-    /// mm per rad of orientation residual in the base refit (0 = positions only).
-    #[arg(long, default_value_t = 1000.0)]
+    /// mm per rad of orientation residual in the base refit (default 0: positions only).
+    #[arg(long, default_value_t = kinecal::identification::general::REGISTER_ROT_WEIGHT)]
     register_rot_weight: f64,
     /// Leave out the configurations `identify --train-subset N` trains on (the held-out rest).
     #[arg(long)]
@@ -100,8 +101,8 @@ pub struct RegisterArgs {
     out: PathBuf,
     #[arg(long)]
     force: bool,
-    /// mm per rad of orientation residual in the base refit (0 = positions only).
-    #[arg(long, default_value_t = 1000.0)]
+    /// mm per rad of orientation residual in the base refit (default 0: positions only).
+    #[arg(long, default_value_t = kinecal::identification::general::REGISTER_ROT_WEIGHT)]
     rot_weight: f64,
 }
 
@@ -132,6 +133,22 @@ fn joint_list(opt: &str, s: &Option<String>) -> Result<Vec<usize>> {
                 x.trim()
                     .parse::<usize>()
                     .with_context(|| format!("{opt} '{s}': expected joint numbers like 2,3,4"))
+            })
+            .collect(),
+    }
+}
+
+fn cyclic_list(s: &Option<String>) -> Result<Vec<kinecal::kinematics::nongeometric::Cyclic>> {
+    use kinecal::kinematics::nongeometric::Cyclic;
+    match s {
+        None => Ok(Vec::new()),
+        Some(s) if s.trim().is_empty() => Ok(Vec::new()),
+        Some(s) => s
+            .split(',')
+            .map(|x| {
+                Cyclic::parse(x).with_context(|| {
+                    format!("--cyclic '{s}': '{x}' is not J or J:N (joint J, N periods per turn), e.g. 1,2:17")
+                })
             })
             .collect(),
     }
@@ -189,7 +206,7 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     let terms = select_terms(
         model,
         &joint_list("--compliance", &s.compliance)?,
-        &joint_list("--cyclic", &s.cyclic)?,
+        &cyclic_list(&s.cyclic)?,
     )?;
     let opts = CalibrateOptions {
         rot_weight: s.rot_weight,
@@ -409,11 +426,7 @@ fn register_opts(w: f64, opt: &str) -> Result<kinecal::identification::general::
     if !(w.is_finite() && w >= 0.0) {
         bail!("{opt} {w}: must be a non-negative number (mm per rad)");
     }
-    Ok(kinecal::identification::general::CalibrateOptions {
-        // a zero weight would leave the rotation rows empty; 1e-6 keeps them defined
-        rot_weight: w.max(1e-6),
-        ..Default::default()
-    })
+    Ok(kinecal::identification::general::registration_options(w))
 }
 
 pub fn import(a: &ImportArgs) -> Result<()> {

@@ -517,8 +517,35 @@ pub fn calibrate(
     })
 }
 
+/// Default orientation weight (mm per rad) of a base re-registration: 0,
+/// the new station from the measured positions alone.
+///
+/// A re-registration serves position accuracy at the new station, and the
+/// base that minimises the position residual is the one that gives it. The
+/// orientation residual left by a calibrated model is configuration-dependent
+/// model error (0.04° on the UR10, about 20× the probe's stated σ), and
+/// weighting it pulls the base translation towards poses where that error is
+/// large. Measured on the UR10's series D (632 poses, `tests/ur10.rs`):
+/// position RMS 0.492 mm with positions only, 0.511 mm at the
+/// variance-component weight of the training residuals (about 470 mm/rad),
+/// 0.532 mm at 1000 mm/rad; orientation RMS 0.075°, 0.067°, 0.066°. A user
+/// who needs the orientation at the new station gives a weight
+/// (`--register-rot-weight`).
+pub const REGISTER_ROT_WEIGHT: f64 = 0.0;
+
+/// The options of a base re-registration at orientation weight `w` (mm per
+/// rad, 0 = positions only).
+pub fn registration_options(w: f64) -> CalibrateOptions {
+    CalibrateOptions {
+        // a zero weight would leave the rotation rows empty; 1e-6 keeps them defined
+        rot_weight: w.max(1e-6),
+        ..CalibrateOptions::default()
+    }
+}
+
 /// Refits only the six base parameters (`δζ_01`) for a new tracker station,
-/// from a closed-form start, keeping everything else.
+/// from a closed-form start, keeping everything else (weights of `opts`:
+/// [`registration_options`]).
 pub fn register_base(
     model: &Model,
     cal: &Calibration,

@@ -5,8 +5,9 @@
 //!   other nominal frames, is refused);
 //! - `robot_source`: the `--robot` it was made with (used when `--robot` is not given);
 //! - `[nongeometric]`: the non-geometric terms by name
-//!   (`compliance.<joint>` in deg/(N·m), `cyclic_sin.<joint>`,
-//!   `cyclic_cos.<joint>` in deg).
+//!   (`compliance.<joint>` in deg/(N·m); `cyclic_sin.<joint>`,
+//!   `cyclic_cos.<joint>` of order 1 and `cyclic_sin_<n>.<joint>`,
+//!   `cyclic_cos_<n>.<joint>` of order n > 1, in deg).
 //!
 //! Registration results live in the source errors of the first transform
 //! (the base: `{R_0}` = `base_in_world · exp(δζ_01)`) and of the last one
@@ -106,7 +107,7 @@ pub fn parse_calibration(model: &Model, text: &str, file: &str) -> Result<Calibr
             let term = Term::parse(model, name).ok_or_else(|| Error::File {
                 file: file.into(),
                 reason: format!(
-                    "[nongeometric] '{name}' is not a term of {} (compliance.<joint>, cyclic_sin.<joint>, cyclic_cos.<joint>)",
+                    "[nongeometric] '{name}' is not a term of {} (compliance.<joint>, cyclic_sin.<joint>, cyclic_cos.<joint>, cyclic_sin_<n>.<joint>, cyclic_cos_<n>.<joint>)",
                     model.name
                 ),
             })?;

@@ -8,9 +8,12 @@
 //!   axis `z_i` through `o_i` (`{R_0}`) and the centre of mass `c_j` (mm) of
 //!   every body j ≥ i carried by it:
 //!   `τ_i = z_i · Σ_{j≥i} ((c_j − o_i)/1000) × (m_j g)`, g in `{R_0}`.
-//! - **Cyclic error** (`cyclic`, per joint i, two parameters): `f = sin q_i`
-//!   and `f = cos q_i` — the once-per-turn error of a harmonic drive or an
-//!   eccentric encoder.
+//! - **Cyclic error** (`cyclic`, per joint i and order n ≥ 1, two
+//!   parameters): `f = sin(n q_i)` and `f = cos(n q_i)`. Order 1 is the
+//!   once-per-turn error of an eccentric encoder or bearing; higher orders
+//!   are the periodic errors of a gear or an encoder track (the UR10 of
+//!   `examples/ur10` shows one at 17 per turn on its shoulder-lift joint, the
+//!   same in two series measured from two tracker stations).
 
 use nalgebra::Point3;
 
@@ -27,29 +30,63 @@ pub enum Term {
         /// The joint's 0-based index in the command order.
         joint: usize,
     },
-    /// `sin q` of joint `joint`, rad.
+    /// `sin(order · q)` of joint `joint`, rad.
     CyclicSin {
         /// The joint's 0-based index in the command order.
         joint: usize,
+        /// Periods per turn of the joint (1 = once per turn).
+        order: u32,
     },
-    /// `cos q` of joint `joint`, rad.
+    /// `cos(order · q)` of joint `joint`, rad.
     CyclicCos {
         /// The joint's 0-based index in the command order.
         joint: usize,
+        /// Periods per turn of the joint (1 = once per turn).
+        order: u32,
     },
+}
+
+/// A cyclic error to model: a joint (1-based, as the command-line lists
+/// give it) and its order (periods per turn).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cyclic {
+    /// The joint, 1-based.
+    pub joint: usize,
+    /// Periods per turn, ≥ 1.
+    pub order: u32,
+}
+
+impl Cyclic {
+    /// The once-per-turn error of joint `joint` (1-based).
+    pub fn once_per_turn(joint: usize) -> Self {
+        Cyclic { joint, order: 1 }
+    }
+
+    /// Parses `J` (order 1) or `J:N` (order N), e.g. `1` or `2:17`.
+    pub fn parse(s: &str) -> Option<Self> {
+        let (j, n) = match s.trim().split_once(':') {
+            Some((j, n)) => (j.trim(), n.trim().parse().ok()?),
+            None => (s.trim(), 1),
+        };
+        Some(Cyclic {
+            joint: j.parse().ok()?,
+            order: n,
+        })
+    }
 }
 
 impl Term {
     /// The command index the term acts on.
     pub fn joint(self) -> usize {
         match self {
-            Term::Compliance { joint } | Term::CyclicSin { joint } | Term::CyclicCos { joint } => {
-                joint
-            }
+            Term::Compliance { joint }
+            | Term::CyclicSin { joint, .. }
+            | Term::CyclicCos { joint, .. } => joint,
         }
     }
 
-    /// Name in parameter files, e.g. `compliance.elbow`, `cyclic_sin.shoulder_pan`.
+    /// Name in parameter files, e.g. `compliance.elbow`,
+    /// `cyclic_sin.shoulder_pan` (order 1), `cyclic_cos_17.shoulder_lift`.
     pub fn name(self, model: &Model) -> String {
         let j = model
             .actuated_joints()
@@ -57,8 +94,10 @@ impl Term {
             .map_or("?", |j| j.name.as_str());
         match self {
             Term::Compliance { .. } => format!("compliance.{j}"),
-            Term::CyclicSin { .. } => format!("cyclic_sin.{j}"),
-            Term::CyclicCos { .. } => format!("cyclic_cos.{j}"),
+            Term::CyclicSin { order: 1, .. } => format!("cyclic_sin.{j}"),
+            Term::CyclicCos { order: 1, .. } => format!("cyclic_cos.{j}"),
+            Term::CyclicSin { order, .. } => format!("cyclic_sin_{order}.{j}"),
+            Term::CyclicCos { order, .. } => format!("cyclic_cos_{order}.{j}"),
         }
     }
 
@@ -66,18 +105,32 @@ impl Term {
     pub fn parse(model: &Model, s: &str) -> Option<Term> {
         let (kind, j) = s.split_once('.')?;
         let joint = model.actuated_joints().position(|x| x.name == j)?;
-        match kind {
-            "compliance" => Some(Term::Compliance { joint }),
-            "cyclic_sin" => Some(Term::CyclicSin { joint }),
-            "cyclic_cos" => Some(Term::CyclicCos { joint }),
+        if kind == "compliance" {
+            return Some(Term::Compliance { joint });
+        }
+        // `cyclic_sin` (order 1) or `cyclic_sin_N`, N > 1 written as `name` writes it
+        let wave_order = kind.strip_prefix("cyclic_")?;
+        let (wave, order) = match wave_order.split_once('_') {
+            None => (wave_order, 1),
+            Some((w, n)) => (
+                w,
+                n.parse::<u32>()
+                    .ok()
+                    .filter(|o| *o > 1 && o.to_string() == n)?,
+            ),
+        };
+        match wave {
+            "sin" => Some(Term::CyclicSin { joint, order }),
+            "cos" => Some(Term::CyclicCos { joint, order }),
             _ => None,
         }
     }
 }
 
 /// The terms selected by joint lists (1-based joint numbers), checked
-/// against the model: compliance needs link masses, both need a serial arm.
-pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[usize]) -> Result<Vec<Term>> {
+/// against the model: compliance needs link masses, both need a serial arm,
+/// a cyclic order is 1..=360 and each (joint, order) is given once.
+pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[Cyclic]) -> Result<Vec<Term>> {
     let n = model.n_commands();
     let check = |opt: &str, j: usize| -> Result<usize> {
         if j == 0 || j > n {
@@ -92,7 +145,12 @@ pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[usize]) -> Re
         && (model.limbs.len() != 1 || model.limbs[0].joints.iter().any(|j| !j.actuated))
     {
         return Err(Error::Option {
-            option: "--compliance/--cyclic".into(),
+            option: if compliance.is_empty() {
+                "cyclic"
+            } else {
+                "compliance"
+            }
+            .into(),
             reason: "non-geometric terms are modelled for serial arms only".into(),
         });
     }
@@ -100,7 +158,7 @@ pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[usize]) -> Re
     for &j in compliance {
         if model.setup.links.len() != model.limbs[0].joints.len() {
             return Err(Error::Option {
-                option: "--compliance".into(),
+                option: "compliance".into(),
                 reason: format!(
                     "robot '{}' gives no link masses (mass and com per joint in its description)",
                     model.name
@@ -108,13 +166,35 @@ pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[usize]) -> Re
             });
         }
         out.push(Term::Compliance {
-            joint: check("--compliance", j)?,
+            joint: check("compliance", j)?,
         });
     }
-    for &j in cyclic {
-        let joint = check("--cyclic", j)?;
-        out.push(Term::CyclicSin { joint });
-        out.push(Term::CyclicCos { joint });
+    for (k, c) in cyclic.iter().enumerate() {
+        let joint = check("cyclic", c.joint)?;
+        if !(1..=360).contains(&c.order) {
+            return Err(Error::Option {
+                option: "cyclic".into(),
+                reason: format!(
+                    "joint {}: order {} (periods per turn) must be 1..360",
+                    c.joint, c.order
+                ),
+            });
+        }
+        if cyclic[..k].contains(c) {
+            return Err(Error::Option {
+                option: "cyclic".into(),
+                reason: format!("joint {} order {} is given twice", c.joint, c.order),
+            });
+        }
+        let order = c.order;
+        out.push(Term::CyclicSin { joint, order });
+        out.push(Term::CyclicCos { joint, order });
+    }
+    if let Some(j) = (0..out.len()).find(|&i| out[..i].contains(&out[i])) {
+        return Err(Error::Option {
+            option: "compliance".into(),
+            reason: format!("joint {} is given twice", out[j].joint() + 1),
+        });
     }
     Ok(out)
 }
@@ -154,8 +234,8 @@ pub fn features(model: &Model, terms: &[Term], commands: &[f64]) -> Result<Vec<f
         .iter()
         .map(|t| match *t {
             Term::Compliance { joint } => tau.as_ref().expect("computed")[joint],
-            Term::CyclicSin { joint } => commands[joint].sin(),
-            Term::CyclicCos { joint } => commands[joint].cos(),
+            Term::CyclicSin { joint, order } => (f64::from(order) * commands[joint]).sin(),
+            Term::CyclicCos { joint, order } => (f64::from(order) * commands[joint]).cos(),
         })
         .collect())
 }
