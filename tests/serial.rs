@@ -242,6 +242,61 @@ fn position_only_identification_recovers_the_virtual_robot() {
 }
 
 #[test]
+fn the_cyclic_screen_finds_a_hidden_periodic_joint_error() {
+    // the virtual UR10 has a 17-per-turn error of joint 2 (0.22 mrad); a
+    // calibration without it leaves it in the residual, and the screen of
+    // that residual names it, with its amplitude
+    let model = guess_model(kinecal::robot::MeasurementKind::Pose);
+    let t = truth(&model, 31);
+    let q = configs(150, 4);
+    let obs = pose_obs(&q, &predict_poses(&model, &t, &q).unwrap());
+    let without = CalibrateOptions {
+        terms: t.terms[..3].to_vec(),
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(&model, &obs, &without).unwrap();
+    let sc =
+        kinecal::identification::screen::screen_cyclic(&model, &cal, &obs, &without, 30).unwrap();
+    assert_eq!(sc.candidates.len(), 6 * 30);
+    let best = &sc.candidates[0];
+    assert_eq!(
+        best.cyclic,
+        Cyclic {
+            joint: 2,
+            order: 17
+        },
+        "{:?}",
+        &sc.candidates[..3]
+    );
+    let amp = 1.2e-4f64.hypot(1.8e-4);
+    assert!(
+        (best.amplitude_rad - amp).abs() < 0.05 * amp,
+        "{}",
+        best.amplitude_rad
+    );
+    assert!(
+        best.pos_rms_after_mm < 0.1 * sc.pos_rms_before_mm,
+        "{best:?} of {}",
+        sc.pos_rms_before_mm
+    );
+    // with the term in the model the data are fitted: no candidate is left
+    // to gain anything, and the modelled one is not offered again
+    let with = CalibrateOptions {
+        terms: t.terms.clone(),
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(&model, &obs, &with).unwrap();
+    let sc = kinecal::identification::screen::screen_cyclic(&model, &cal, &obs, &with, 30).unwrap();
+    assert_eq!(sc.candidates.len(), 6 * 30 - 1);
+    assert!(sc.candidates.iter().all(|c| c.cyclic
+        != Cyclic {
+            joint: 2,
+            order: 17
+        }));
+    assert!(sc.pos_rms_before_mm < 1e-6, "{}", sc.pos_rms_before_mm);
+}
+
+#[test]
 fn cyclic_terms_are_named_parsed_and_checked() {
     let m = load_robot("ur10").unwrap();
     let terms = select_terms(

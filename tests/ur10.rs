@@ -189,6 +189,30 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
             f.d_pose.pos_rms_mm
         );
     }
+    // the 17-per-turn term is what a screen of the 35-parameter model's
+    // training residual (every joint, orders 1..60) puts first
+    let (_, once) = ablations.last().unwrap();
+    let opts = CalibrateOptions {
+        terms: once.cal.calibration.terms.clone(),
+        ..CalibrateOptions::default()
+    };
+    let sc = kinecal::identification::screen::screen_cyclic(&model, &once.cal, &train, &opts, 60)
+        .unwrap();
+    let first = &sc.candidates[0];
+    eprintln!(
+        "cyclic screen of the training residual: position RMS {:.4} mm; first {:?}",
+        sc.pos_rms_before_mm, first
+    );
+    assert_eq!(
+        first.cyclic,
+        Cyclic {
+            joint: 2,
+            order: 17
+        }
+    );
+    // measured 0.3586 -> 0.3288 mm (the nonlinear refit with the term: 0.3288)
+    assert!((first.pos_rms_after_mm - 0.3288).abs() < 0.002, "{first:?}");
+    assert!(sc.candidates[1].pos_rms_after_mm > first.pos_rms_after_mm + 0.005);
 
     // one point per pose (the probe origin, orientation dropped): within 1.2x of 6-D on B
     let mut pm = model.clone();

@@ -52,6 +52,10 @@ pub struct SerialFlags {
     /// Serial arms: mm per rad of orientation residual.
     #[arg(long, default_value_t = 1000.0)]
     pub(super) rot_weight: f64,
+    /// Serial arms: after the fit, screen the residual for cyclic errors of every
+    /// joint at orders 1..N not in the model, and print the 10 that would lower it most.
+    #[arg(long, value_name = "N")]
+    pub(super) screen_cyclic: Option<u32>,
 }
 
 /// An identified calibration and measurements to hold it against: the
@@ -277,6 +281,16 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     );
     a.out.write(&text)?;
     let x = kinecal::identification::general::base_of(model, &cal.calibration.values);
+    let screen = match s.screen_cyclic {
+        Some(0) => bail!("--screen-cyclic 0: give the highest order to screen (e.g. 60)"),
+        Some(n) => Some(kinecal::identification::screen::screen_cyclic(
+            model, &cal, &obs, &opts, n,
+        )?),
+        None => None,
+    };
+    let top = |sc: &kinecal::identification::screen::CyclicScreen| {
+        sc.candidates.iter().take(10).cloned().collect::<Vec<_>>()
+    };
     if a.json.json {
         outln!(
             "{}",
@@ -289,6 +303,17 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
                 "residual_rms_mm": cal.residual_rms.0,
                 "residual_rms_deg": cal.residual_rms.1.to_degrees(),
                 "seconds": secs,
+                "cyclic_screen": screen.as_ref().map(|sc| json!({
+                    "rms_before": sc.rms_before,
+                    "pos_rms_before_mm": sc.pos_rms_before_mm,
+                    "best": top(sc).iter().map(|c| json!({
+                        "joint": c.cyclic.joint,
+                        "order": c.cyclic.order,
+                        "rms_after": c.rms_after,
+                        "pos_rms_after_mm": c.pos_rms_after_mm,
+                        "amplitude_rad": c.amplitude_rad,
+                    })).collect::<Vec<_>>(),
+                })),
             }))?
         );
     } else {
@@ -311,6 +336,24 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
         );
         for (n, v) in names.iter().zip(&cal.calibration.extra) {
             outln!("  {n} = {v:.4e} rad per unit");
+        }
+        if let Some(sc) = &screen {
+            outln!(
+                "cyclic screen (orders 1..{}, every joint, linearised refit): residual RMS {:.4} (position {:.4} mm) now; the best candidates:",
+                s.screen_cyclic.unwrap_or(0),
+                sc.rms_before,
+                sc.pos_rms_before_mm
+            );
+            for c in top(sc) {
+                outln!(
+                    "  --cyclic {}:{}  residual RMS {:.4} (position {:.4} mm), amplitude {:.2e} rad",
+                    c.cyclic.joint,
+                    c.cyclic.order,
+                    c.rms_after,
+                    c.pos_rms_after_mm,
+                    c.amplitude_rad
+                );
+            }
         }
     }
     Ok(())

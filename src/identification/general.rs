@@ -114,7 +114,7 @@ fn row_weights(o: &Observation, opts: &CalibrateOptions) -> Vec<f64> {
 
 /// Residual rows (measured − predicted) and, for `cols` (geometric canonical
 /// indices, then `extra_cols` term indices), their Jacobian.
-fn linearise(
+pub(crate) fn linearise(
     model: &Model,
     cal: &Calibration,
     obs: &[Observation],

@@ -15,6 +15,7 @@ pub mod identifiability;
 pub mod map;
 pub mod practical;
 pub mod robust;
+pub mod screen;
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
