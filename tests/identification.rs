@@ -253,6 +253,40 @@ fn map_recovers_a_noise_free_robot_on_every_check_set() {
         .fold(0.0, f64::max);
     assert!(max_mm < 3.0, "{max_mm}");
     assert!(est.covariance.is_some());
+
+    // the lean reports give the same estimate and covariance, without the
+    // data's own analysis or the flat directions
+    use kinecal::identification::Report;
+    for report in [Report::Estimate, Report::EstimateOfIdentifiedData] {
+        let lean = identify(
+            &m,
+            &data,
+            &vec![0.0; m.n_parameters()],
+            &Options {
+                method: Method::Map,
+                tracker_sigma: 1e-6,
+                report,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(lean.values, est.values, "{report:?}");
+        assert_eq!(lean.covariance, est.covariance, "{report:?}");
+        assert_eq!(lean.residual_rms, est.residual_rms, "{report:?}");
+        assert!(lean.flat.is_empty(), "{report:?}");
+    }
+    let refused = identify(
+        &m,
+        &data,
+        &vec![0.0; m.n_parameters()],
+        &Options {
+            method: Method::Lm,
+            report: Report::EstimateOfIdentifiedData,
+            ..Options::default()
+        },
+    )
+    .unwrap_err();
+    assert!(refused.to_string().contains("map"), "{refused}");
 }
 
 #[test]

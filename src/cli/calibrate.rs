@@ -73,6 +73,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
         || s.cross_validate.is_some()
         || s.compliance.is_some()
         || s.cyclic.is_some()
+        || s.screen_cyclic.is_some()
     {
         return super::serial::identify_serial(a, s, &model);
     }
@@ -83,6 +84,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
         tracker_sigma: a.tracker_sigma,
         pca_scaling: a.pca_scaling,
         pca_drop: a.pca_drop,
+        ..Options::default()
     };
     opts.validate()?;
     let data = io::read_measurements(&model, &a.measurements)?;

@@ -233,6 +233,27 @@ pub struct Options {
     /// Principal components dropped in the PCA step (default: one per
     /// relationship the diagnosis counts, i.e. per condition index above 30 κ_J).
     pub pca_drop: Option<usize>,
+    /// What is computed besides the estimate (default [`Report::Full`]).
+    pub report: Report,
+}
+
+/// What an identification computes besides the estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Report {
+    /// Everything: the data's identifiability (and the refusal of data
+    /// poorer than the reference), notes, standard errors, the covariance
+    /// (map) and the flat directions.
+    Full,
+    /// As [`Report::Full`] without the flat directions (an SVD): `flat` is empty.
+    Estimate,
+    /// `map` only: the estimate and its residual, for data known to identify
+    /// at least the reference set — they contain poses identified before,
+    /// as a pooled loop's do (a superset of rows has at least the rank of
+    /// its subset). The data's own identifiability analysis (a QR of `H`)
+    /// and the flat directions (an SVD) are skipped: `identifiability` is
+    /// the reference's, and `flat` and `notes` are empty. The estimate is
+    /// the same as with [`Report::Full`]. What a Monte Carlo study needs.
+    EstimateOfIdentifiedData,
 }
 
 impl Default for Options {
@@ -243,6 +264,7 @@ impl Default for Options {
             tracker_sigma: 0.010,
             pca_scaling: Scaling::Unit,
             pca_drop: None,
+            report: Report::Full,
         }
     }
 }
@@ -680,6 +702,25 @@ pub fn identify_with(
         }
         warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
     };
+    if opts.report == Report::EstimateOfIdentifiedData {
+        if opts.method != Method::Map {
+            return Err(Error::Option {
+                option: "report".into(),
+                reason: format!("the estimate alone is for map, not {}", opts.method.name()),
+            });
+        }
+        let mean = vec![0.0; model.n_parameters()];
+        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise)?;
+        return Ok(map_identification(
+            model,
+            poses,
+            &weights,
+            fit,
+            reference_rank.clone(),
+            Vec::new(),
+            Vec::new(),
+        ));
+    }
     let mut notes = Vec::new();
     // map needs the data's identifiability only to refuse poor data and to
     // name the flat directions: computed beside the fit
@@ -746,33 +787,19 @@ pub fn identify_with(
     };
     if let Some(fit) = map_fit {
         let fit = fit?;
-        // δP from the whitened residual of the last linearisation (no more FK)
-        let mut dp = fit.whitened_residual.clone();
-        for (k, w) in weights.iter().enumerate() {
-            let d = w.try_inverse().unwrap_or_else(Matrix6::zeros) * dp.fixed_rows::<6>(6 * k);
-            dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
-        }
-        let (residual_rms, warnings) = residual_report(poses, &dp);
-        let flat = practical::flat_directions(
-            &fit.whitened_h,
-            &id.irreducible,
-            &model.prior_sigmas,
-            fit.noise_factor,
-        );
-        return Ok(Identification {
-            standard_errors: (0..model.n_parameters())
-                .map(|i| Some(fit.covariance[(i, i)].max(0.0).sqrt()))
-                .collect(),
-            values: fit.values,
-            identifiability: id,
-            estimated: (0..model.n_parameters()).collect(),
-            residual_rms,
-            warnings,
-            notes,
-            covariance: Some(fit.covariance),
-            flat,
-            convergence: fit.convergence,
-        });
+        let flat = if opts.report == Report::Full {
+            practical::flat_directions(
+                &fit.whitened_h,
+                &id.irreducible,
+                &model.prior_sigmas,
+                fit.noise_factor,
+            )
+        } else {
+            Vec::new()
+        };
+        return Ok(map_identification(
+            model, poses, &weights, fit, id, notes, flat,
+        ));
     }
     let mut values = initial.to_vec();
     let mut estimated = Vec::new();
@@ -835,7 +862,9 @@ pub fn identify_with(
     }
     let (residual_rms, warnings) = residual_report(poses, &dp);
     // the flat directions at the measured noise, from the nominal linearisation
-    let flat = {
+    let flat = if opts.report != Report::Full {
+        Vec::new()
+    } else {
         let mut hw = h0.clone();
         let mut d0 = dp0.clone();
         if weights.is_empty() {
@@ -862,6 +891,40 @@ pub fn identify_with(
         covariance: None,
         flat,
     })
+}
+
+/// The [`Identification`] of a MAP fit: residual report from the last
+/// linearisation's whitened residual (no more FK), standard errors from the
+/// posterior covariance.
+fn map_identification(
+    model: &Model,
+    poses: &[MeasuredPose],
+    weights: &[Matrix6<f64>],
+    fit: map::MapFit,
+    identifiability: Identifiability,
+    notes: Vec<String>,
+    flat: Vec<practical::FlatDirection>,
+) -> Identification {
+    let mut dp = fit.whitened_residual.clone();
+    for (k, w) in weights.iter().enumerate() {
+        let d = w.try_inverse().unwrap_or_else(Matrix6::zeros) * dp.fixed_rows::<6>(6 * k);
+        dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+    }
+    let (residual_rms, warnings) = residual_report(poses, &dp);
+    Identification {
+        standard_errors: (0..model.n_parameters())
+            .map(|i| Some(fit.covariance[(i, i)].max(0.0).sqrt()))
+            .collect(),
+        values: fit.values,
+        identifiability,
+        estimated: (0..model.n_parameters()).collect(),
+        residual_rms,
+        warnings,
+        notes,
+        covariance: Some(fit.covariance),
+        flat,
+        convergence: fit.convergence,
+    }
 }
 
 /// `H` and `δP` (weighted) about a parameter vector.

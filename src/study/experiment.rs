@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::identification::{identify, Method, Options};
+use crate::identification::{identify, Method, Options, Report};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::measurement::MeasurementRow;
@@ -410,23 +410,35 @@ impl Setup {
 /// measure at the commands (nominal first), identify (from the pooled
 /// measurements when `settings.pool_loops`), compensate the identification
 /// plan for the next loop. `after_loop` sees each loop's measurements and
-/// identification; the last identification is returned.
+/// identification; the last identification is returned. With `estimate_only`
+/// the identifications compute the estimate and what refuses poor data,
+/// nothing else ([`Report::Estimate`]; a pooled loop after the first, whose
+/// data contain the first loop's, [`Report::EstimateOfIdentifiedData`]);
+/// the estimates are the same.
 fn calibration_loops(
     model: &Model,
     settings: &ExperimentSettings,
     setup: &Setup,
     truth: &Geometry,
+    estimate_only: bool,
     mut after_loop: impl FnMut(&[MeasuredPose], &crate::identification::Identification) -> Result<()>,
 ) -> Result<crate::identification::Identification> {
     let mut estimate = vec![0.0; model.n_parameters()];
     let mut commands = setup.nominal_id.clone();
     let mut pooled: Vec<MeasuredPose> = Vec::new();
-    let opts = Options {
-        method: settings.method,
-        ..Options::default()
-    };
     let mut last = None;
     for k in 0..settings.loops {
+        let report = match (estimate_only, settings.pool_loops && k > 0) {
+            (false, _) => Report::Full,
+            (true, false) => Report::Estimate,
+            (true, true) if settings.method == Method::Map => Report::EstimateOfIdentifiedData,
+            (true, true) => Report::Estimate,
+        };
+        let opts = Options {
+            method: settings.method,
+            report,
+            ..Options::default()
+        };
         let measured = simulate_measured(
             truth,
             &commands,
@@ -482,7 +494,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
     let mut loops = Vec::with_capacity(settings.loops);
     let mut last_ver_cmds = Vec::new();
-    let last = calibration_loops(model, settings, &setup, &truth, |measured, est| {
+    let last = calibration_loops(model, settings, &setup, &truth, false, |measured, est| {
         let seen = summarise(
             measured
                 .iter()
@@ -647,7 +659,7 @@ pub fn monte_carlo(
                 &draw_truth(model, &TruthSigmas::default(), s.truth_seed),
             )?;
             let before = accuracy(&truth, &setup.ver_plan, &setup.nominal_ver)?;
-            let last = calibration_loops(model, &s, &setup, &truth, |_, _| Ok(()))?;
+            let last = calibration_loops(model, &s, &setup, &truth, true, |_, _| Ok(()))?;
             let (_, after) = setup.verify(&truth, &last.values)?;
             progress();
             Ok((before.all, after.all))
