@@ -4,7 +4,9 @@
 //! (648 x 174) and a 9-layer grid of 324 poses (1944 x 174). Issue 11, item 1:
 //! the comparison that decides which library does the stacked QR/SVD.
 //!
-//! Each operation is one criterion group holding both libraries at both sizes,
+//! Each operation is one criterion group holding both libraries at both sizes
+//! (the thin R also kinecal's own blocked QR, `linalg::qr_r`, which `analyse`
+//! and the singular values use),
 //! so the ratio is read in one run. Before any timing, the setup asserts once
 //! that the two give the same answer to 1e-9 relative to the largest entry
 //! (singular values, |R_kk|, JᵀJ, (JᵀJ + I)⁻¹), so the work compared is equal.
@@ -318,6 +320,13 @@ fn benches(c: &mut Criterion) {
         // and both are exact factors, RᵀR = JᵀJ
         let gram = na_normal(h);
         let r_na = h.clone().qr().r();
+        let r_kc = kinecal::linalg::qr_r(h);
+        assert_close(
+            &format!("QR RᵀR (kinecal qr_r) {name}"),
+            gram.as_slice(),
+            r_kc.tr_mul(&r_kc).as_slice(),
+            TOL,
+        );
         let r_fa = FaerQr::new(m, n).run(f.as_ref());
         let r_fa = DMatrix::from_fn(n, n, |i, j| if i <= j { r_fa[(i, j)] } else { 0.0 });
         assert_close(
@@ -451,6 +460,11 @@ fn benches(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("nalgebra", name), h, |b, h| {
             b.iter(|| black_box(h).clone().qr().r())
         });
+        g.bench_with_input(
+            BenchmarkId::new("kinecal qr_r (blocked)", name),
+            h,
+            |b, h| b.iter(|| kinecal::linalg::qr_r(black_box(h))),
+        );
         let mut fq = FaerQr::new(h.nrows(), h.ncols());
         g.bench_with_input(BenchmarkId::new("faer", name), f, |b, f| {
             b.iter(|| fq.run(black_box(f).as_ref()))

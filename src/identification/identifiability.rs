@@ -108,7 +108,7 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     // same set on R as on the tall matrix because its ties, of unit-norm
     // columns, go to canonical order, not to rounding.)
     let small = if scaled.nrows() > scaled.ncols() && scaled.iter().all(|x| x.is_finite()) {
-        scaled.clone().qr().r()
+        crate::linalg::qr_r(&scaled)
     } else {
         scaled.clone()
     };

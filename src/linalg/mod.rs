@@ -7,9 +7,11 @@
 //! so) a QR to the small square factor followed by its SVD keeps the cost
 //! well inside the budgets, without a second matrix type system.
 
+pub mod qr;
 pub(crate) mod rng;
 pub mod spd;
 
+pub use qr::qr_r;
 pub use spd::{cholesky_inverse, gram};
 
 use nalgebra::{DMatrix, DVector};
@@ -196,7 +198,10 @@ fn svd_parts(a: &DMatrix<f64>, with_u: bool) -> (Option<DMatrix<f64>>, DVector<f
             DMatrix::zeros(n, 0),
         );
     }
-    let (u, s, v) = if m > 2 * n {
+    let (u, s, v) = if m > 2 * n && !with_u {
+        let svd = qr_r(a).svd(false, true);
+        (None, svd.singular_values, svd.v_t.expect("v").transpose())
+    } else if m > 2 * n {
         let qr = a.clone().qr();
         let r = qr.r();
         let svd = r.svd(with_u, true);
@@ -231,7 +236,7 @@ pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
         return vec![f64::NAN; m.min(n)];
     }
     let s = if m > 2 * n {
-        a.clone().qr().r().singular_values()
+        qr_r(a).singular_values()
     } else {
         a.singular_values()
     };
