@@ -512,6 +512,11 @@ fn benches(c: &mut Criterion) {
                 })
             },
         );
+        g.bench_with_input(
+            BenchmarkId::new("kinecal gram (lower blocks)", name),
+            h,
+            |b, h| b.iter(|| kinecal::linalg::gram(black_box(h))),
+        );
         g.bench_with_input(BenchmarkId::new("faer", name), f, |b, f| {
             b.iter(|| faer_normal(black_box(f).as_ref()))
         });
