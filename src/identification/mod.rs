@@ -20,7 +20,6 @@ pub mod screen;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
 use crate::error::{Error, Result};
-use crate::error_model::stack;
 use crate::identification::diagnosis::{diagnose, Scaling};
 use crate::identification::identifiability::{analyse, rank_by_gap, Identifiability};
 use crate::identification::map::Need;
@@ -68,28 +67,89 @@ pub fn jacobian_and_residual_from(
     warm: Option<&[crate::kinematics::State]>,
 ) -> Result<(DMatrix<f64>, DVector<f64>, Vec<crate::kinematics::State>)> {
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
-    let rows = crate::error_model::pose_rows_from(geom, &commands, None, warm)
-        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
-    let mut dp = DVector::zeros(6 * poses.len());
-    for (k, (p, r)) in poses.iter().zip(&rows).enumerate() {
-        dp.fixed_rows_mut::<6>(6 * k)
-            .copy_from(&pose_error(&p.attained, &r.state.measurement));
+    let states = match warm {
+        Some(w) => crate::kinematics::forward_kinematics_from_states(geom, &commands, w),
+        None => forward_kinematics_many(geom, &commands),
     }
-    let h = stack(&rows, geom.model.n_parameters());
-    Ok((h, dp, rows.into_iter().map(|r| r.state).collect()))
+    .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+    let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states)?;
+    Ok((h, dp, states))
+}
+
+/// `H` (each pose's `B` about its own predicted pose, Eq. (27)) and `δP` of
+/// solved states, one per measured pose.
+fn jacobian_and_residual_of_states(
+    geom: &Geometry,
+    poses: &[MeasuredPose],
+    states: &[crate::kinematics::State],
+) -> Result<(DMatrix<f64>, DVector<f64>)> {
+    use rayon::prelude::*;
+    let n = geom.model.n_parameters();
+    let blocks: Vec<crate::error_model::PoseJacobian> = states
+        .par_iter()
+        .map(|s| crate::error_model::pose_error_jacobian(geom, s, &s.measurement))
+        .collect::<Result<_>>()?;
+    let mut h = DMatrix::zeros(6 * states.len(), n);
+    for (k, b) in blocks.iter().enumerate() {
+        h.view_mut((6 * k, 0), (6, n)).copy_from(b);
+    }
+    Ok((h, residual_of(poses, states)))
 }
 
 /// `H` and `δP` ([`jacobian_and_residual`]) at the successive geometries of
 /// one estimator on one data set, every pose's closure warm-started from its
 /// state at the last linearisation (an estimator's steps move the geometry
 /// little, so the closure starts next to its answer).
+/// The states are double-buffered: a linearisation solves into the spare
+/// set, starting from copies of the current states, and the two swap when
+/// it succeeds — a failed one (a rejected trial) leaves the warm starts as
+/// they were, and after the first call nothing is allocated for the states.
 #[derive(Default)]
-pub(crate) struct WarmLinearisation(std::sync::Mutex<Option<Vec<crate::kinematics::State>>>);
+pub(crate) struct WarmLinearisation(std::sync::Mutex<Option<WarmStates>>);
+
+/// The current warm starts and the spare states a linearisation solves into.
+struct WarmStates {
+    current: Vec<crate::kinematics::State>,
+    spare: Vec<crate::kinematics::State>,
+}
 
 impl WarmLinearisation {
     /// Starting from the states of a first linearisation.
     pub(crate) fn from_states(states: Vec<crate::kinematics::State>) -> Self {
-        WarmLinearisation(std::sync::Mutex::new(Some(states)))
+        WarmLinearisation(std::sync::Mutex::new(Some(WarmStates {
+            current: states,
+            spare: Vec::new(),
+        })))
+    }
+
+    /// The states solved at `geom` (warm-started where there are states),
+    /// made current.
+    fn solve<'s>(
+        warm: &'s mut Option<WarmStates>,
+        geom: &Geometry,
+        poses: &[MeasuredPose],
+    ) -> Result<&'s [crate::kinematics::State]> {
+        let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+        let named = |e: Error| e.name_pose(|k| poses[k].id.clone());
+        match warm {
+            Some(w) => {
+                crate::kinematics::forward_kinematics_from_states_into(
+                    geom,
+                    &commands,
+                    &w.current,
+                    &mut w.spare,
+                )
+                .map_err(named)?;
+                std::mem::swap(&mut w.current, &mut w.spare);
+            }
+            None => {
+                *warm = Some(WarmStates {
+                    current: forward_kinematics_many(geom, &commands).map_err(named)?,
+                    spare: Vec::new(),
+                });
+            }
+        }
+        Ok(warm.as_ref().map_or(&[], |w| w.current.as_slice()))
     }
 
     /// The whitened `(W H, W δP)` about `geom` (rows of pose k multiplied by
@@ -112,16 +172,9 @@ impl WarmLinearisation {
 
     /// `δP` about `geom` (forward kinematics only), keeping the states.
     pub(crate) fn residual(&self, geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
-        let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
         let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        let states = match warm.as_deref() {
-            Some(w) => crate::kinematics::forward_kinematics_from_states(geom, &commands, w),
-            None => forward_kinematics_many(geom, &commands),
-        }
-        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
-        let dp = residual_of(poses, &states);
-        *warm = Some(states);
-        Ok(dp)
+        let states = Self::solve(&mut warm, geom, poses)?;
+        Ok(residual_of(poses, states))
     }
 
     /// `H` and `δP` about `geom`, keeping the states for the next call.
@@ -131,9 +184,8 @@ impl WarmLinearisation {
         poses: &[MeasuredPose],
     ) -> Result<(DMatrix<f64>, DVector<f64>)> {
         let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        let (h, dp, s) = jacobian_and_residual_from(geom, poses, warm.as_deref())?;
-        *warm = Some(s);
-        Ok((h, dp))
+        let states = Self::solve(&mut warm, geom, poses)?;
+        jacobian_and_residual_of_states(geom, poses, states)
     }
 }
 

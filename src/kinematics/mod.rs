@@ -115,7 +115,7 @@ impl<'m> Geometry<'m> {
 }
 
 /// One evaluated configuration of a [`Geometry`].
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct State {
     /// Actual joint values per limb (mm, rad).
     pub q: Vec<Vec<f64>>,
@@ -140,7 +140,7 @@ pub struct State {
 /// state begins with a chord step on that state's factors (no
 /// factorisation when the configuration moved little), and solving in place
 /// ([`forward_kinematics_into`]) allocates nothing.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct ClosureWork {
     lu: Vec<f64>,
     piv: Vec<usize>,
@@ -151,6 +151,55 @@ pub struct ClosureWork {
     blocks: Option<schur::BlockFactors>,
     /// The factors in `lu` (or `blocks`) are those of a (nearby) closure Jacobian.
     valid: bool,
+}
+
+// Clone by fields, so that `clone_from` reuses the nested vectors'
+// allocations (a warm start copied into a state of the same robot
+// allocates nothing).
+impl Clone for State {
+    fn clone(&self) -> Self {
+        State {
+            q: self.q.clone(),
+            frames: self.frames.clone(),
+            twists: self.twists.clone(),
+            ends: self.ends.clone(),
+            measurement: self.measurement,
+            closure_iterations: self.closure_iterations,
+            closure_work: self.closure_work.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, src: &Self) {
+        self.q.clone_from(&src.q);
+        self.frames.clone_from(&src.frames);
+        self.twists.clone_from(&src.twists);
+        self.ends.clone_from(&src.ends);
+        self.measurement = src.measurement;
+        self.closure_iterations = src.closure_iterations;
+        self.closure_work.clone_from(&src.closure_work);
+    }
+}
+
+impl Clone for ClosureWork {
+    fn clone(&self) -> Self {
+        ClosureWork {
+            lu: self.lu.clone(),
+            piv: self.piv.clone(),
+            r: self.r.clone(),
+            step: self.step.clone(),
+            blocks: self.blocks.clone(),
+            valid: self.valid,
+        }
+    }
+
+    fn clone_from(&mut self, src: &Self) {
+        self.lu.clone_from(&src.lu);
+        self.piv.clone_from(&src.piv);
+        self.r.clone_from(&src.r);
+        self.step.clone_from(&src.step);
+        self.blocks.clone_from(&src.blocks);
+        self.valid = src.valid;
+    }
 }
 
 impl State {
@@ -700,6 +749,41 @@ pub fn forward_kinematics_from_states(
             })
         })
         .collect()
+}
+
+/// [`forward_kinematics_from_states`] into `out`: `out[k]` becomes a copy
+/// of `warm[k]` (reusing its allocations, so once `out` has held states of
+/// this robot nothing is allocated) and is solved in place. The same
+/// results as [`forward_kinematics_from_states`]; on an error `out` holds
+/// partial results and `warm` is untouched.
+///
+/// # Errors
+/// As [`forward_kinematics_from_states`].
+pub fn forward_kinematics_from_states_into(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    warm: &[State],
+    out: &mut Vec<State>,
+) -> Result<()> {
+    use rayon::prelude::*;
+    if warm.len() != commands.len() {
+        return Err(Error::Parameters {
+            reason: format!("{} warm states for {} commands", warm.len(), commands.len()),
+        });
+    }
+    out.truncate(warm.len());
+    let kept = out.len();
+    out.extend(warm[kept..].iter().cloned());
+    out.par_iter_mut()
+        .zip(commands.par_iter().zip(warm))
+        .enumerate()
+        .try_for_each(|(k, (s, (c, w)))| {
+            s.clone_from(w);
+            forward_kinematics_into(geom, c, s).map_err(|e| Error::UnreachableInSet {
+                index: k,
+                reason: e.to_string(),
+            })
+        })
 }
 
 /// A target pose of `{R_m}` in `{R_w}`.
