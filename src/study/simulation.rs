@@ -162,13 +162,13 @@ pub fn simulate_measurements(
     settings: &TrackerSettings,
     seed: u64,
 ) -> crate::Result<Vec<SimulatedRow>> {
-    use crate::kinematics::forward_kinematics;
     settings.validate()?;
     let model = truth.model;
     let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
     let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);
-    // each pose's closure starts from the last one solved (the poses of a plan are neighbours)
-    let mut warm = None;
+    // each pose's closure starts from the last one solved (the poses of a
+    // plan are neighbours), in place: one state for the whole plan
+    let mut s = crate::kinematics::home_state(truth);
     for (id, cmd) in commands {
         for rep in 1..=settings.reps {
             let noisy: Vec<f64> = cmd
@@ -183,7 +183,7 @@ pub fn simulate_measurements(
                     c + s * rng.normal()
                 })
                 .collect();
-            let s = forward_kinematics(truth, &noisy, warm.as_ref()).map_err(|e| {
+            crate::kinematics::forward_kinematics_into(truth, &noisy, &mut s).map_err(|e| {
                 crate::Error::Unreachable {
                     pose: id.clone(),
                     reason: format!("the virtual robot cannot go there: {e}"),
@@ -201,7 +201,6 @@ pub fn simulate_measurements(
                 })
                 .collect();
             out.push((id.clone(), rep, cmd.clone(), pts));
-            warm = Some(s);
         }
     }
     Ok(out)
