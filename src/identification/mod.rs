@@ -72,28 +72,41 @@ pub fn jacobian_and_residual_from(
         None => forward_kinematics_many(geom, &commands),
     }
     .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
-    let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states)?;
+    let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states, &[])?;
     Ok((h, dp, states))
 }
 
 /// `H` (each pose's `B` about its own predicted pose, Eq. (27)) and `δP` of
-/// solved states, one per measured pose.
+/// solved states, one per measured pose, each pose's six rows whitened by
+/// `weights[k]` (none when `weights` is empty; [`whiten`] on the stacked
+/// rows gives the same numbers, here each block is whitened where it is
+/// computed, in parallel).
 fn jacobian_and_residual_of_states(
     geom: &Geometry,
     poses: &[MeasuredPose],
     states: &[crate::kinematics::State],
+    weights: &[Matrix6<f64>],
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
     use rayon::prelude::*;
     let n = geom.model.n_parameters();
     let blocks: Vec<crate::error_model::PoseJacobian> = states
         .par_iter()
-        .map(|s| crate::error_model::pose_error_jacobian(geom, s, &s.measurement))
+        .enumerate()
+        .map(|(k, s)| {
+            let b = crate::error_model::pose_error_jacobian(geom, s, &s.measurement)?;
+            Ok(match weights.get(k) {
+                Some(w) => w * b,
+                None => b,
+            })
+        })
         .collect::<Result<_>>()?;
     let mut h = DMatrix::zeros(6 * states.len(), n);
     for (k, b) in blocks.iter().enumerate() {
         h.view_mut((6 * k, 0), (6, n)).copy_from(b);
     }
-    Ok((h, residual_of(poses, states)))
+    let mut dp = residual_of(poses, states);
+    whiten(&mut DMatrix::zeros(0, 0), &mut dp, weights);
+    Ok((h, dp))
 }
 
 /// `H` and `δP` ([`jacobian_and_residual`]) at the successive geometries of
@@ -162,30 +175,18 @@ impl WarmLinearisation {
         weights: &[Matrix6<f64>],
         need: Need,
     ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let (mut h, mut dp) = match need {
-            Need::JacobianAndResidual => self.jacobian_and_residual(geom, poses)?,
-            Need::Residual => (DMatrix::zeros(0, 0), self.residual(geom, poses)?),
-        };
-        whiten(&mut h, &mut dp, weights);
-        Ok((h, dp))
-    }
-
-    /// `δP` about `geom` (forward kinematics only), keeping the states.
-    pub(crate) fn residual(&self, geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
         let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let states = Self::solve(&mut warm, geom, poses)?;
-        Ok(residual_of(poses, states))
-    }
-
-    /// `H` and `δP` about `geom`, keeping the states for the next call.
-    pub(crate) fn jacobian_and_residual(
-        &self,
-        geom: &Geometry,
-        poses: &[MeasuredPose],
-    ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        let states = Self::solve(&mut warm, geom, poses)?;
-        jacobian_and_residual_of_states(geom, poses, states)
+        match need {
+            Need::JacobianAndResidual => {
+                jacobian_and_residual_of_states(geom, poses, states, weights)
+            }
+            Need::Residual => {
+                let mut dp = residual_of(poses, states);
+                whiten(&mut DMatrix::zeros(0, 0), &mut dp, weights);
+                Ok((DMatrix::zeros(0, 0), dp))
+            }
+        }
     }
 }
 
