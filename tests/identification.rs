@@ -222,17 +222,21 @@ fn map_recovers_a_noise_free_robot_on_every_check_set() {
     let truth_values = draw_truth(&m, &TruthSigmas::default(), 3);
     let truth = Geometry::new(&m, &truth_values).unwrap();
     let data = noise_free(&truth, &commands);
-    let est = identify(
-        &m,
-        &data,
-        &vec![0.0; m.n_parameters()],
-        &Options {
-            method: Method::Map,
-            tracker_sigma: 1e-6,
-            ..Options::default()
-        },
-    )
-    .unwrap();
+    use kinecal::identification::Report;
+    let run = |method: Method, report: Report| {
+        identify(
+            &m,
+            &data,
+            &vec![0.0; m.n_parameters()],
+            &Options {
+                method,
+                tracker_sigma: 1e-6,
+                report,
+                ..Options::default()
+            },
+        )
+    };
+    let est = run(Method::Map, Report::Full).unwrap();
     assert_eq!(est.estimated.len(), m.n_parameters());
     let g = Geometry::new(&m, &est.values).unwrap();
     for set in check_sets(&m) {
@@ -256,36 +260,14 @@ fn map_recovers_a_noise_free_robot_on_every_check_set() {
 
     // the lean reports give the same estimate and covariance, without the
     // data's own analysis or the flat directions
-    use kinecal::identification::Report;
     for report in [Report::Estimate, Report::EstimateOfIdentifiedData] {
-        let lean = identify(
-            &m,
-            &data,
-            &vec![0.0; m.n_parameters()],
-            &Options {
-                method: Method::Map,
-                tracker_sigma: 1e-6,
-                report,
-                ..Options::default()
-            },
-        )
-        .unwrap();
+        let lean = run(Method::Map, report).unwrap();
         assert_eq!(lean.values, est.values, "{report:?}");
         assert_eq!(lean.covariance, est.covariance, "{report:?}");
         assert_eq!(lean.residual_rms, est.residual_rms, "{report:?}");
         assert!(lean.flat.is_empty(), "{report:?}");
     }
-    let refused = identify(
-        &m,
-        &data,
-        &vec![0.0; m.n_parameters()],
-        &Options {
-            method: Method::Lm,
-            report: Report::EstimateOfIdentifiedData,
-            ..Options::default()
-        },
-    )
-    .unwrap_err();
+    let refused = run(Method::Lm, Report::EstimateOfIdentifiedData).unwrap_err();
     assert!(refused.to_string().contains("map"), "{refused}");
 }
 

@@ -127,35 +127,30 @@ pub struct ImportArgs {
     force: bool,
 }
 
-fn joint_list(opt: &str, s: &Option<String>) -> Result<Vec<usize>> {
+/// The comma-separated items of a list flag (none when absent or blank),
+/// each read by `item(whole, one)`.
+fn comma_list<T>(s: &Option<String>, item: impl Fn(&str, &str) -> Result<T>) -> Result<Vec<T>> {
     match s {
         None => Ok(Vec::new()),
         Some(s) if s.trim().is_empty() => Ok(Vec::new()),
-        Some(s) => s
-            .split(',')
-            .map(|x| {
-                x.trim()
-                    .parse::<usize>()
-                    .with_context(|| format!("{opt} '{s}': expected joint numbers like 2,3,4"))
-            })
-            .collect(),
+        Some(s) => s.split(',').map(|x| item(s, x)).collect(),
     }
 }
 
+fn joint_list(opt: &str, s: &Option<String>) -> Result<Vec<usize>> {
+    comma_list(s, |all, x| {
+        x.trim()
+            .parse::<usize>()
+            .with_context(|| format!("{opt} '{all}': expected joint numbers like 2,3,4"))
+    })
+}
+
 fn cyclic_list(s: &Option<String>) -> Result<Vec<kinecal::kinematics::nongeometric::Cyclic>> {
-    use kinecal::kinematics::nongeometric::Cyclic;
-    match s {
-        None => Ok(Vec::new()),
-        Some(s) if s.trim().is_empty() => Ok(Vec::new()),
-        Some(s) => s
-            .split(',')
-            .map(|x| {
-                Cyclic::parse(x).with_context(|| {
-                    format!("--cyclic '{s}': '{x}' is not J or J:N (joint J, N periods per turn), e.g. 1,2:17")
-                })
-            })
-            .collect(),
-    }
+    comma_list(s, |all, x| {
+        kinecal::kinematics::nongeometric::Cyclic::parse(x).with_context(|| {
+            format!("--cyclic '{all}': '{x}' is not J or J:N (joint J, N periods per turn), e.g. 1,2:17")
+        })
+    })
 }
 
 fn summary_json(s: &kinecal::study::predict::PredictionSummary) -> serde_json::Value {
