@@ -105,7 +105,7 @@ fn jacobian_and_residual_of_states(
         h.view_mut((6 * k, 0), (6, n)).copy_from(b);
     }
     let mut dp = residual_of(poses, states);
-    whiten(&mut DMatrix::zeros(0, 0), &mut dp, weights);
+    whiten_residual(&mut dp, weights);
     Ok((h, dp))
 }
 
@@ -183,7 +183,7 @@ impl WarmLinearisation {
             }
             Need::Residual => {
                 let mut dp = residual_of(poses, states);
-                whiten(&mut DMatrix::zeros(0, 0), &mut dp, weights);
+                whiten_residual(&mut dp, weights);
                 Ok((DMatrix::zeros(0, 0), dp))
             }
         }
@@ -512,12 +512,18 @@ pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
 /// Multiplies each pose's six rows of `h` and `dp` by its whitening matrix.
 /// An empty `h` (a residual alone) stays empty.
 pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
-    let with_h = h.nrows() > 0;
-    for (k, wk) in w.iter().enumerate() {
-        if with_h {
+    if h.nrows() > 0 {
+        for (k, wk) in w.iter().enumerate() {
             let hk = wk * h.rows(6 * k, 6);
             h.rows_mut(6 * k, 6).copy_from(&hk);
         }
+    }
+    whiten_residual(dp, w);
+}
+
+/// The residual part of [`whiten`]: each pose's six rows of `dp` times its matrix.
+fn whiten_residual(dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
+    for (k, wk) in w.iter().enumerate() {
         let dk = wk * dp.fixed_rows::<6>(6 * k);
         dp.fixed_rows_mut::<6>(6 * k).copy_from(&dk);
     }

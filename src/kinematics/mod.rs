@@ -732,30 +732,16 @@ pub fn forward_kinematics_from_states(
     commands: &[&[f64]],
     warm: &[State],
 ) -> Result<Vec<State>> {
-    use rayon::prelude::*;
-    if warm.len() != commands.len() {
-        return Err(Error::Parameters {
-            reason: format!("{} warm states for {} commands", warm.len(), commands.len()),
-        });
-    }
-    commands
-        .par_iter()
-        .zip(warm)
-        .enumerate()
-        .map(|(k, (c, w))| {
-            forward_kinematics(geom, c, Some(w)).map_err(|e| Error::UnreachableInSet {
-                index: k,
-                reason: e.to_string(),
-            })
-        })
-        .collect()
+    let mut out = Vec::with_capacity(warm.len());
+    forward_kinematics_from_states_into(geom, commands, warm, &mut out)?;
+    Ok(out)
 }
 
 /// [`forward_kinematics_from_states`] into `out`: `out[k]` becomes a copy
 /// of `warm[k]` (reusing its allocations, so once `out` has held states of
-/// this robot nothing is allocated) and is solved in place. The same
-/// results as [`forward_kinematics_from_states`]; on an error `out` holds
-/// partial results and `warm` is untouched.
+/// this robot nothing is allocated) and is solved in place
+/// ([`forward_kinematics_from_states`] is this into a fresh vector); on an
+/// error `out` holds partial results and `warm` is untouched.
 ///
 /// # Errors
 /// As [`forward_kinematics_from_states`].
@@ -778,7 +764,10 @@ pub fn forward_kinematics_from_states_into(
         .zip(commands.par_iter().zip(warm))
         .enumerate()
         .try_for_each(|(k, (s, (c, w)))| {
-            s.clone_from(w);
+            if k < kept {
+                // the states appended above are copies already
+                s.clone_from(w);
+            }
             forward_kinematics_into(geom, c, s).map_err(|e| Error::UnreachableInSet {
                 index: k,
                 reason: e.to_string(),

@@ -155,7 +155,13 @@ pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[Cyclic]) -> R
         });
     }
     let mut out = Vec::new();
-    for &j in compliance {
+    for (k, &j) in compliance.iter().enumerate() {
+        if compliance[..k].contains(&j) {
+            return Err(Error::Option {
+                option: "compliance".into(),
+                reason: format!("joint {j} is given twice"),
+            });
+        }
         if model.setup.links.len() != model.limbs[0].joints.len() {
             return Err(Error::Option {
                 option: "compliance".into(),
@@ -189,12 +195,6 @@ pub fn select_terms(model: &Model, compliance: &[usize], cyclic: &[Cyclic]) -> R
         let order = c.order;
         out.push(Term::CyclicSin { joint, order });
         out.push(Term::CyclicCos { joint, order });
-    }
-    if let Some(j) = (0..out.len()).find(|&i| out[..i].contains(&out[i])) {
-        return Err(Error::Option {
-            option: "compliance".into(),
-            reason: format!("joint {} is given twice", out[j].joint() + 1),
-        });
     }
     Ok(out)
 }
