@@ -305,6 +305,139 @@ fn compensation_lists_approximate_poses_and_failures_one_by_one_and_writes_the_r
     );
 }
 
+#[test]
+fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
+    let d = tempdir("ur10-cyclic");
+    let ex = example();
+    let p = |s: &str| ex.join(s).display().to_string();
+    let robot = p("robot.urdf");
+    ok(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &p("profile.toml"),
+            "--input",
+            &p("data/Series_D/measurements_iso_cubes.csv"),
+            "--out",
+            "D",
+        ],
+    );
+    // series D alone: its poses turn the probe about one axis only, so the
+    // probe frame cannot be registered; refused with that reason
+    let e = fails(
+        &d,
+        &[
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            "D/measurements.csv",
+            "--out",
+            "p.toml",
+        ],
+    );
+    assert!(
+        e.contains("registration") && e.contains("about one axis only"),
+        "{e}"
+    );
+    assert!(!d.join("p.toml").exists());
+    ok(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &p("profile.toml"),
+            "--input",
+            &p("data/Series_B/measurements_joint_configurations.csv"),
+            "--out",
+            "B",
+        ],
+    );
+    let identify = |extra: &[&str]| {
+        let mut args = vec![
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            "B/measurements.csv",
+            "--train-subset",
+            "200",
+            "--out",
+            "p.toml",
+        ];
+        args.extend_from_slice(extra);
+        args.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    for (extra, expect) in [
+        (
+            &["--cyclic", "2:x"][..],
+            "--cyclic '2:x': '2:x' is not J or J:N",
+        ),
+        (&["--cyclic", "2:0"][..], "--cyclic: joint 2: order 0"),
+        (&["--cyclic", "1,2:400"][..], "--cyclic: joint 2: order 400"),
+        (&["--cyclic", "7:2"][..], "--cyclic: joint 7"),
+        (
+            &["--cyclic", "2:17,2:17"][..],
+            "--cyclic: joint 2 order 17 is given twice",
+        ),
+        (
+            &["--compliance", "3,3"][..],
+            "--compliance: joint 3 is given twice",
+        ),
+        (
+            &["--screen-cyclic", "0"][..],
+            "--screen-cyclic 0: the highest order",
+        ),
+        (
+            &["--screen-cyclic", "361"][..],
+            "--screen-cyclic 361: the highest order",
+        ),
+    ] {
+        let args = identify(extra);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let e = fails(&d, &args);
+        assert!(e.contains(expect), "{extra:?}: {e}");
+        assert!(!d.join("p.toml").exists(), "{extra:?} wrote its output");
+    }
+    // a screen that runs writes the params file and names its candidates
+    let args = identify(&["--cyclic", "1", "--screen-cyclic", "3", "--json"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let js = ok(&d, &args);
+    let v: serde_json::Value = serde_json::from_str(&js).unwrap();
+    let best = v["cyclic_screen"]["best"].as_array().unwrap();
+    assert_eq!(best.len(), 10, "{js}");
+    assert!(
+        best.iter().all(|c| !(c["joint"] == 1 && c["order"] == 1)),
+        "the modelled term is not a candidate"
+    );
+    // an existing output is kept without --force
+    let before = std::fs::read_to_string(d.join("p.toml")).unwrap();
+    let e = fails(&d, &args);
+    assert!(e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read_to_string(d.join("p.toml")).unwrap(), before);
+    // a params file naming a term in another spelling is refused, naming the file and the term
+    let bad = before.replace("cyclic_sin.shoulder_pan", "cyclic_sin_01.shoulder_pan");
+    assert_ne!(bad, before);
+    write(&d, "bad.toml", &bad);
+    let e = fails(
+        &d,
+        &[
+            "predict",
+            "--robot",
+            &robot,
+            "--params",
+            "bad.toml",
+            "--measurements",
+            "B/measurements.csv",
+        ],
+    );
+    assert!(
+        e.contains("bad.toml") && e.contains("'cyclic_sin_01.shoulder_pan' is not a term"),
+        "{e}"
+    );
+}
+
 fn write(d: &Path, name: &str, text: &str) -> String {
     std::fs::write(d.join(name), text).unwrap();
     name.to_string()

@@ -201,6 +201,9 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
             s.rot_weight
         );
     }
+    if let Some(n) = s.screen_cyclic.filter(|n| !(1..=360).contains(n)) {
+        bail!("--screen-cyclic {n}: the highest order to screen, 1..360 (e.g. 60)");
+    }
     a.out.check()?;
     let terms = select_terms(
         model,
@@ -247,6 +250,13 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     let t0 = std::time::Instant::now();
     let cal = calibrate(model, &obs, &opts)?;
     let secs = t0.elapsed().as_secs_f64();
+    // the screen before anything is written: a refusal writes nothing
+    let screen = match s.screen_cyclic {
+        Some(n) => Some(kinecal::identification::screen::screen_cyclic(
+            model, &cal, &obs, &opts, n,
+        )?),
+        None => None,
+    };
     let names: Vec<String> = cal
         .calibration
         .terms
@@ -276,13 +286,6 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     );
     a.out.write(&text)?;
     let x = kinecal::identification::general::base_of(model, &cal.calibration.values);
-    let screen = match s.screen_cyclic {
-        Some(0) => bail!("--screen-cyclic 0: give the highest order to screen (e.g. 60)"),
-        Some(n) => Some(kinecal::identification::screen::screen_cyclic(
-            model, &cal, &obs, &opts, n,
-        )?),
-        None => None,
-    };
     let top = |sc: &kinecal::identification::screen::CyclicScreen| {
         sc.candidates.iter().take(10).cloned().collect::<Vec<_>>()
     };

@@ -390,8 +390,8 @@ pub fn register_frames(
             (!base).then_some(x_nom),
             (!tool).then_some(y_nom),
         )
-        .ok_or_else(|| Error::Identification {
-            reason: "registration: no pair of poses turns the flange by 0.2..2.8 rad; the frames cannot be estimated in closed form".into(),
+        .map_err(|why| Error::Identification {
+            reason: format!("registration: {why}; the frames cannot be estimated from these poses in closed form (measure poses that turn the wrist about two axes, or give the frames in the robot description as known)"),
         })?
     } else {
         // the first point of each observation

@@ -59,8 +59,17 @@ pub fn chordal_mean(poses: &[Pose]) -> Pose {
 
 const PAIR_STEPS: [usize; 4] = [1, 7, 31, 97];
 
-/// `Y` of `A Y = Y B` from motion pairs; None when no pair is usable.
-pub fn hand_eye(a: &[Pose], b: &[Pose]) -> Option<Pose> {
+/// The smallest spread of the pairs' turn axes (second singular value over
+/// the first of their stacked unit axes) for which `A Y = Y B` has one
+/// answer. Turns about one axis only leave `Y`'s rotation about it and its
+/// offset along it undetermined. The UR10's series B and C spread 0.84
+/// and 0.77; series D (ISO cubes, turned about one axis) 0.0004.
+pub const MIN_AXIS_SPREAD: f64 = 0.05;
+
+/// `Y` of `A Y = Y B` from motion pairs, or why the pairs cannot give it:
+/// fewer than two pairs turning by 0.2..2.8 rad, or turns about one axis
+/// only ([`MIN_AXIS_SPREAD`]).
+pub fn hand_eye(a: &[Pose], b: &[Pose]) -> Result<Pose, String> {
     let (mut va, mut vb) = (Vec::new(), Vec::new());
     let mut pairs = Vec::new();
     for (ai, bi) in a.iter().zip(b) {
@@ -73,7 +82,16 @@ pub fn hand_eye(a: &[Pose], b: &[Pose]) -> Option<Pose> {
         }
     }
     if pairs.len() < 2 {
-        return None;
+        return Err("no pair of poses turns the flange by 0.2..2.8 rad".into());
+    }
+    let axes = DMatrix::from_fn(va.len(), 3, |i, j| va[i][j] / va[i].norm());
+    let mut sv: Vec<f64> = axes.singular_values().iter().copied().collect();
+    sv.sort_by(|p, q| q.total_cmp(p));
+    let spread = sv[1] / sv[0];
+    if spread.is_nan() || spread < MIN_AXIS_SPREAD {
+        return Err(format!(
+            "between these poses the flange turns about one axis only (spread of the turn axes {spread:.4} < {MIN_AXIS_SPREAD}): the target's turn about that axis and its offset along it cannot be told from the base"
+        ));
     }
     let r = kabsch_rotation(&vb, &va);
     let mut m = DMatrix::zeros(3 * pairs.len(), 3);
@@ -85,8 +103,11 @@ pub fn hand_eye(a: &[Pose], b: &[Pose]) -> Option<Pose> {
         let v = r * bi.translation.vector - ai.translation.vector;
         rhs.rows_mut(3 * k, 3).copy_from(&v);
     }
-    let t = m.svd(true, true).solve(&rhs, 1e-12).ok()?;
-    Some(pose_from_parts(&r, &Vector3::new(t[0], t[1], t[2])))
+    let t = m
+        .svd(true, true)
+        .solve(&rhs, 1e-12)
+        .map_err(|e| format!("the offset of the target frame: {e}"))?;
+    Ok(pose_from_parts(&r, &Vector3::new(t[0], t[1], t[2])))
 }
 
 /// `(X, Y)` of `M_k = X F_k Y` from nominal flange poses and measured poses.
@@ -96,7 +117,7 @@ pub fn base_and_tool_from_poses(
     measured: &[Pose],
     known_x: Option<Pose>,
     known_y: Option<Pose>,
-) -> Option<(Pose, Pose)> {
+) -> Result<(Pose, Pose), String> {
     let n = flange.len();
     let y = match (known_x, known_y) {
         (_, Some(y)) => y,
@@ -124,7 +145,7 @@ pub fn base_and_tool_from_poses(
                 .collect::<Vec<_>>(),
         ),
     };
-    Some((x, y))
+    Ok((x, y))
 }
 
 /// `(X, y)` of `p_k = X F_k y` from nominal flange poses and measured points,
@@ -205,6 +226,37 @@ mod tests {
         let (xe, ye) = base_and_tool_from_poses(&f, &m, None, None).unwrap();
         assert!((xe.to_homogeneous() - x.to_homogeneous()).amax() < 1e-8);
         assert!((ye.to_homogeneous() - y.to_homogeneous()).amax() < 1e-8);
+    }
+
+    #[test]
+    fn turns_about_one_axis_are_refused_with_the_reason() {
+        // the flange turns about its own z only (a wrist-3 sweep): Y's turn
+        // about z and its offset along z are not determined
+        let x = exp_se3(&Twist::new(400.0, -3000.0, 200.0, 0.1, -0.2, 2.9));
+        let y = exp_se3(&Twist::new(-0.3, 0.6, 93.0, 0.0, 0.0, -1.5));
+        let f: Vec<Pose> = (0..40)
+            .map(|k| {
+                exp_se3(&Twist::new(
+                    300.0 + 5.0 * k as f64,
+                    -200.0,
+                    600.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                )) * exp_se3(&Twist::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.37 * k as f64))
+            })
+            .collect();
+        let m: Vec<Pose> = f.iter().map(|f| x * f * y).collect();
+        let e = base_and_tool_from_poses(&f, &m, None, None).unwrap_err();
+        assert!(e.contains("about one axis only"), "{e}");
+        // no turn at all
+        let still: Vec<Pose> = f
+            .iter()
+            .map(|p| pose_from_parts(&Matrix3::identity(), &p.translation.vector))
+            .collect();
+        let m: Vec<Pose> = still.iter().map(|f| x * f * y).collect();
+        let e = base_and_tool_from_poses(&still, &m, None, None).unwrap_err();
+        assert!(e.contains("0.2..2.8 rad"), "{e}");
     }
 
     #[test]
