@@ -231,6 +231,40 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
     show("position-only B rest", &pos.b);
     show("position-only C", &pos.c);
     show("position-only D", &pos.d);
+    // the screen on one point per pose, without the 17-per-turn term: the
+    // same joint and order come first
+    let pos_once = run(
+        &pm,
+        &one(&train),
+        &one(&rest),
+        &one(&c),
+        &one(&d),
+        &[2, 3, 4],
+        &cyclic[..1],
+    );
+    let opts_pos = CalibrateOptions {
+        terms: pos_once.cal.calibration.terms.clone(),
+        ..CalibrateOptions::default()
+    };
+    let sc = kinecal::identification::screen::screen_cyclic(
+        &pm,
+        &pos_once.cal,
+        &one(&train),
+        &opts_pos,
+        60,
+    )
+    .unwrap();
+    eprintln!(
+        "position-only screen: {:.4} mm; first {:?}",
+        sc.pos_rms_before_mm, sc.candidates[0]
+    );
+    assert_eq!(
+        sc.candidates[0].cyclic,
+        Cyclic {
+            joint: 2,
+            order: 17
+        }
+    );
     assert!(
         pos.b.pos_rms_mm <= 1.2 * best.b.pos_rms_mm,
         "{} vs {}",
