@@ -58,7 +58,20 @@ fn each_monte_carlo_run_is_the_experiment_at_its_seeds() {
         )
         .unwrap();
         assert_eq!(before, &r.before.all, "run {k}");
-        assert_eq!(after, &r.after().all, "run {k}");
+        // the pooled loop's lean identification solves its closures first at
+        // the last estimate, the full one at the nominal robot: equal to the
+        // closure's tolerance, not to the bit
+        let (a, b) = (
+            serde_json::to_value(after).unwrap(),
+            serde_json::to_value(&r.after().all).unwrap(),
+        );
+        for (key, x) in a.as_object().unwrap() {
+            let (x, y) = (x.as_f64().unwrap(), b[key].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-9 * y.abs().max(1e-6),
+                "run {k}: {key} {x} against {y}"
+            );
+        }
         assert!(
             after.pos_max_mm < 0.1 * before.pos_max_mm,
             "run {k}: {after:?}"

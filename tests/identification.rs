@@ -267,6 +267,33 @@ fn map_recovers_a_noise_free_robot_on_every_check_set() {
         assert_eq!(lean.residual_rms, est.residual_rms, "{report:?}");
         assert!(lean.flat.is_empty(), "{report:?}");
     }
+    // from an estimate away from the nominal robot, the estimate alone
+    // solves its closures first there (not at the nominal robot): the same
+    // estimate to the closure's tolerance, at the tracker's default noise
+    // (measured: 8e-11 of the prior sigma, 2e-10 of the posterior one; at a
+    // told noise of 1e-6 mm the two stop one iteration apart, 0.06 posterior
+    // sigma from each other, within the solver's stopping rule)
+    let start: Vec<f64> = est.values.iter().map(|v| 0.9 * v).collect();
+    let from = |report: Report| {
+        identify(
+            &m,
+            &data,
+            &start,
+            &Options {
+                report,
+                ..Options::default()
+            },
+        )
+        .unwrap()
+    };
+    let (full, lean) = (from(Report::Full), from(Report::EstimateOfIdentifiedData));
+    for (i, (a, b)) in full.values.iter().zip(&lean.values).enumerate() {
+        assert!(
+            (a - b).abs() <= 1e-9 * m.prior_sigmas[i],
+            "{}: {a} against {b}",
+            m.parameters[i].name
+        );
+    }
     let refused = run(Method::Lm, Report::EstimateOfIdentifiedData).unwrap_err();
     assert!(refused.to_string().contains("map"), "{refused}");
 }

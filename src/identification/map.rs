@@ -28,7 +28,7 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 use crate::error::{Error, Result};
 use crate::error_model::pose_rows;
 use crate::kinematics::{forward_kinematics, Geometry};
-use crate::linalg::{cholesky_inverse, gram};
+use crate::linalg::{cholesky_inverse, gram, Cholesky};
 use crate::robot::Model;
 
 /// What a [`WhitenedLinearise`] call must deliver.
@@ -105,7 +105,7 @@ pub fn map_solve(
     let mut iterations = 0;
     let (mut stop, mut final_step) = (super::Stop::IterationLimit, 0.0f64);
     // the Cholesky factor of JᵀJ + (1 + μ) I at the last linearisation, with its μ
-    let mut factor: Option<(f64, nalgebra::Cholesky<f64, nalgebra::Dyn>)> = None;
+    let mut factor: Option<(f64, Cholesky)> = None;
     // J (and its factors) are of an earlier point than x: chord steps
     let mut stale = false;
     while iterations < MAX_ITERATIONS {
@@ -115,7 +115,7 @@ pub fn map_solve(
             for i in 0..n {
                 a[(i, i)] += 1.0 + mu;
             }
-            match a.cholesky() {
+            match Cholesky::new(a) {
                 Some(c) => factor = Some((mu, c)),
                 None => {
                     factor = None;
@@ -198,7 +198,7 @@ pub fn map_solve(
             for i in 0..n {
                 a[(i, i)] += 1.0;
             }
-            let chol = a.cholesky().ok_or_else(|| Error::Identification {
+            let chol = Cholesky::new(a).ok_or_else(|| Error::Identification {
                 reason: "the posterior information matrix is not positive definite".into(),
             })?;
             cholesky_inverse(chol.l_dirty())

@@ -302,10 +302,13 @@ pub enum Report {
     /// `map` only: the estimate and its residual, for data known to identify
     /// at least the reference set — they contain poses identified before,
     /// as a pooled loop's do (a superset of rows has at least the rank of
-    /// its subset). The data's own identifiability analysis (a QR of `H`)
-    /// and the flat directions (an SVD) are skipped: `identifiability` is
-    /// the reference's, and `flat` and `notes` are empty. The estimate is
-    /// the same as with [`Report::Full`]. What a Monte Carlo study needs.
+    /// its subset). The data's own identifiability analysis (the nominal
+    /// robot's `H` at these commands and its QR) and the flat directions (an
+    /// SVD) are skipped: `identifiability` is the reference's, and `flat` and
+    /// `notes` are empty. The closures are solved first at the initial
+    /// estimate, not at the nominal robot, so the estimate equals
+    /// [`Report::Full`]'s to the closure's tolerance (tested to 1e-9 of the
+    /// parameter's prior sigma). What a Monte Carlo study needs.
     EstimateOfIdentifiedData,
 }
 
@@ -745,21 +748,10 @@ pub fn identify_with(
     // The robot's reference set (of its excitation plan) is preferred when this
     // data supports it: the set, and so the meaning of the estimate, then stays
     // the same from loop to loop.
-    let nominal = Geometry::nominal(model);
-    let (h0, dp0, states0) = jacobian_and_residual_from(&nominal, poses, None)?;
     let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
         pose_whitening(model, poses, opts.tracker_sigma)
     } else {
         Vec::new()
-    };
-    let warm = WarmLinearisation::from_states(states0);
-    let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        if values.iter().all(|v| *v == 0.0) {
-            let (mut h, mut dp) = (h0.clone(), dp0.clone());
-            whiten(&mut h, &mut dp, &weights);
-            return Ok((h, dp));
-        }
-        warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
     };
     if opts.report == Report::EstimateOfIdentifiedData {
         if opts.method != Method::Map {
@@ -768,6 +760,12 @@ pub fn identify_with(
                 reason: format!("the estimate alone is for map, not {}", opts.method.name()),
             });
         }
+        // nothing here reads the nominal H (no analysis): the closures are
+        // solved first at the initial estimate, the linearisations warm-started from there
+        let warm = WarmLinearisation::default();
+        let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
+        };
         let mean = vec![0.0; model.n_parameters()];
         let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise)?;
         return Ok(map_identification(
@@ -780,6 +778,17 @@ pub fn identify_with(
             Vec::new(),
         ));
     }
+    let nominal = Geometry::nominal(model);
+    let (h0, dp0, states0) = jacobian_and_residual_from(&nominal, poses, None)?;
+    let warm = WarmLinearisation::from_states(states0);
+    let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+        if values.iter().all(|v| *v == 0.0) {
+            let (mut h, mut dp) = (h0.clone(), dp0.clone());
+            whiten(&mut h, &mut dp, &weights);
+            return Ok((h, dp));
+        }
+        warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
+    };
     let mut notes = Vec::new();
     // map needs the data's identifiability only to refuse poor data and to
     // name the flat directions: computed beside the fit

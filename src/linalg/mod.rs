@@ -12,7 +12,7 @@ pub(crate) mod rng;
 pub mod spd;
 
 pub use qr::qr_r;
-pub use spd::{cholesky_inverse, gram};
+pub use spd::{cholesky_inverse, gram, Cholesky};
 
 use nalgebra::{DMatrix, DVector};
 

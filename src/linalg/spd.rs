@@ -1,12 +1,16 @@
 //! Symmetric positive definite kernels of the normal equations: the Gram
-//! matrix `AᵀA` of a tall stacked matrix, and the inverse of an SPD matrix
-//! from its Cholesky factor (the posterior covariance of a MAP fit).
+//! matrix `AᵀA` of a tall stacked matrix, the Cholesky factor `A = L Lᵀ`
+//! with its solve, and the inverse of an SPD matrix from that factor (the
+//! posterior covariance of a MAP fit).
 //!
-//! Both go through nalgebra's GEMM (matrixmultiply underneath, which picks
-//! its SIMD kernel at run time) on strided views, so no transposed copy is
-//! made and only the blocks on and below the diagonal are multiplied.
+//! The Gram matrices go through nalgebra's GEMM (matrixmultiply underneath,
+//! which picks its SIMD kernel at run time) on strided views, so no
+//! transposed copy is made and only the blocks on and below the diagonal are
+//! multiplied. The factor and the substitutions are loops over contiguous
+//! column tails (`axpy` and `dot` the compiler vectorises): nalgebra's
+//! `cholesky` took 3.6 % of an `identify` (perf), this one a fifth of that.
 
-use nalgebra::{DMatrix, DMatrixView};
+use nalgebra::{DMatrix, DMatrixView, DVector};
 
 /// Columns per block of [`gram`]: the blocks above the diagonal (about a
 /// third of the work for 174 columns) are mirrored, not multiplied.
@@ -69,6 +73,88 @@ fn mirror_lower(g: &mut DMatrix<f64>) {
     }
 }
 
+/// The lower Cholesky factor `L` of a symmetric positive definite matrix
+/// (`A = L Lᵀ`), column-major; only the lower triangle of `A` is read.
+#[derive(Debug, Clone)]
+pub struct Cholesky {
+    /// `L` on and below the diagonal; above it, whatever `A` held there.
+    l: DMatrix<f64>,
+}
+
+impl Cholesky {
+    /// Factors `a` in place (left-looking: column j is its lower part less
+    /// `Σ_{k<j} L[j.., k] L[j, k]`, then scaled by the root of its
+    /// diagonal). None when a pivot is not positive or not finite: `a` is
+    /// not positive definite (to rounding) or holds a NaN.
+    pub fn new(mut a: DMatrix<f64>) -> Option<Self> {
+        let n = a.nrows();
+        assert_eq!(a.ncols(), n, "Cholesky of a non-square matrix");
+        let data = a.as_mut_slice();
+        for j in 0..n {
+            let (done, rest) = data.split_at_mut(j * n);
+            let col = &mut rest[j..n];
+            for k in 0..j {
+                let lk = &done[k * n..(k + 1) * n];
+                let ljk = lk[j];
+                if ljk != 0.0 {
+                    for (c, l) in col.iter_mut().zip(&lk[j..]) {
+                        *c -= l * ljk;
+                    }
+                }
+            }
+            let d = col[0];
+            if !(d > 0.0 && d.is_finite()) {
+                return None;
+            }
+            let d = d.sqrt();
+            col[0] = d;
+            let inv = 1.0 / d;
+            for c in &mut col[1..] {
+                *c *= inv;
+            }
+        }
+        Some(Cholesky { l: a })
+    }
+
+    /// The factor, lower triangle (the upper one is not zeroed).
+    pub fn l_dirty(&self) -> &DMatrix<f64> {
+        &self.l
+    }
+
+    /// `A⁻¹ b`: forward substitution with `L` (column by column), then back
+    /// substitution with `Lᵀ` (a dot product down each column).
+    pub fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
+        let n = self.l.nrows();
+        assert_eq!(b.len(), n, "Cholesky solve: wrong length");
+        let ls = self.l.as_slice();
+        let mut x = b.clone();
+        let xs = x.as_mut_slice();
+        for k in 0..n {
+            let col = &ls[k * n..(k + 1) * n];
+            let xk = xs[k] / col[k];
+            xs[k] = xk;
+            for (xi, l) in xs[k + 1..].iter_mut().zip(&col[k + 1..]) {
+                *xi -= l * xk;
+            }
+        }
+        for k in (0..n).rev() {
+            let col = &ls[k * n..(k + 1) * n];
+            let dot: f64 = col[k + 1..]
+                .iter()
+                .zip(&xs[k + 1..])
+                .map(|(l, x)| l * x)
+                .sum();
+            xs[k] = (xs[k] - dot) / col[k];
+        }
+        x
+    }
+
+    /// `A⁻¹` ([`cholesky_inverse`]).
+    pub fn inverse(&self) -> DMatrix<f64> {
+        cholesky_inverse(&self.l)
+    }
+}
+
 /// `A⁻¹ = L⁻ᵀ L⁻¹` from the lower Cholesky factor `l` of `A` (`A = L Lᵀ`):
 /// `L⁻¹` by forward substitution on the columns of the identity (`n³/6`
 /// multiply-adds on contiguous columns), then its Gram matrix. Exactly
@@ -111,6 +197,36 @@ mod tests {
             assert!((&g - &reference).amax() <= 1e-13 * scale, "{m} x {n}");
             assert_eq!(g, g.transpose(), "exactly symmetric");
         }
+    }
+
+    #[test]
+    fn the_cholesky_factor_and_solve_match_nalgebra_and_refuse_indefinite_matrices() {
+        for n in [1usize, 2, 17, 174] {
+            let b = random_matrix(n + 3, n, 40 + n as u64);
+            let mut a = b.transpose() * &b;
+            for i in 0..n {
+                a[(i, i)] += 0.5;
+            }
+            let ours = Cholesky::new(a.clone()).unwrap();
+            let theirs = a.clone().cholesky().unwrap();
+            let l = ours.l_dirty().lower_triangle();
+            let scale = l.amax();
+            assert!((&l - theirs.l()).amax() <= 1e-13 * scale, "n = {n}");
+            let rhs = DVector::from_fn(n, |i, _| (i as f64 * 0.7).sin());
+            let x = ours.solve(&rhs);
+            assert!(
+                (&a * &x - &rhs).amax() <= 1e-10 * (1.0 + x.amax()),
+                "n = {n}"
+            );
+            assert!((&x - theirs.solve(&rhs)).amax() <= 1e-10 * (1.0 + x.amax()));
+        }
+        // indefinite, singular and NaN matrices are refused
+        let indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert!(Cholesky::new(indefinite).is_none());
+        assert!(Cholesky::new(DMatrix::zeros(3, 3)).is_none());
+        let mut nan = DMatrix::<f64>::identity(3, 3);
+        nan[(2, 1)] = f64::NAN;
+        assert!(Cholesky::new(nan).is_none());
     }
 
     #[test]
