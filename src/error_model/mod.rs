@@ -55,21 +55,63 @@ fn error_rows(
     offsets_only: bool,
 ) -> Result<PoseJacobian> {
     let mut out = PoseJacobian::zeros(geom.model.n_parameters());
-    error_columns(geom, s, map, offsets_only, &mut |i, v| {
-        let mut c = out.column_mut(i);
-        c += v;
-    })?;
+    error_columns(geom, s, map, offsets_only, &mut out)?;
     Ok(out)
 }
 
-/// The columns of [`error_rows`], each added into `add(parameter, column)`
-/// (a parameter may receive several parts), without allocating.
+/// Where [`error_columns`] puts the parts of `B`'s columns (a parameter may
+/// receive several parts).
+trait ColumnSink {
+    /// Adds `v` to the column of parameter `i`.
+    fn column(&mut self, i: usize, v: &Twist);
+    /// Adds `block` to the six columns from parameter `start` on (a fixed
+    /// transform's `δζ`).
+    fn block(&mut self, start: usize, block: &Matrix6<f64>) {
+        for c in 0..6 {
+            self.column(start + c, &block.column(c).into_owned());
+        }
+    }
+}
+
+impl ColumnSink for PoseJacobian {
+    fn column(&mut self, i: usize, v: &Twist) {
+        let mut c = self.column_mut(i);
+        c += v;
+    }
+    fn block(&mut self, start: usize, block: &Matrix6<f64>) {
+        let mut b = self.fixed_view_mut::<6, 6>(0, start);
+        b += block;
+    }
+}
+
+/// Gives the offset columns of `B` to `add(command, column)`.
+struct CommandSink<'a, F: FnMut(usize, &Twist)> {
+    model: &'a Model,
+    add: &'a mut F,
+}
+
+impl<F: FnMut(usize, &Twist)> ColumnSink for CommandSink<'_, F> {
+    fn column(&mut self, i: usize, v: &Twist) {
+        let model = self.model;
+        let c = model
+            .actuated
+            .iter()
+            .position(|&(l, j)| model.offset_index(l, j) == Some(i));
+        if let Some(c) = c {
+            (self.add)(c, v);
+        }
+    }
+}
+
+/// The columns of [`error_rows`], each added into `sink` (an offset's
+/// column alone, the six columns of a fixed transform's `δζ` as a block),
+/// without allocating.
 fn error_columns(
     geom: &Geometry,
     s: &State,
     map: &Matrix6<f64>,
     offsets_only: bool,
-    add: &mut impl FnMut(usize, &Twist),
+    sink: &mut impl ColumnSink,
 ) -> Result<()> {
     let model = geom.model;
     let main = model.main;
@@ -89,29 +131,29 @@ fn error_columns(
                 } else {
                     (len + 1, len)
                 };
-                let rows = || {
-                    (0..6)
-                        .filter(move |&r| wrench_limbs[r] == l)
-                        .map(|r| (r, w.row(r).transpose()))
-                };
+                // the limb's wrenches (rows of W) and their columns of map W⁻¹
+                let (mut rows, mut n_rows) = ([(Twist::zeros(), Twist::zeros()); 6], 0);
+                for r in (0..6).filter(|&r| wrench_limbs[r] == l) {
+                    rows[n_rows] = (w.row(r).transpose(), m1.column(r).into_owned());
+                    n_rows += 1;
+                }
+                let rows = &rows[..n_rows];
                 if !offsets_only {
                     for k in 0..nt {
-                        let start = model.structural_index(l, k);
                         let (g, jl) = (&s.frames[l][k], &geom.left_jacobians[l][k]);
-                        for (r, wr) in rows() {
-                            let row = jl.tr_mul(&wrench_in_frame(g, &wr));
-                            let col_r: Twist = m1.column(r).into_owned();
-                            for c in 0..6 {
-                                add(start + c, &(col_r * row[c]));
-                            }
+                        // Σ_r (map W⁻¹)_{:,r} (J_lᵀ Ad_gᵀ w_r)ᵀ
+                        let mut block = Matrix6::zeros();
+                        for (wr, col_r) in rows {
+                            let row = jl.tr_mul(&wrench_in_frame(g, wr));
+                            block.ger(1.0, col_r, &row, 1.0);
                         }
+                        sink.block(model.structural_index(l, k), &block);
                     }
                 }
                 for j in 0..nj {
                     if let Some(i) = model.offset_index(l, j) {
-                        for (r, wr) in rows() {
-                            let work = wr.dot(&s.twists[l][j]);
-                            add(i, &(m1.column(r) * work));
+                        for (wr, col_r) in rows {
+                            sink.column(i, &(col_r * wr.dot(&s.twists[l][j])));
                         }
                     }
                 }
@@ -123,15 +165,12 @@ fn error_columns(
         for k in after..main_len + 1 {
             let block: Matrix6<f64> =
                 map * adjoint(&s.frames[main][k]) * geom.left_jacobians[main][k];
-            let start = model.structural_index(main, k);
-            for c in 0..6 {
-                add(start + c, &block.column(c).into_owned());
-            }
+            sink.block(model.structural_index(main, k), &block);
         }
     }
     for j in after..main_len {
         if let Some(i) = model.offset_index(main, j) {
-            add(i, &(map * s.twists[main][j]));
+            sink.column(i, &(map * s.twists[main][j]));
         }
     }
     Ok(())
@@ -214,15 +253,7 @@ fn command_columns(
 ) -> Result<()> {
     let model = geom.model;
     let map = measurement_map(model, s, reference);
-    error_columns(geom, s, &map, true, &mut |i, v| {
-        let c = model
-            .actuated
-            .iter()
-            .position(|&(l, j)| model.offset_index(l, j) == Some(i));
-        if let Some(c) = c {
-            add(c, v);
-        }
-    })
+    error_columns(geom, s, &map, true, &mut CommandSink { model, add })
 }
 
 /// One pose of an identification data set: the commands sent and the pose they

@@ -262,6 +262,12 @@ pub fn reciprocal_wrenches(twists: &[Twist]) -> Option<Vec<Twist>> {
 
 /// [`reciprocal_wrenches`] without allocating: the `6 - twists.len()`
 /// wrenches go to the front of `out`, their count is returned.
+///
+/// The twists are orthonormalised (Gram–Schmidt, each twice); the
+/// complement is completed one unit vector `e_i` at a time, the one that
+/// keeps most of its length against the basis so far
+/// (`‖e_i − P e_i‖² = 1 − Σ_b b_i²` for an orthonormal basis, so only the
+/// chosen one is orthogonalised).
 pub fn reciprocal_wrenches_into(twists: &[Twist], out: &mut [Twist; 6]) -> Option<usize> {
     if twists.len() > 6 {
         return None;
@@ -285,18 +291,23 @@ pub fn reciprocal_wrenches_into(twists: &[Twist], out: &mut [Twist; 6]) -> Optio
         basis[n] = v.normalize();
         n += 1;
     }
+    // the squared length of each e_i left outside the basis
+    let mut left = [1.0f64; 6];
+    for b in &basis[..n] {
+        for (l, x) in left.iter_mut().zip(b.iter()) {
+            *l -= x * x;
+        }
+    }
     let mut count = 0;
     while n < 6 {
-        let mut best = (Twist::zeros(), 0.0);
-        for i in 0..6 {
-            let mut v = Twist::zeros();
-            v[i] = 1.0;
-            orth(&mut v, &basis[..n]);
-            if v.norm() > best.1 {
-                best = (v, v.norm());
-            }
+        let i = (0..6).fold(0, |best, i| if left[i] > left[best] { i } else { best });
+        let mut v = Twist::zeros();
+        v[i] = 1.0;
+        orth(&mut v, &basis[..n]);
+        let w = v.normalize();
+        for (l, x) in left.iter_mut().zip(w.iter()) {
+            *l -= x * x;
         }
-        let w = best.0.normalize();
         basis[n] = w;
         n += 1;
         out[count] = w;
@@ -424,6 +435,33 @@ mod tests {
             let same = (back - w).norm() < 1e-8 || (angle > 3.0 && (back + w).norm() < 1e-8);
             assert!(same, "angle {angle}: {back} vs {w}");
         }
+    }
+
+    #[test]
+    fn reciprocal_wrenches_complete_an_orthonormal_basis_and_refuse_dependent_twists() {
+        let mut r = crate::linalg::rng::Rng::new(21);
+        for n in 0..=6 {
+            for _ in 0..50 {
+                let twists: Vec<Twist> = (0..n)
+                    .map(|_| Twist::from_fn(|_, _| r.normal() * 100.0))
+                    .collect();
+                let ws = reciprocal_wrenches(&twists).unwrap();
+                assert_eq!(ws.len(), 6 - n);
+                for (a, w) in ws.iter().enumerate() {
+                    assert!((w.norm() - 1.0).abs() < 1e-12);
+                    for t in &twists {
+                        assert!(w.dot(t).abs() < 1e-10 * t.norm(), "n = {n}");
+                    }
+                    for v in &ws[..a] {
+                        assert!(w.dot(v).abs() < 1e-12);
+                    }
+                }
+            }
+        }
+        let t = Twist::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
+        assert!(reciprocal_wrenches(&[t, t * 2.0]).is_none());
+        assert!(reciprocal_wrenches(&[Twist::zeros()]).is_none());
+        assert!(reciprocal_wrenches(&[t; 7]).is_none());
     }
 
     #[test]
