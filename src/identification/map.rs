@@ -80,13 +80,61 @@ const CHORD_BELOW: f64 = 0.25;
 
 /// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
 /// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
-/// parameters).
+/// parameters). [`map_estimate`], then [`map_posterior`].
 pub fn map_solve(
     initial: &[f64],
     mean: &[f64],
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
 ) -> Result<MapFit> {
+    let est = map_estimate(initial, mean, sigmas, linearise)?;
+    let (covariance, noise_factor) = map_posterior(&est, sigmas)?;
+    Ok(est.into_fit(covariance, noise_factor))
+}
+
+/// The iterations of a MAP fit, before its posterior: what
+/// [`map_posterior`] needs, and what may be computed beside it from the
+/// last linearisation (the flat directions).
+pub struct MapEstimate {
+    /// Every source error (mm, rad).
+    pub values: Vec<f64>,
+    /// The whitened `W H` of the last linearisation (unscaled columns).
+    pub whitened_h: DMatrix<f64>,
+    /// The whitened residual `W δP` at the estimate.
+    pub whitened_residual: DVector<f64>,
+    /// `W H S` (prior-scaled columns) of the last linearisation.
+    scaled_h: DMatrix<f64>,
+    /// The Cholesky factor of `JᵀJ + (1 + μ) I` there, with its μ.
+    factor: Option<(f64, Cholesky)>,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// How the solver stopped.
+    pub convergence: super::Convergence,
+}
+
+impl MapEstimate {
+    /// The fit, with the posterior of [`map_posterior`].
+    pub fn into_fit(self, covariance: DMatrix<f64>, noise_factor: f64) -> MapFit {
+        MapFit {
+            values: self.values,
+            covariance,
+            whitened_h: self.whitened_h,
+            whitened_residual: self.whitened_residual,
+            noise_factor,
+            iterations: self.iterations,
+            convergence: self.convergence,
+        }
+    }
+}
+
+/// The iterations of [`map_solve`] (Levenberg-Marquardt and chord
+/// Gauss-Newton steps, see [`CHORD_BELOW`]).
+pub fn map_estimate(
+    initial: &[f64],
+    mean: &[f64],
+    sigmas: &[f64],
+    linearise: &WhitenedLinearise,
+) -> Result<MapEstimate> {
     let n = initial.len();
     if mean.len() != n || sigmas.len() != n || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(Error::Identification {
@@ -189,12 +237,30 @@ pub fn map_solve(
             }
         }
     }
-    // posterior at the last linearisation: (JᵀJ + I)⁻¹, and
-    // p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹
-    let inv = match factor {
-        Some((0.0, chol)) => cholesky_inverse(chol.l_dirty()),
+    Ok(MapEstimate {
+        values: x,
+        whitened_h: h,
+        whitened_residual: r,
+        scaled_h: j,
+        factor,
+        iterations,
+        convergence: super::Convergence {
+            iterations,
+            final_step,
+            stop,
+        },
+    })
+}
+
+/// The posterior covariance and noise factor `s²` of a MAP estimate at its
+/// last linearisation: `(JᵀJ + I)⁻¹` (from the iterations' factor when it
+/// is undamped), and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹`.
+pub fn map_posterior(est: &MapEstimate, sigmas: &[f64]) -> Result<(DMatrix<f64>, f64)> {
+    let n = est.values.len();
+    let inv = match &est.factor {
+        Some((mu, chol)) if *mu == 0.0 => cholesky_inverse(chol.l_dirty()),
         _ => {
-            let mut a = gram(&j);
+            let mut a = gram(&est.scaled_h);
             for i in 0..n {
                 a[(i, i)] += 1.0;
             }
@@ -205,6 +271,7 @@ pub fn map_solve(
         }
     };
     let p_eff = n as f64 - inv.trace();
+    let r = &est.whitened_residual;
     let m = r.len() as f64;
     let noise_factor = if m > p_eff + 1.0 {
         (r.norm_squared() / (m - p_eff)).max(1.0)
@@ -214,19 +281,7 @@ pub fn map_solve(
     let covariance = DMatrix::from_fn(n, n, |a, b| {
         sigmas[a] * inv[(a, b)] * sigmas[b] * noise_factor
     });
-    Ok(MapFit {
-        values: x,
-        covariance,
-        whitened_h: h,
-        whitened_residual: r,
-        noise_factor,
-        iterations,
-        convergence: super::Convergence {
-            iterations,
-            final_step,
-            stop,
-        },
-    })
+    Ok((covariance, noise_factor))
 }
 
 /// `h diag(s)`.

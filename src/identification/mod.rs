@@ -796,7 +796,7 @@ pub fn identify_with(
         let mean = vec![0.0; model.n_parameters()];
         let (a, f) = rayon::join(
             || analyse(model, &h0),
-            || map::map_solve(initial, &mean, &model.prior_sigmas, &linearise),
+            || map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise),
         );
         (a, Some(f))
     } else {
@@ -853,18 +853,28 @@ pub fn identify_with(
             data_id
         }
     };
-    if let Some(fit) = map_fit {
-        let fit = fit?;
-        let flat = if opts.report == Report::Full {
-            practical::flat_directions(
-                &fit.whitened_h,
-                &id.irreducible,
-                &model.prior_sigmas,
-                fit.noise_factor,
-            )
-        } else {
-            Vec::new()
-        };
+    if let Some(est) = map_fit {
+        let est = est?;
+        // the posterior (an inverse) and the flat directions' SVD, side by side
+        let (posterior, spectrum) = rayon::join(
+            || map::map_posterior(&est, &model.prior_sigmas),
+            || {
+                (opts.report == Report::Full)
+                    .then(|| {
+                        practical::flat_spectrum(
+                            &est.whitened_h,
+                            &id.irreducible,
+                            &model.prior_sigmas,
+                        )
+                    })
+                    .flatten()
+            },
+        );
+        let (covariance, noise_factor) = posterior?;
+        let flat = spectrum.map_or_else(Vec::new, |s| {
+            practical::flat_directions_of(&s, noise_factor)
+        });
+        let fit = est.into_fit(covariance, noise_factor);
         return Ok(map_identification(
             model, poses, &weights, fit, id, notes, flat,
         ));

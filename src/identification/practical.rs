@@ -50,24 +50,64 @@ impl FlatDirection {
 /// The practically unidentifiable directions among the columns `cols` of the
 /// whitened `wh` (`W H`, all parameters), for prior sigmas `sigmas` (all
 /// parameters) and noise factor `noise_factor` (`s²`, 1 at the tracker's
-/// noise). Sorted by ratio, worst first.
+/// noise). Sorted by ratio, worst first. [`flat_spectrum`], then
+/// [`flat_directions_of`].
 pub fn flat_directions(
     wh: &DMatrix<f64>,
     cols: &[usize],
     sigmas: &[f64],
     noise_factor: f64,
 ) -> Vec<FlatDirection> {
+    flat_spectrum(wh, cols, sigmas).map_or_else(Vec::new, |s| flat_directions_of(&s, noise_factor))
+}
+
+/// The singular value decomposition behind [`flat_directions`], which does
+/// not depend on the noise factor (so it may be computed beside it).
+pub struct FlatSpectrum {
+    /// `J = W H S` on the columns, prior-scaled.
+    j: DMatrix<f64>,
+    /// The canonical index of each column of `J`.
+    cols: Vec<usize>,
+    /// The norm of each column of `J`.
+    norms: Vec<f64>,
+    /// The singular values of `J`, nonincreasing.
+    sv: nalgebra::DVector<f64>,
+    /// Its right singular vectors.
+    v: DMatrix<f64>,
+}
+
+/// The spectrum of the prior-scaled columns `cols` of `wh`: None without
+/// columns or rows.
+pub fn flat_spectrum(wh: &DMatrix<f64>, cols: &[usize], sigmas: &[f64]) -> Option<FlatSpectrum> {
     if cols.is_empty() || wh.nrows() == 0 {
-        return Vec::new();
+        return None;
     }
     let j = DMatrix::from_fn(wh.nrows(), cols.len(), |i, c| {
         wh[(i, cols[c])] * sigmas[cols[c]]
     });
     // F = JᵀJ / s² through the SVD of J (the normal matrix would lose the
     // small eigenvalues to rounding: its condition is the square of J's)
-    let nf = noise_factor.max(1e-300);
     let norms: Vec<f64> = (0..cols.len()).map(|c| j.column(c).norm()).collect();
-    let (sv, sv_v) = crate::linalg::singular_values_and_vectors(&j);
+    let (sv, v) = crate::linalg::singular_values_and_vectors(&j);
+    Some(FlatSpectrum {
+        j,
+        cols: cols.to_vec(),
+        norms,
+        sv,
+        v,
+    })
+}
+
+/// The flat directions of a spectrum at noise factor `noise_factor`.
+pub fn flat_directions_of(spectrum: &FlatSpectrum, noise_factor: f64) -> Vec<FlatDirection> {
+    let FlatSpectrum {
+        j,
+        cols,
+        norms,
+        sv,
+        v: sv_v,
+    } = spectrum;
+    let nf = noise_factor.max(1e-300);
     // singular values J lacks (fewer rows than columns) are zero
     let lambda = |k: usize| sv.get(k).map_or(0.0, |s| s * s / nf);
     let flat: Vec<usize> = (0..sv_v.ncols()).filter(|&k| lambda(k) < 1.0).collect();
@@ -91,7 +131,7 @@ pub fn flat_directions(
     for c in 0..k {
         let b = basis.column(c);
         let b = b / b.norm().max(1e-300);
-        let info = (&j * &b).norm_squared() / nf;
+        let info = (j * &b).norm_squared() / nf;
         let ratio = 1.0 / info.max(1e-300).sqrt();
         if ratio <= 1.0 {
             continue;

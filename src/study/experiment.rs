@@ -607,8 +607,11 @@ fn pose_study(
         let plan: Vec<TargetPose> = order[..n].iter().map(|&k| cands[k].clone()).collect();
         let cmds = plan_commands(model, &plan)?;
         let measured = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
+        // the estimate is all the study reads: no flat directions (the
+        // refusal of sizes too poor to identify the reference set stays)
         let opts = Options {
             method: Method::Map,
+            report: Report::Estimate,
             ..Options::default()
         };
         let Ok(est) =
