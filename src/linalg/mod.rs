@@ -7,6 +7,7 @@
 //! so) a QR to the small square factor followed by its SVD keeps the cost
 //! well inside the budgets, without a second matrix type system.
 
+pub mod kernels;
 pub mod qr;
 pub(crate) mod rng;
 pub mod spd;

@@ -15,6 +15,8 @@
 
 use nalgebra::{DMatrix, DMatrixView};
 
+use crate::linalg::kernels::{axpy, dot};
+
 /// Columns reduced per panel.
 pub const PANEL: usize = 16;
 
@@ -147,29 +149,6 @@ fn column_pair(w: &mut DMatrix<f64>, j: usize, c: usize) -> (&[f64], &mut [f64])
     let m = w.nrows();
     let (left, right) = w.as_mut_slice().split_at_mut(c * m);
     (&left[j * m..(j + 1) * m], &mut right[..m])
-}
-
-/// `aᵀb` with four running sums (a single sum is one add per 4 cycles of
-/// latency; four let the compiler vectorise).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
-
-fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += f * xi;
-    }
 }
 
 #[cfg(test)]

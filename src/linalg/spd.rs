@@ -6,11 +6,13 @@
 //! The Gram matrices go through nalgebra's GEMM (matrixmultiply underneath,
 //! which picks its SIMD kernel at run time) on strided views, so no
 //! transposed copy is made and only the blocks on and below the diagonal are
-//! multiplied. The factor and the substitutions are loops over contiguous
-//! column tails (`axpy` and `dot` the compiler vectorises): nalgebra's
-//! `cholesky` took 3.6 % of an `identify` (perf), this one a fifth of that.
+//! multiplied. The factor and the substitutions are `axpy` loops over
+//! contiguous column tails ([`crate::linalg::kernels`], AVX2 where the
+//! processor has it).
 
 use nalgebra::{DMatrix, DMatrixView, DVector};
+
+use crate::linalg::kernels::axpy;
 
 /// Columns per block of [`gram`]: the blocks above the diagonal (about a
 /// third of the work for 174 columns) are mirrored, not multiplied.
@@ -97,9 +99,7 @@ impl Cholesky {
                 let lk = &done[k * n..(k + 1) * n];
                 let ljk = lk[j];
                 if ljk != 0.0 {
-                    for (c, l) in col.iter_mut().zip(&lk[j..]) {
-                        *c -= l * ljk;
-                    }
+                    axpy(-ljk, &lk[j..], col);
                 }
             }
             let d = col[0];
@@ -133,9 +133,7 @@ impl Cholesky {
             let col = &ls[k * n..(k + 1) * n];
             let xk = xs[k] / col[k];
             xs[k] = xk;
-            for (xi, l) in xs[k + 1..].iter_mut().zip(&col[k + 1..]) {
-                *xi -= l * xk;
-            }
+            axpy(-xk, &col[k + 1..], &mut xs[k + 1..]);
         }
         for k in (0..n).rev() {
             let col = &ls[k * n..(k + 1) * n];
@@ -173,9 +171,7 @@ pub fn cholesky_inverse(l: &DMatrix<f64>) -> DMatrix<f64> {
             let xk = x[k] / col[k];
             x[k] = xk;
             if xk != 0.0 {
-                for (xi, lik) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
-                    *xi -= lik * xk;
-                }
+                axpy(-xk, &col[k + 1..], &mut x[k + 1..]);
             }
         }
     }
