@@ -195,14 +195,20 @@ mod tests {
         }
     }
 
+    /// `BᵀB + shift I` of a seeded (n + 3) x n `B`: positive definite.
+    fn spd(n: usize, seed: u64, shift: f64) -> DMatrix<f64> {
+        let b = random_matrix(n + 3, n, seed);
+        let mut a = b.transpose() * &b;
+        for i in 0..n {
+            a[(i, i)] += shift;
+        }
+        a
+    }
+
     #[test]
     fn the_cholesky_factor_and_solve_match_nalgebra_and_refuse_indefinite_matrices() {
         for n in [1usize, 2, 17, 174] {
-            let b = random_matrix(n + 3, n, 40 + n as u64);
-            let mut a = b.transpose() * &b;
-            for i in 0..n {
-                a[(i, i)] += 0.5;
-            }
+            let a = spd(n, 40 + n as u64, 0.5);
             let ours = Cholesky::new(a.clone()).unwrap();
             let theirs = a.clone().cholesky().unwrap();
             let l = ours.l_dirty().lower_triangle();
@@ -228,11 +234,7 @@ mod tests {
     #[test]
     fn cholesky_inverse_inverts() {
         for n in [1usize, 2, 17, 174] {
-            let b = random_matrix(n + 3, n, 5 + n as u64);
-            let mut a = b.transpose() * &b;
-            for i in 0..n {
-                a[(i, i)] += 1.0;
-            }
+            let a = spd(n, 5 + n as u64, 1.0);
             let chol = a.clone().cholesky().unwrap();
             let inv = cholesky_inverse(&chol.l());
             let reference = chol.inverse();
