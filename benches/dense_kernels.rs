@@ -531,6 +531,16 @@ fn benches(c: &mut Criterion) {
     g.bench_with_input(BenchmarkId::new("nalgebra", &name), &nn, |b, nn| {
         b.iter(|| na_chol_inverse(black_box(nn)))
     });
+    // what the MAP fit calls: kinecal's factor (AVX2 loops where the
+    // processor has them), then its inverse from the factor
+    g.bench_with_input(BenchmarkId::new("kinecal", &name), &nn, |b, nn| {
+        b.iter(|| {
+            let shifted = black_box(nn) + DMatrix::identity(nn.nrows(), nn.ncols());
+            kinecal::linalg::Cholesky::new(shifted)
+                .expect("JᵀJ + I is positive definite")
+                .inverse()
+        })
+    });
     let mut fc = FaerCholInverse::new(h.ncols());
     g.bench_with_input(BenchmarkId::new("faer", &name), &fnn, |b, fnn| {
         b.iter(|| fc.run(black_box(fnn).as_ref()))
