@@ -65,12 +65,22 @@ fn each_monte_carlo_run_is_the_experiment_at_its_seeds() {
             serde_json::to_value(after).unwrap(),
             serde_json::to_value(&r.after().all).unwrap(),
         );
-        for (key, x) in a.as_object().unwrap() {
-            let (x, y) = (x.as_f64().unwrap(), b[key].as_f64().unwrap());
-            assert!(
-                (x - y).abs() <= 1e-9 * y.abs().max(1e-6),
-                "run {k}: {key} {x} against {y}"
-            );
+        let (a, b) = (a.as_object().unwrap(), b.as_object().unwrap());
+        assert_eq!(
+            a.keys().collect::<Vec<_>>(),
+            b.keys().collect::<Vec<_>>(),
+            "run {k}"
+        );
+        for (key, x) in a {
+            let y = &b[key];
+            match (x.as_f64(), y.as_f64()) {
+                (Some(x), Some(y)) => assert!(
+                    (x - y).abs() <= 1e-9 * y.abs().max(1e-6),
+                    "run {k}: {key} {x} against {y}"
+                ),
+                // counts, or a statistic serde writes as null (not finite)
+                _ => assert_eq!(x, y, "run {k}: {key}"),
+            }
         }
         assert!(
             after.pos_max_mm < 0.1 * before.pos_max_mm,

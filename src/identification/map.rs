@@ -88,7 +88,7 @@ pub fn map_solve(
     linearise: &WhitenedLinearise,
 ) -> Result<MapFit> {
     let est = map_estimate(initial, mean, sigmas, linearise)?;
-    let (covariance, noise_factor) = map_posterior(&est, sigmas)?;
+    let (covariance, noise_factor) = map_posterior(&est)?;
     Ok(est.into_fit(covariance, noise_factor))
 }
 
@@ -104,6 +104,8 @@ pub struct MapEstimate {
     pub whitened_residual: DVector<f64>,
     /// `W H S` (prior-scaled columns) of the last linearisation.
     scaled_h: DMatrix<f64>,
+    /// The prior sigmas `S` of the fit (the posterior's scale).
+    sigmas: Vec<f64>,
     /// The Cholesky factor of `JᵀJ + (1 + μ) I` there, with its μ.
     factor: Option<(f64, Cholesky)>,
     /// Iterations taken.
@@ -242,6 +244,7 @@ pub fn map_estimate(
         whitened_h: h,
         whitened_residual: r,
         scaled_h: j,
+        sigmas: sigmas.to_vec(),
         factor,
         iterations,
         convergence: super::Convergence {
@@ -255,8 +258,8 @@ pub fn map_estimate(
 /// The posterior covariance and noise factor `s²` of a MAP estimate at its
 /// last linearisation: `(JᵀJ + I)⁻¹` (from the iterations' factor when it
 /// is undamped), and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹`.
-pub fn map_posterior(est: &MapEstimate, sigmas: &[f64]) -> Result<(DMatrix<f64>, f64)> {
-    let n = est.values.len();
+pub fn map_posterior(est: &MapEstimate) -> Result<(DMatrix<f64>, f64)> {
+    let (n, sigmas) = (est.values.len(), &est.sigmas);
     let inv = match &est.factor {
         Some((mu, chol)) if *mu == 0.0 => cholesky_inverse(chol.l_dirty()),
         _ => {

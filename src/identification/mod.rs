@@ -857,7 +857,7 @@ pub fn identify_with(
         let est = est?;
         // the posterior (an inverse) and the flat directions' SVD, side by side
         let (posterior, spectrum) = rayon::join(
-            || map::map_posterior(&est, &model.prior_sigmas),
+            || map::map_posterior(&est),
             || {
                 (opts.report == Report::Full)
                     .then(|| {

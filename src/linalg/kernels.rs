@@ -7,8 +7,10 @@
 //! differs. Other architectures take the portable loop.
 
 /// `aᵀb` over the common length, with four running sums (a single sum is one
-/// add per 4 cycles of latency; four let the compiler vectorise).
+/// add per 4 cycles of latency; four let the compiler vectorise). The
+/// callers pass equal lengths (checked in debug builds).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len(), "dot of slices of different lengths");
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -19,8 +21,9 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     dot_loop(a, b)
 }
 
-/// `y += f x` over the common length.
+/// `y += f x` over the common length (equal lengths, checked in debug builds).
 pub fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
+    debug_assert_eq!(x.len(), y.len(), "axpy of slices of different lengths");
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
