@@ -13,30 +13,39 @@ fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/ur10")
 }
 
+/// The example's series `series` (B, C or D: its export file under
+/// `data/`) imported with the example's profile into folder `out` of `d`.
+fn import_series(d: &Path, series: &str, out: &str, extra: &[&str]) {
+    let file = match series {
+        "B" => "data/Series_B/measurements_joint_configurations.csv",
+        "D" => "data/Series_D/measurements_iso_cubes.csv",
+        other => panic!("no series {other} in these tests"),
+    };
+    let (profile, input) = (
+        example().join("profile.toml").display().to_string(),
+        example().join(file).display().to_string(),
+    );
+    let mut args = vec![
+        "import",
+        "--profile",
+        &profile,
+        "--input",
+        &input,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    ok(d, &args);
+}
+
 #[test]
 fn the_ur10_example_runs_as_its_readme_says() {
     let d = tempdir("ur10");
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
-    for (s, f) in [
-        ("B", "data/Series_B/measurements_joint_configurations.csv"),
-        ("D", "data/Series_D/measurements_iso_cubes.csv"),
-    ] {
-        ok(
-            &d,
-            &[
-                "import",
-                "--profile",
-                &p("profile.toml"),
-                "--input",
-                &p(f),
-                "--out",
-                s,
-                "--id-prefix",
-                s,
-            ],
-        );
+    for s in ["B", "D"] {
+        import_series(&d, s, s, &["--id-prefix", s]);
         assert!(
             d.join(s).join("measurements.csv").exists() && d.join(s).join("poses.csv").exists()
         );
@@ -168,18 +177,7 @@ fn compensation_lists_approximate_poses_and_failures_one_by_one_and_writes_the_r
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
-    ok(
-        &d,
-        &[
-            "import",
-            "--profile",
-            &p("profile.toml"),
-            "--input",
-            &p("data/Series_B/measurements_joint_configurations.csv"),
-            "--out",
-            "B",
-        ],
-    );
+    import_series(&d, "B", "B", &[]);
     ok(
         &d,
         &[
@@ -311,18 +309,7 @@ fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
-    ok(
-        &d,
-        &[
-            "import",
-            "--profile",
-            &p("profile.toml"),
-            "--input",
-            &p("data/Series_D/measurements_iso_cubes.csv"),
-            "--out",
-            "D",
-        ],
-    );
+    import_series(&d, "D", "D", &[]);
     // series D alone: its poses turn the probe about one axis only, so the
     // probe frame cannot be registered; refused with that reason
     let e = fails(
@@ -342,18 +329,7 @@ fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
         "{e}"
     );
     assert!(!d.join("p.toml").exists());
-    ok(
-        &d,
-        &[
-            "import",
-            "--profile",
-            &p("profile.toml"),
-            "--input",
-            &p("data/Series_B/measurements_joint_configurations.csv"),
-            "--out",
-            "B",
-        ],
-    );
+    import_series(&d, "B", "B", &[]);
     let identify = |extra: &[&str]| {
         let mut args = vec![
             "identify",

@@ -219,29 +219,24 @@ fn ur10_calibration_predicts_held_out_series_and_compensates_every_target() {
     pm.setup.kind = kinecal::robot::MeasurementKind::Position;
     pm.points = vec![kinecal::nalgebra::Vector3::zeros()];
     let one = |v: &[Observation]| v.iter().map(Observation::position_only).collect::<Vec<_>>();
-    let pos = run(
-        &pm,
-        &one(&train),
-        &one(&rest),
-        &one(&c),
-        &one(&d),
-        &[2, 3, 4],
-        &cyclic,
-    );
+    let run_pos = |cyclic: &[_]| {
+        run(
+            &pm,
+            &one(&train),
+            &one(&rest),
+            &one(&c),
+            &one(&d),
+            &[2, 3, 4],
+            cyclic,
+        )
+    };
+    let pos = run_pos(&cyclic);
     show("position-only B rest", &pos.b);
     show("position-only C", &pos.c);
     show("position-only D", &pos.d);
     // the screen on one point per pose, without the 17-per-turn term: the
     // same joint and order come first
-    let pos_once = run(
-        &pm,
-        &one(&train),
-        &one(&rest),
-        &one(&c),
-        &one(&d),
-        &[2, 3, 4],
-        &cyclic[..1],
-    );
+    let pos_once = run_pos(&cyclic[..1]);
     let opts_pos = CalibrateOptions {
         terms: pos_once.cal.calibration.terms.clone(),
         ..CalibrateOptions::default()

@@ -108,9 +108,7 @@ pub struct MapEstimate {
     sigmas: Vec<f64>,
     /// The Cholesky factor of `JᵀJ + (1 + μ) I` there, with its μ.
     factor: Option<(f64, Cholesky)>,
-    /// Iterations taken.
-    pub iterations: usize,
-    /// How the solver stopped.
+    /// How the solver stopped (its iterations too).
     pub convergence: super::Convergence,
 }
 
@@ -123,7 +121,7 @@ impl MapEstimate {
             whitened_h: self.whitened_h,
             whitened_residual: self.whitened_residual,
             noise_factor,
-            iterations: self.iterations,
+            iterations: self.convergence.iterations,
             convergence: self.convergence,
         }
     }
@@ -246,7 +244,6 @@ pub fn map_estimate(
         scaled_h: j,
         sigmas: sigmas.to_vec(),
         factor,
-        iterations,
         convergence: super::Convergence {
             iterations,
             final_step,

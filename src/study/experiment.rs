@@ -414,7 +414,8 @@ impl Setup {
 /// the identifications compute the estimate and what refuses poor data,
 /// nothing else ([`Report::Estimate`]; a pooled loop after the first, whose
 /// data contain the first loop's, [`Report::EstimateOfIdentifiedData`]);
-/// the estimates are the same.
+/// the estimates are the same (a pooled loop's to the closure's tolerance:
+/// its closures are solved first at the last estimate).
 fn calibration_loops(
     model: &Model,
     settings: &ExperimentSettings,
