@@ -410,18 +410,20 @@ impl Setup {
 /// measure at the commands (nominal first), identify (from the pooled
 /// measurements when `settings.pool_loops`), compensate the identification
 /// plan for the next loop. `after_loop` sees each loop's measurements and
-/// identification; the last identification is returned. With `estimate_only`
-/// the identifications compute the estimate and what refuses poor data,
-/// nothing else ([`Report::Estimate`]; a pooled loop after the first, whose
-/// data contain the first loop's, [`Report::EstimateOfIdentifiedData`]);
-/// the estimates are the same (a pooled loop's to the closure's tolerance:
-/// its closures are solved first at the last estimate).
+/// identification; the last identification is returned. The loops read
+/// only each identification's estimate and residual, so every loop computes
+/// the estimate and what refuses poor data, nothing else
+/// ([`Report::Estimate`]; a pooled loop after the first, whose data contain
+/// the first loop's, [`Report::EstimateOfIdentifiedData`]), except the last
+/// one when `full_last` ([`Report::Full`]: notes, flat directions,
+/// covariance). The estimates are the same (a pooled loop's lean one to the
+/// closure's tolerance: its closures are solved first at the last estimate).
 fn calibration_loops(
     model: &Model,
     settings: &ExperimentSettings,
     setup: &Setup,
     truth: &Geometry,
-    estimate_only: bool,
+    full_last: bool,
     mut after_loop: impl FnMut(&[MeasuredPose], &crate::identification::Identification) -> Result<()>,
 ) -> Result<crate::identification::Identification> {
     let mut estimate = vec![0.0; model.n_parameters()];
@@ -429,11 +431,11 @@ fn calibration_loops(
     let mut pooled: Vec<MeasuredPose> = Vec::new();
     let mut last = None;
     for k in 0..settings.loops {
-        let report = match (estimate_only, settings.pool_loops && k > 0) {
-            (false, _) => Report::Full,
-            (true, false) => Report::Estimate,
-            (true, true) if settings.method == Method::Map => Report::EstimateOfIdentifiedData,
-            (true, true) => Report::Estimate,
+        let full = full_last && k + 1 == settings.loops;
+        let report = match (full, settings.pool_loops && k > 0) {
+            (true, _) => Report::Full,
+            (false, true) if settings.method == Method::Map => Report::EstimateOfIdentifiedData,
+            (false, _) => Report::Estimate,
         };
         let opts = Options {
             method: settings.method,
@@ -495,7 +497,7 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
     let mut loops = Vec::with_capacity(settings.loops);
     let mut last_ver_cmds = Vec::new();
-    let last = calibration_loops(model, settings, &setup, &truth, false, |measured, est| {
+    let last = calibration_loops(model, settings, &setup, &truth, true, |measured, est| {
         let seen = summarise(
             measured
                 .iter()
@@ -663,7 +665,7 @@ pub fn monte_carlo(
                 &draw_truth(model, &TruthSigmas::default(), s.truth_seed),
             )?;
             let before = accuracy(&truth, &setup.ver_plan, &setup.nominal_ver)?;
-            let last = calibration_loops(model, &s, &setup, &truth, true, |_, _| Ok(()))?;
+            let last = calibration_loops(model, &s, &setup, &truth, false, |_, _| Ok(()))?;
             let (_, after) = setup.verify(&truth, &last.values)?;
             progress();
             Ok((before.all, after.all))
