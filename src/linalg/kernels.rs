@@ -34,6 +34,45 @@ pub fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
     axpy_loop(f, x, y)
 }
 
+/// `A Uᵀ` (6 x 6, column-major) of a 6 x n column-major `a` and an n x 6
+/// `u` given as its n rows: one sequential pass over `a`, the 36 sums held
+/// in registers (the thin product of a greedy design step,
+/// [`crate::study::optimal`]).
+pub fn six_rows_times_thin(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
+    debug_assert_eq!(a.len(), 6 * u.len(), "a is 6 x n");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { six_rows_times_thin_avx2(a, u) };
+        }
+    }
+    six_rows_times_thin_loop(a, u)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn six_rows_times_thin_avx2(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
+    six_rows_times_thin_loop(a, u)
+}
+
+#[inline(always)]
+fn six_rows_times_thin_loop(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
+    let mut acc = [[0.0f64; 6]; 6];
+    for (x, uc) in a.chunks_exact(6).zip(u) {
+        for (col, &ucj) in acc.iter_mut().zip(uc) {
+            for (s, xi) in col.iter_mut().zip(x) {
+                *s += xi * ucj;
+            }
+        }
+    }
+    let mut v = [0.0; 36];
+    for (j, col) in acc.iter().enumerate() {
+        v[6 * j..6 * j + 6].copy_from_slice(col);
+    }
+    v
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
@@ -88,6 +127,25 @@ mod tests {
             assert_eq!(y1, y2);
             for k in 0..n {
                 assert_eq!(y1[k], b[k] + (-0.37 * a[k]));
+            }
+        }
+    }
+
+    #[test]
+    fn six_rows_times_thin_is_the_matrix_product() {
+        let mut r = crate::linalg::rng::Rng::new(9);
+        for n in [0usize, 1, 5, 174] {
+            let a = nalgebra::DMatrix::from_fn(6, n, |_, _| r.normal());
+            let u = nalgebra::DMatrix::from_fn(n, 6, |_, _| r.normal() * 10.0);
+            let rows: Vec<[f64; 6]> = (0..n).map(|c| std::array::from_fn(|j| u[(c, j)])).collect();
+            let got = six_rows_times_thin(a.as_slice(), &rows);
+            assert_eq!(got, six_rows_times_thin_loop(a.as_slice(), &rows));
+            let want = &a * &u;
+            for (k, (g, w)) in got.iter().zip(want.iter()).enumerate() {
+                assert!(
+                    (g - w).abs() <= 1e-12 * (1.0 + w.abs()),
+                    "n = {n}, {k}: {g} {w}"
+                );
             }
         }
     }

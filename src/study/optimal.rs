@@ -23,6 +23,7 @@ use crate::error_model::{identification_jacobian, PoseCommand};
 use crate::identification::{registration_covariance, whitening_matrix};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{Geometry, TargetPose};
+use crate::linalg::kernels::{axpy, six_rows_times_thin};
 use crate::linalg::rng::Rng;
 use crate::robot::Model;
 use crate::se3::{exp_so3, pose_from_parts, rotation_matrix};
@@ -140,21 +141,19 @@ fn log_det6(m: &Matrix6<f64>) -> f64 {
 ///
 /// Adding or removing candidate a updates both by Woodbury's identity with
 /// `U = J_a M⁻¹` and `S = I + s G_a`: `M⁻¹ ← M⁻¹ − s Uᵀ S⁻¹ U` and
-/// `G_k ← G_k − s V_k S⁻¹ V_kᵀ`, `V = A Uᵀ` (A the stacked rows of every
-/// candidate): one 6K x n x 6 product per step instead of a 6 x n x n
-/// product per candidate.
+/// `G_k ← G_k − s V_k S⁻¹ V_kᵀ`, `V_k = J_k Uᵀ`: one 6 x n x 6 product
+/// per candidate and step instead of a 6 x n x n one.
 #[derive(Clone)]
 struct DesignState<'r> {
     rows: &'r [DMatrix<f64>],
-    stacked: &'r DMatrix<f64>,
     minv: DMatrix<f64>,
     blocks: Vec<Matrix6<f64>>,
 }
 
 impl<'r> DesignState<'r> {
     /// The empty selection: `M = I`.
-    fn new(rows: &'r [DMatrix<f64>], stacked: &'r DMatrix<f64>) -> Self {
-        let p = stacked.ncols();
+    fn new(rows: &'r [DMatrix<f64>]) -> Self {
+        let p = rows.first().map_or(0, |r| r.ncols());
         let blocks = rows
             .iter()
             .map(|j| {
@@ -164,7 +163,6 @@ impl<'r> DesignState<'r> {
             .collect();
         DesignState {
             rows,
-            stacked,
             minv: DMatrix::identity(p, p),
             blocks,
         }
@@ -176,19 +174,39 @@ impl<'r> DesignState<'r> {
     }
 
     /// Adds (s = 1) or removes (s = −1) candidate `a`.
+    ///
+    /// The products are thin (six columns): `V_k = J_k Uᵀ` is one
+    /// sequential pass over each candidate's rows ([`six_rows_times_thin`]),
+    /// the others column loops ([`axpy`]). A general matrix product would
+    /// repack the whole 6K x n stack at every step.
     fn apply(&mut self, a: usize, s: f64) {
         let small = Matrix6::identity() + self.blocks[a] * s;
-        let inv = small.try_inverse().unwrap_or_else(Matrix6::zeros);
-        let inv = DMatrix::from_fn(6, 6, |i, j| inv[(i, j)]);
-        let u = &self.rows[a] * &self.minv; // 6 x n
-        let v = self.stacked * u.transpose(); // 6K x 6
-        let sv = &v * &inv * s; // 6K x 6
-        for (k, g) in self.blocks.iter_mut().enumerate() {
-            let vk = v.fixed_view::<6, 6>(6 * k, 0);
-            let svk = sv.fixed_view::<6, 6>(6 * k, 0);
-            *g -= svk * vk.transpose();
+        let inv_s = small.try_inverse().unwrap_or_else(Matrix6::zeros) * s;
+        let (ja, n) = (&self.rows[a], self.minv.nrows());
+        // Uᵀ = M⁻¹ J_aᵀ (n x 6; M⁻¹ is symmetric)
+        let mut ut = DMatrix::zeros(n, 6);
+        for t in 0..n {
+            let m_t = self.minv.column(t);
+            for i in 0..6 {
+                axpy(ja[(i, t)], m_t.as_slice(), ut.column_mut(i).as_mut_slice());
+            }
         }
-        self.minv -= u.transpose() * (inv * s) * u;
+        let u_rows: Vec<[f64; 6]> = (0..n)
+            .map(|c| std::array::from_fn(|j| ut[(c, j)]))
+            .collect();
+        for (g, jk) in self.blocks.iter_mut().zip(self.rows) {
+            // V_k = J_k Uᵀ
+            let vk = Matrix6::from_column_slice(&six_rows_times_thin(jk.as_slice(), &u_rows));
+            *g -= vk * inv_s * vk.transpose();
+        }
+        // M⁻¹ -= Uᵀ (s S⁻¹) U
+        let w = &ut * inv_s; // n x 6
+        for (c, uc) in u_rows.iter().enumerate() {
+            let mut m_c = self.minv.column_mut(c);
+            for (j, &ucj) in uc.iter().enumerate() {
+                axpy(-ucj, w.column(j).as_slice(), m_c.as_mut_slice());
+            }
+        }
     }
 
     /// The free candidate of the largest gain (ties to the lowest index).
@@ -204,16 +222,6 @@ impl<'r> DesignState<'r> {
     }
 }
 
-/// All candidates' rows stacked (6K x n).
-fn stack(rows: &[DMatrix<f64>]) -> DMatrix<f64> {
-    let p = rows.first().map_or(0, |r| r.ncols());
-    let mut a = DMatrix::zeros(6 * rows.len(), p);
-    for (k, r) in rows.iter().enumerate() {
-        a.rows_mut(6 * k, 6).copy_from(r);
-    }
-    a
-}
-
 /// Chooses `n` of the candidates (rows of [`candidate_rows`]) by greedy
 /// D-optimality and exchange.
 ///
@@ -222,7 +230,7 @@ fn stack(rows: &[DMatrix<f64>]) -> DMatrix<f64> {
 pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
     if n == 0 || n > rows.len() {
         return Err(Error::Option {
-            option: "--optimal".into(),
+            option: "optimal".into(),
             reason: format!(
                 "{n} poses out of {} reachable candidates: choose between 1 and {}",
                 rows.len(),
@@ -230,8 +238,7 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
             ),
         });
     }
-    let stacked = stack(rows);
-    let mut state = DesignState::new(rows, &stacked);
+    let mut state = DesignState::new(rows);
     let mut chosen: Vec<usize> = Vec::with_capacity(n);
     let mut taken = vec![false; rows.len()];
     for _ in 0..n {
@@ -278,8 +285,7 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
 pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Vec<usize> {
-    let stacked = stack(rows);
-    let mut state = DesignState::new(rows, &stacked);
+    let mut state = DesignState::new(rows);
     let mut taken = vec![false; rows.len()];
     let mut out = Vec::with_capacity(n.min(rows.len()));
     for _ in 0..n.min(rows.len()) {
@@ -301,7 +307,7 @@ pub fn optimal_plan(
 ) -> Result<(Vec<TargetPose>, Design)> {
     if candidates.is_empty() {
         return Err(Error::Option {
-            option: "--candidates".into(),
+            option: "candidates".into(),
             reason: "no candidate pose".into(),
         });
     }
