@@ -35,7 +35,7 @@ fn optimal_plan_robust_identification_and_predicted_uncertainty() {
         19
     );
     let e = fails(&d, &["plan", "--optimal", "0", "--out", "x.csv"]);
-    assert!(e.contains("--optimal"), "{e}");
+    assert!(e.contains("error: --optimal: "), "{e}");
     let e = fails(
         &d,
         &[
@@ -122,7 +122,7 @@ fn optimal_plan_robust_identification_and_predicted_uncertainty() {
             "x.toml",
         ],
     );
-    assert!(e.contains("--robust"), "{e}");
+    assert!(e.contains("--robust: ") && !e.contains("----"), "{e}");
     assert!(!d.join("x.toml").exists());
 
     ok(

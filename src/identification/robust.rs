@@ -112,7 +112,7 @@ pub fn identify_robust(
 ) -> Result<RobustIdentification> {
     if opts.method != Method::Map {
         return Err(Error::Option {
-            option: "--robust".into(),
+            option: "robust".into(),
             reason: format!(
                 "robust identification reweights the map estimator; '{}' is not map",
                 opts.method.name()
