@@ -37,7 +37,7 @@ pub fn axpy(f: f64, x: &[f64], y: &mut [f64]) {
 /// `A Uᵀ` (6 x 6, column-major) of a 6 x n column-major `a` and an n x 6
 /// `u` given as its n rows: one sequential pass over `a`, the 36 sums held
 /// in registers (the thin product of a greedy design step,
-/// [`crate::study::optimal`]).
+/// the study module's `optimal`).
 pub fn six_rows_times_thin(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
     debug_assert_eq!(a.len(), 6 * u.len(), "a is 6 x n");
     #[cfg(target_arch = "x86_64")]
