@@ -600,7 +600,7 @@ fn pose_study(
         settings.tracker.reps as usize,
     )?;
     let max = POSE_STUDY_SIZES.iter().copied().max().unwrap_or(0);
-    let order = greedy_order(&rows, max);
+    let order = greedy_order(&rows, max)?;
     let zero = vec![0.0; model.n_parameters()];
     let mut out = Vec::new();
     for n in POSE_STUDY_SIZES {

@@ -222,12 +222,29 @@ impl<'r> DesignState<'r> {
     }
 }
 
+/// Each candidate's rows are 6 x p, one p for all (what [`candidate_rows`] gives).
+fn check_candidate_rows(rows: &[DMatrix<f64>]) -> Result<()> {
+    let p = rows.first().map_or(0, |r| r.ncols());
+    match rows.iter().position(|r| r.shape() != (6, p)) {
+        Some(k) => Err(Error::Parameters {
+            reason: format!(
+                "candidate {k} has {} x {} rows, not 6 x {p} as the first",
+                rows[k].nrows(),
+                rows[k].ncols()
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Chooses `n` of the candidates (rows of [`candidate_rows`]) by greedy
 /// D-optimality and exchange.
 ///
 /// # Errors
-/// `n` of zero or more than the candidates.
+/// `n` of zero or more than the candidates; candidates' rows not all
+/// 6 x p of one p.
 pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
+    check_candidate_rows(rows)?;
     if n == 0 || n > rows.len() {
         return Err(Error::Option {
             option: "optimal".into(),
@@ -284,7 +301,11 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
 /// The first `n` poses of the greedy D-optimal pass (no exchange): each
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
-pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Vec<usize> {
+///
+/// # Errors
+/// Candidates' rows not all 6 x p of one p.
+pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
+    check_candidate_rows(rows)?;
     let mut state = DesignState::new(rows);
     let mut taken = vec![false; rows.len()];
     let mut out = Vec::with_capacity(n.min(rows.len()));
@@ -294,7 +315,7 @@ pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Vec<usize> {
         taken[k] = true;
         out.push(k);
     }
-    out
+    Ok(out)
 }
 
 /// `plan --optimal N`: the chosen poses of the candidates, in selection order.
@@ -352,9 +373,23 @@ mod tests {
     }
 
     #[test]
+    fn candidates_of_other_shapes_are_refused_naming_the_candidate() {
+        let mut rows: Vec<DMatrix<f64>> = (0..5).map(|k| random_matrix(6, 10, 40 + k)).collect();
+        rows[3] = random_matrix(5, 10, 1);
+        for e in [
+            d_optimal(&rows, 2).unwrap_err(),
+            greedy_order(&rows, 2).unwrap_err(),
+        ] {
+            assert!(e.to_string().contains("candidate 3 has 5 x 10 rows"), "{e}");
+        }
+        rows[3] = random_matrix(6, 9, 1);
+        assert!(greedy_order(&rows, 2).is_err());
+    }
+
+    #[test]
     fn the_greedy_order_is_the_greedy_choice_by_determinants_from_scratch() {
         let rows: Vec<DMatrix<f64>> = (0..25).map(|k| random_matrix(6, 10, 300 + k)).collect();
-        let order = greedy_order(&rows, 8);
+        let order = greedy_order(&rows, 8).unwrap();
         let mut naive: Vec<usize> = Vec::new();
         for _ in 0..8 {
             let k = (0..rows.len())
