@@ -602,14 +602,35 @@ fn pose_study(
     let max = POSE_STUDY_SIZES.iter().copied().max().unwrap_or(0);
     let order = greedy_order(&rows, max)?;
     let zero = vec![0.0; model.n_parameters()];
+    // every size measures a prefix of the greedy order with the same noise
+    // seed: the poses are measured once, each size takes its first n (the
+    // simulation draws pose by pose, so a prefix is what measuring the first
+    // n alone gives)
+    let largest = POSE_STUDY_SIZES
+        .iter()
+        .copied()
+        .filter(|&n| n <= order.len())
+        .max()
+        .unwrap_or(0);
+    let plan: Vec<TargetPose> = order[..largest].iter().map(|&k| cands[k].clone()).collect();
+    let all = simulate_measured(
+        truth,
+        &plan_commands(model, &plan)?,
+        &settings.tracker,
+        settings.seed + 500,
+    )?;
     let mut out = Vec::new();
     for n in POSE_STUDY_SIZES {
         if n > order.len() {
             break;
         }
-        let plan: Vec<TargetPose> = order[..n].iter().map(|&k| cands[k].clone()).collect();
-        let cmds = plan_commands(model, &plan)?;
-        let measured = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
+        let first: std::collections::HashSet<&str> =
+            plan[..n].iter().map(|t| t.id.as_str()).collect();
+        let measured: Vec<MeasuredPose> = all
+            .iter()
+            .filter(|m| first.contains(m.id.as_str()))
+            .cloned()
+            .collect();
         // the estimate is all the study reads: no flat directions (the
         // refusal of sizes too poor to identify the reference set stays)
         let opts = Options {
