@@ -180,6 +180,13 @@ impl<'r> DesignState<'r> {
     /// the others column loops ([`axpy`]). A general matrix product would
     /// repack the whole 6K x n stack at every step.
     fn apply(&mut self, a: usize, s: f64) {
+        self.apply_skipping(a, s, &[]);
+    }
+
+    /// [`DesignState::apply`] leaving the blocks `G_k` of the candidates
+    /// with `skip[k]` as they were (stale): for a pass that never reads
+    /// them again (the greedy pass alone, whose chosen poses stay chosen).
+    fn apply_skipping(&mut self, a: usize, s: f64, skip: &[bool]) {
         let small = Matrix6::identity() + self.blocks[a] * s;
         let inv_s = small.try_inverse().unwrap_or_else(Matrix6::zeros) * s;
         let (ja, n) = (&self.rows[a], self.minv.nrows());
@@ -194,7 +201,10 @@ impl<'r> DesignState<'r> {
         let u_rows: Vec<[f64; 6]> = (0..n)
             .map(|c| std::array::from_fn(|j| ut[(c, j)]))
             .collect();
-        for (g, jk) in self.blocks.iter_mut().zip(self.rows) {
+        for (k, (g, jk)) in self.blocks.iter_mut().zip(self.rows).enumerate() {
+            if skip.get(k) == Some(&true) {
+                continue;
+            }
             // V_k = J_k Uᵀ
             let vk = Matrix6::from_column_slice(&six_rows_times_thin(jk.as_slice(), &u_rows));
             *g -= vk * inv_s * vk.transpose();
@@ -311,7 +321,7 @@ pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
     let mut out = Vec::with_capacity(n.min(rows.len()));
     for _ in 0..n.min(rows.len()) {
         let (k, _) = state.best_addition(&taken).expect("a free candidate");
-        state.apply(k, 1.0);
+        state.apply_skipping(k, 1.0, &taken);
         taken[k] = true;
         out.push(k);
     }
