@@ -13,6 +13,7 @@ pub mod diagnosis;
 pub mod general;
 pub mod identifiability;
 pub mod map;
+pub mod nominal;
 pub mod practical;
 pub mod robust;
 pub mod screen;
@@ -30,6 +31,7 @@ use crate::robot::Model;
 use crate::se3::{hat3, rotation_matrix, Pose};
 
 use crate::measurement::MeasuredPose;
+pub use nominal::NominalLinearisation;
 
 /// `δP` about `geom` at the measured poses, by forward kinematics only.
 pub fn pose_residuals(geom: &Geometry, poses: &[MeasuredPose]) -> Result<DVector<f64>> {
@@ -733,6 +735,33 @@ pub fn identify_with(
     initial: &[f64],
     opts: &Options,
 ) -> Result<Identification> {
+    identify_from(model, reference, poses, initial, opts, None)
+}
+
+/// [`identify_with`], the nominal robot's linearisation taken from `nominal`
+/// for the poses sent its commands (a prefix of them, or all): the same
+/// identification to the bit, without solving those closures again. For
+/// loops and studies that come back to a plan's nominal commands.
+pub fn identify_with_nominal(
+    model: &Model,
+    reference: &Reference,
+    poses: &[MeasuredPose],
+    initial: &[f64],
+    opts: &Options,
+    nominal: &NominalLinearisation,
+) -> Result<Identification> {
+    identify_from(model, reference, poses, initial, opts, Some(nominal))
+}
+
+/// [`identify_with`] and [`identify_with_nominal`].
+fn identify_from(
+    model: &Model,
+    reference: &Reference,
+    poses: &[MeasuredPose],
+    initial: &[f64],
+    opts: &Options,
+    cache: Option<&NominalLinearisation>,
+) -> Result<Identification> {
     opts.validate()?;
     // the initial estimate: one finite value per source error, within bounds
     Geometry::new(model, initial)?;
@@ -778,8 +807,8 @@ pub fn identify_with(
             Vec::new(),
         ));
     }
-    let nominal = Geometry::nominal(model);
-    let (h0, dp0, states0) = jacobian_and_residual_from(&nominal, poses, None)?;
+    let (h0, dp0, states0, kept_analysis) = nominal::nominal_linearisation(model, poses, cache)?;
+    let analysis = || kept_analysis.clone().unwrap_or_else(|| analyse(model, &h0));
     let warm = WarmLinearisation::from_states(states0);
     let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         if values.iter().all(|v| *v == 0.0) {
@@ -794,13 +823,12 @@ pub fn identify_with(
     // name the flat directions: computed beside the fit
     let (data_id, map_fit) = if opts.method == Method::Map {
         let mean = vec![0.0; model.n_parameters()];
-        let (a, f) = rayon::join(
-            || analyse(model, &h0),
-            || map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise),
-        );
+        let (a, f) = rayon::join(analysis, || {
+            map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise)
+        });
         (a, Some(f))
     } else {
-        (analyse(model, &h0), None)
+        (analysis(), None)
     };
     if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
         // the data identify more directions than the excitation plan: say so

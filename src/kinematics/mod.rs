@@ -693,7 +693,7 @@ pub fn pose_error(actual: &Pose, reference: &Pose) -> Twist {
 /// Poses per parallel chunk of [`forward_kinematics_many`]; each chunk
 /// warm-starts its closure from the previous pose of the chunk. Fixed (not
 /// derived from the thread count) so that results are bit-identical on any machine.
-const CHUNK: usize = 12;
+pub(crate) const CHUNK: usize = 12;
 
 /// Forward kinematics at many commands, in parallel over deterministic
 /// chunks. An error names the pose by its position in the set.

@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::identification::{identify, Method, Options, Report};
+use crate::identification::{identify, Method, NominalLinearisation, Options, Report};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{forward_kinematics, Geometry, TargetPose};
 use crate::measurement::MeasurementRow;
@@ -377,6 +377,9 @@ struct Setup {
     id_plan: Vec<TargetPose>,
     ver_plan: Vec<TargetPose>,
     nominal_id: Commands,
+    /// The nominal robot's linearisation at `nominal_id` (the first loop's
+    /// commands in every run, and the first of a pooled loop's).
+    nominal: NominalLinearisation,
     nominal_ver: Commands,
     reference: crate::identification::Reference,
 }
@@ -388,9 +391,13 @@ impl Setup {
             None => experiment_identification_plan(model, settings.id_tilt_deg),
         };
         let ver_plan = verification_plan(model);
+        let nominal_id = plan_commands(model, &id_plan)?;
+        let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
         Ok(Setup {
-            nominal_id: plan_commands(model, &id_plan)?,
+            nominal: NominalLinearisation::new(model, &refs)
+                .map_err(|e| e.name_pose(|k| nominal_id[k].0.clone()))?,
             nominal_ver: plan_commands(model, &ver_plan)?,
+            nominal_id,
             id_plan,
             ver_plan,
             reference: crate::identification::Reference::new(model)?,
@@ -457,8 +464,14 @@ fn calibration_loops(
         } else {
             &measured
         };
-        let est =
-            crate::identification::identify_with(model, &setup.reference, data, &estimate, &opts)?;
+        let est = crate::identification::identify_with_nominal(
+            model,
+            &setup.reference,
+            data,
+            &estimate,
+            &opts,
+            &setup.nominal,
+        )?;
         after_loop(&measured, &est)?;
         estimate.clone_from(&est.values);
         if k + 1 < settings.loops {
@@ -487,12 +500,13 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let identification_before = accuracy(&truth, id_plan, &setup.nominal_id)?;
     let before = accuracy(&truth, ver_plan, &setup.nominal_ver)?;
     // Tables 2-4 on the nominal robot at the plan's commands
-    let refs: Vec<&[f64]> = setup.nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
-    let (identifiability, diagnosis) = crate::identification::diagnosis::diagnose_commands(
+    let identifiability = setup.nominal.identifiability().clone();
+    let diagnosis = crate::identification::diagnosis::diagnose(
         model,
-        &refs,
+        setup.nominal.h(),
+        &identifiability.irreducible,
         crate::identification::diagnosis::Scaling::Paper,
-    )?;
+    );
     let targets: std::collections::HashMap<&str, &TargetPose> =
         id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
     let mut loops = Vec::with_capacity(settings.loops);
@@ -613,12 +627,12 @@ fn pose_study(
         .max()
         .unwrap_or(0);
     let plan: Vec<TargetPose> = order[..largest].iter().map(|&k| cands[k].clone()).collect();
-    let all = simulate_measured(
-        truth,
-        &plan_commands(model, &plan)?,
-        &settings.tracker,
-        settings.seed + 500,
-    )?;
+    let cmds = plan_commands(model, &plan)?;
+    let all = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
+    // and their nominal linearisation once (each size's is a prefix of it)
+    let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
+    let nominal =
+        NominalLinearisation::new(model, &refs).map_err(|e| e.name_pose(|k| cmds[k].0.clone()))?;
     let mut out = Vec::new();
     for n in POSE_STUDY_SIZES {
         if n > order.len() {
@@ -638,9 +652,9 @@ fn pose_study(
             report: Report::Estimate,
             ..Options::default()
         };
-        let Ok(est) =
-            crate::identification::identify_with(model, reference, &measured, &zero, &opts)
-        else {
+        let Ok(est) = crate::identification::identify_with_nominal(
+            model, reference, &measured, &zero, &opts, &nominal,
+        ) else {
             continue;
         };
         let (eval, _) = compensated_accuracy(truth, &est.values, ver_plan)?;

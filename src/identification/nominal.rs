@@ -1,0 +1,215 @@
+//! The nominal robot's linearisation at a set of commands, kept for the
+//! identifications that come back to the same commands: every loop of a
+//! calibration starts from the plan's nominal commands, every Monte Carlo
+//! run sends them again, and a study of plan size measures prefixes of one
+//! plan. What an identification computes first about the nominal robot
+//! (Eq. (27): the closures solved, `H = B` about the nominal poses, and the
+//! data's identifiability analysis of that `H`) depends on the commands
+//! alone, not on what was measured, so it is computed once here.
+//!
+//! Taken from here or computed afresh, the numbers are the same to the bit:
+//! the closures are solved exactly as an identification solves them (from
+//! home, in the same chunks of poses,
+//! [`crate::kinematics::forward_kinematics_many`]), and a
+//! prefix of the commands is used only where its chunks are whole (or it is
+//! the whole data set).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::Result;
+use crate::identification::identifiability::{analyse, Identifiability};
+use crate::kinematics::{Geometry, State, CHUNK};
+use crate::measurement::MeasuredPose;
+use crate::robot::Model;
+
+/// `H` and the closures of the nominal robot at a set of commands, with the
+/// identifiability analysis of that `H` ([`super::identify_with_nominal`]
+/// uses them for data sent these commands, or a prefix of them).
+#[derive(Debug, Clone)]
+pub struct NominalLinearisation {
+    commands: Vec<Vec<f64>>,
+    states: Vec<State>,
+    h: DMatrix<f64>,
+    identifiability: Identifiability,
+}
+
+impl NominalLinearisation {
+    /// The nominal robot's linearisation at `commands` (command order of
+    /// [`Model::actuated`]).
+    ///
+    /// # Errors
+    /// [`crate::Error::UnreachableInSet`] (the pose by its position; the
+    /// caller names it with [`crate::Error::name_pose`]) when a closure does
+    /// not close on the nominal robot; a command outside its joint's limits.
+    pub fn new(model: &Model, commands: &[&[f64]]) -> Result<Self> {
+        let nominal = Geometry::nominal(model);
+        let rows = crate::error_model::pose_rows(&nominal, commands, None)?;
+        let h = crate::error_model::stack(&rows, model.n_parameters());
+        Ok(NominalLinearisation {
+            commands: commands.iter().map(|c| c.to_vec()).collect(),
+            states: rows.into_iter().map(|r| r.state).collect(),
+            identifiability: analyse(model, &h),
+            h,
+        })
+    }
+
+    /// `H` about the nominal robot (6N x n, the commands' order).
+    pub fn h(&self) -> &DMatrix<f64> {
+        &self.h
+    }
+
+    /// The identifiability analysis of [`NominalLinearisation::h`].
+    pub fn identifiability(&self) -> &Identifiability {
+        &self.identifiability
+    }
+
+    /// How many of `poses`, from the first, this linearisation can stand
+    /// for: sent bitwise the same commands, and either all of `poses` or
+    /// whole chunks of the closures' warm starts (the poses after them are
+    /// solved in chunks of their own, as they would be in the whole set).
+    fn usable_prefix(&self, poses: &[MeasuredPose]) -> usize {
+        let same = poses
+            .iter()
+            .zip(&self.commands)
+            .take_while(|(p, c)| {
+                p.commands.len() == c.len()
+                    && p.commands
+                        .iter()
+                        .zip(c.iter())
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+            })
+            .count();
+        if same == poses.len() {
+            same
+        } else {
+            same - same % CHUNK
+        }
+    }
+}
+
+/// `H`, `δP` and the states of the nominal robot at measured poses, with
+/// the identifiability analysis of that `H` when it was kept.
+pub(crate) type NominalAtPoses = (
+    DMatrix<f64>,
+    DVector<f64>,
+    Vec<State>,
+    Option<Identifiability>,
+);
+
+/// The nominal robot's `H`, `δP` and states at the measured poses (what
+/// [`super::jacobian_and_residual_from`] computes about the nominal robot),
+/// from `cache` for the prefix it stands for; with the cached analysis when
+/// the poses are exactly the cache's.
+pub(crate) fn nominal_linearisation(
+    model: &Model,
+    poses: &[MeasuredPose],
+    cache: Option<&NominalLinearisation>,
+) -> Result<NominalAtPoses> {
+    let nominal = Geometry::nominal(model);
+    let Some((c, p)) = cache
+        .map(|c| (c, c.usable_prefix(poses)))
+        .filter(|&(_, p)| p > 0)
+    else {
+        let (h, dp, states) = super::jacobian_and_residual_from(&nominal, poses, None)?;
+        return Ok((h, dp, states, None));
+    };
+    let n = model.n_parameters();
+    let mut h = DMatrix::zeros(6 * poses.len(), n);
+    h.view_mut((0, 0), (6 * p, n))
+        .copy_from(&c.h.view((0, 0), (6 * p, n)));
+    let mut states = c.states[..p].to_vec();
+    if p < poses.len() {
+        let (rest, _, rest_states) =
+            super::jacobian_and_residual_from(&nominal, &poses[p..], None)?;
+        h.view_mut((6 * p, 0), (6 * (poses.len() - p), n))
+            .copy_from(&rest);
+        states.extend(rest_states);
+    }
+    let dp = super::residual_of(poses, &states);
+    let identifiability =
+        (p == poses.len() && p == c.commands.len()).then(|| c.identifiability.clone());
+    Ok((h, dp, states, identifiability))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identification::{identify_with, identify_with_nominal, Options, Reference};
+    use crate::study::experiment::{plan_commands, simulate_measured};
+    use crate::study::simulation::{draw_truth, TrackerSettings, TruthSigmas};
+
+    /// With the linearisation of the commands, of a longer plan whose prefix
+    /// they are, or of other commands, the identification is the one
+    /// computed afresh, to the bit.
+    #[test]
+    fn a_kept_linearisation_changes_no_bit_of_the_identification() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let truth = Geometry::new(&model, &draw_truth(&model, &TruthSigmas::default(), 2)).unwrap();
+        let plan = crate::plan::tilted_grid_plan(&model, &[50.0, -50.0], 5, 400.0, 0.17);
+        let cmds = plan_commands(&model, &plan).unwrap();
+        let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
+        let reference = Reference::new(&model).unwrap();
+        let whole = NominalLinearisation::new(&model, &refs).unwrap();
+        let other = NominalLinearisation::new(&model, &refs[1..]).unwrap();
+        let measured = simulate_measured(&truth, &cmds, &TrackerSettings::default(), 3).unwrap();
+        let zero = vec![0.0; model.n_parameters()];
+        let opts = Options::default();
+        // all 50 poses; the first 30 (a prefix); the first 40 and 3 more
+        // measured again (the kept prefix rounded down to whole chunks)
+        let mut again = measured[..40].to_vec();
+        again.extend(measured[..3].iter().cloned());
+        for (data, cache) in [
+            (measured.clone(), &whole),
+            (measured[..30].to_vec(), &whole),
+            (again, &whole),
+            (measured.clone(), &other),
+        ] {
+            let fresh = identify_with(&model, &reference, &data, &zero, &opts).unwrap();
+            let kept =
+                identify_with_nominal(&model, &reference, &data, &zero, &opts, cache).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&fresh.values),
+                bits(&kept.values),
+                "{} poses",
+                data.len()
+            );
+            assert_eq!(
+                fresh.identifiability.irreducible,
+                kept.identifiability.irreducible
+            );
+            assert_eq!(fresh.notes, kept.notes);
+            let (a, b) = (fresh.residual_rms, kept.residual_rms);
+            assert_eq!(bits(&[a.0, a.1]), bits(&[b.0, b.1]));
+            let (sa, sb) = (&fresh.standard_errors, &kept.standard_errors);
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
+            let cov = |i: &crate::identification::Identification| {
+                i.covariance.as_ref().map(|c| bits(c.as_slice()))
+            };
+            assert_eq!(cov(&fresh), cov(&kept));
+            assert_eq!(format!("{:?}", fresh.flat), format!("{:?}", kept.flat));
+        }
+        // the usable prefixes
+        assert_eq!(whole.usable_prefix(&measured), 50);
+        assert_eq!(whole.usable_prefix(&measured[..30]), 30);
+        let mut again = measured[..40].to_vec();
+        again.extend(measured[..3].iter().cloned());
+        assert_eq!(whole.usable_prefix(&again), 36);
+        assert_eq!(other.usable_prefix(&measured), 0);
+    }
+
+    #[test]
+    fn a_command_that_does_not_close_is_named_by_its_position() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let plan = crate::plan::verification_plan(&model);
+        let mut cmds = plan_commands(&model, &plan[..3]).unwrap();
+        for c in cmds[1].1.iter_mut().take(3) {
+            *c += 900.0;
+        }
+        let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
+        let e = NominalLinearisation::new(&model, &refs)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("#2"), "{e}");
+    }
+}
