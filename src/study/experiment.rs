@@ -564,7 +564,21 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     };
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
+        let is_verification_plan = |plan: &[TargetPose]| {
+            plan.len() == ver_plan.len()
+                && plan
+                    .iter()
+                    .zip(ver_plan)
+                    .all(|(a, b)| a.id == b.id && a.pose == b.pose)
+        };
         for set in crate::study::checks::check_sets(model) {
+            if let Some(last_loop) = loops.last().filter(|_| is_verification_plan(&set.plan)) {
+                // the verification plan itself (the paper's layers): the last
+                // loop verified it with this estimate, losing no pose
+                checks_before.push((set.name.clone(), before.clone()));
+                checks.push((set.name, last_loop.verification.clone(), 0));
+                continue;
+            }
             let (eval, lost) = compensated_accuracy(&truth, &estimate, &set.plan)?;
             let nominal_cmds = plan_commands(model, &set.plan)?;
             checks_before.push((
