@@ -3,9 +3,10 @@
 //! with the default method (map) on 108 poses <= 20 ms (issue 9; issue 11
 //! asks 5 ms), `lm` <= 100 ms; `compensate_one` along a toolpath <= 10 us
 //! per pose on one core, with its p50/p99 latency printed; the default
-//! experiment <= 2 s. Baseline in the same run: one nominal closed-form IK
-//! (with the check of the passive joints' limits). Scaling: identify over
-//! 36 ... 1,008 poses, compensation over 10^3 ... 10^5 poses.
+//! experiment <= 2 s; the pose study's greedy D-optimal order (timed, no
+//! target). Baseline in the same run: one nominal closed-form IK (with the
+//! check of the passive joints' limits). Scaling: identify over 36 ...
+//! 1,008 poses, compensation over 10^3 ... 10^5 poses.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -163,6 +164,13 @@ fn benches(c: &mut Criterion) {
     c.bench_function("compensate one pose (linear, Eq. (38))", |b| {
         b.iter(|| lin.compensate(black_box(&target), "p").unwrap())
     });
+    // the pose study's design: 54 of the 324 tilted candidates, greedy D-optimal
+    let cands = kinecal::study::optimal::tilted_candidates(&m, 20f64.to_radians(), 1);
+    let rows = kinecal::study::optimal::candidate_rows(&m, &cands, 0.010, 1).unwrap();
+    c.bench_function(
+        "greedy D-optimal order (the pose study's 54 of 324 candidates)",
+        |b| b.iter(|| kinecal::study::optimal::greedy_order(black_box(&rows), 54).unwrap()),
+    );
     let mut g = c.benchmark_group("experiment");
     g.sample_size(10);
     g.bench_function(
