@@ -150,6 +150,13 @@ struct DesignState<'r> {
     blocks: Vec<Matrix6<f64>>,
 }
 
+/// The factors of one addition or removal ([`DesignState::step`]): `Uᵀ`
+/// by its n rows, and `s S⁻¹`.
+struct Step {
+    u_rows: Vec<[f64; 6]>,
+    inv_s: Matrix6<f64>,
+}
+
 impl<'r> DesignState<'r> {
     /// The empty selection: `M = I`.
     fn new(rows: &'r [DMatrix<f64>]) -> Self {
@@ -173,20 +180,25 @@ impl<'r> DesignState<'r> {
         log_det6(&(Matrix6::identity() + self.blocks[k] * s))
     }
 
-    /// Adds (s = 1) or removes (s = −1) candidate `a`.
-    ///
-    /// The products are thin (six columns): `V_k = J_k Uᵀ` is one
-    /// sequential pass over each candidate's rows ([`six_rows_times_thin`]),
-    /// the others column loops ([`axpy`]). A general matrix product would
-    /// repack the whole 6K x n stack at every step.
+    /// Adds (s = 1) or removes (s = −1) candidate `a`: `M⁻¹` and every
+    /// block `G_k`.
     fn apply(&mut self, a: usize, s: f64) {
-        self.apply_skipping(a, s, &[]);
+        let step = self.step(a, s);
+        for k in 0..self.blocks.len() {
+            self.update_block(k, &step);
+        }
     }
 
-    /// [`DesignState::apply`] leaving the blocks `G_k` of the candidates
-    /// with `skip[k]` as they were (stale): for a pass that never reads
-    /// them again (the greedy pass alone, whose chosen poses stay chosen).
-    fn apply_skipping(&mut self, a: usize, s: f64, skip: &[bool]) {
+    /// Adds (s = 1) or removes (s = −1) candidate `a` to `M⁻¹` alone, and
+    /// returns the step's factors, with which [`DesignState::update_block`]
+    /// brings any block `G_k` past this step, now or later (the same
+    /// operations either way).
+    ///
+    /// The products are thin (six columns): `Uᵀ = M⁻¹ J_aᵀ` and the update
+    /// of `M⁻¹` are column loops ([`axpy`]), `V_k = J_k Uᵀ` one sequential
+    /// pass over a candidate's rows ([`six_rows_times_thin`]). General matrix
+    /// products would repack their operands at every step.
+    fn step(&mut self, a: usize, s: f64) -> Step {
         let small = Matrix6::identity() + self.blocks[a] * s;
         let inv_s = small.try_inverse().unwrap_or_else(Matrix6::zeros) * s;
         let (ja, n) = (&self.rows[a], self.minv.nrows());
@@ -201,14 +213,6 @@ impl<'r> DesignState<'r> {
         let u_rows: Vec<[f64; 6]> = (0..n)
             .map(|c| std::array::from_fn(|j| ut[(c, j)]))
             .collect();
-        for (k, (g, jk)) in self.blocks.iter_mut().zip(self.rows).enumerate() {
-            if skip.get(k) == Some(&true) {
-                continue;
-            }
-            // V_k = J_k Uᵀ
-            let vk = Matrix6::from_column_slice(&six_rows_times_thin(jk.as_slice(), &u_rows));
-            *g -= vk * inv_s * vk.transpose();
-        }
         // M⁻¹ -= Uᵀ (s S⁻¹) U
         let w = &ut * inv_s; // n x 6
         for (c, uc) in u_rows.iter().enumerate() {
@@ -217,6 +221,14 @@ impl<'r> DesignState<'r> {
                 axpy(-ucj, w.column(j).as_slice(), m_c.as_mut_slice());
             }
         }
+        Step { u_rows, inv_s }
+    }
+
+    /// `G_k ← G_k − V_k (s S⁻¹) V_kᵀ`, `V_k = J_k Uᵀ`, of one step.
+    fn update_block(&mut self, k: usize, step: &Step) {
+        let vk =
+            Matrix6::from_column_slice(&six_rows_times_thin(self.rows[k].as_slice(), &step.u_rows));
+        self.blocks[k] -= vk * step.inv_s * vk.transpose();
     }
 
     /// The free candidate of the largest gain (ties to the lowest index).
@@ -312,16 +324,44 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
 ///
+/// Lazy: a candidate's gain only falls as poses are added (`log det` is
+/// submodular), so its last computed gain bounds it. Each step brings up to
+/// date only the candidate of the largest bound (ties to the lowest index)
+/// until that one's gain is current; it is then the greedy choice, as if
+/// every gain had been recomputed. A candidate's block goes through the
+/// same steps in the same order either way, so its gain is the same to the
+/// bit (the eager pass, [`d_optimal`]'s, is tested against this).
+///
 /// # Errors
 /// Candidates' rows not all 6 x p of one p.
 pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
     check_candidate_rows(rows)?;
     let mut state = DesignState::new(rows);
+    let mut steps: Vec<Step> = Vec::new();
+    // the steps each block has been through, and its gain after them
+    let mut done = vec![0usize; rows.len()];
+    let mut bound: Vec<f64> = (0..rows.len()).map(|k| state.gain(k, 1.0)).collect();
     let mut taken = vec![false; rows.len()];
     let mut out = Vec::with_capacity(n.min(rows.len()));
     for _ in 0..n.min(rows.len()) {
-        let (k, _) = state.best_addition(&taken).expect("a free candidate");
-        state.apply_skipping(k, 1.0, &taken);
+        let k = loop {
+            let mut best: Option<usize> = None;
+            for k in (0..rows.len()).filter(|&k| !taken[k]) {
+                if best.is_none_or(|b| bound[k] > bound[b]) {
+                    best = Some(k);
+                }
+            }
+            let k = best.expect("a free candidate");
+            if done[k] == steps.len() {
+                break k;
+            }
+            for step in &steps[done[k]..] {
+                state.update_block(k, step);
+            }
+            done[k] = steps.len();
+            bound[k] = state.gain(k, 1.0);
+        };
+        steps.push(state.step(k, 1.0));
         taken[k] = true;
         out.push(k);
     }
@@ -380,6 +420,29 @@ mod tests {
             }
         }
         assert!(d_optimal(&rows, 0).is_err() && d_optimal(&rows, 31).is_err());
+    }
+
+    /// The lazy greedy pass chooses what the eager one (every gain
+    /// recomputed at every step) chooses, on the paper robot's candidates
+    /// and on random ones.
+    #[test]
+    fn the_lazy_greedy_order_is_the_eager_one() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let cands = tilted_candidates(&model, 20f64.to_radians(), 1);
+        let paper = candidate_rows(&model, &cands, 0.010, 1).unwrap();
+        let random: Vec<DMatrix<f64>> = (0..60).map(|k| random_matrix(6, 20, 900 + k)).collect();
+        for (rows, n) in [(&paper, 54), (&random, 40)] {
+            let mut eager = DesignState::new(rows);
+            let mut taken = vec![false; rows.len()];
+            let mut want = Vec::new();
+            for _ in 0..n {
+                let (k, _) = eager.best_addition(&taken).unwrap();
+                eager.apply(k, 1.0);
+                taken[k] = true;
+                want.push(k);
+            }
+            assert_eq!(greedy_order(rows, n).unwrap(), want);
+        }
     }
 
     #[test]
