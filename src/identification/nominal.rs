@@ -16,7 +16,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::identification::identifiability::{analyse, Identifiability};
 use crate::kinematics::{Geometry, State, CHUNK};
 use crate::measurement::MeasuredPose;
@@ -27,6 +27,8 @@ use crate::robot::Model;
 /// uses them for data sent these commands, or a prefix of them).
 #[derive(Debug, Clone)]
 pub struct NominalLinearisation {
+    /// [`robot_fingerprint`] of the model it was computed for.
+    robot: u64,
     commands: Vec<Vec<f64>>,
     states: Vec<State>,
     h: DMatrix<f64>,
@@ -38,14 +40,16 @@ impl NominalLinearisation {
     /// [`Model::actuated`]).
     ///
     /// # Errors
-    /// [`crate::Error::UnreachableInSet`] (the pose by its position; the
-    /// caller names it with [`crate::Error::name_pose`]) when a closure does
-    /// not close on the nominal robot; a command outside its joint's limits.
+    /// [`crate::Error::UnreachableInSet`], the pose by its position (the
+    /// caller names it with [`crate::Error::name_pose`]), when its commands
+    /// are not the robot's (count, finiteness), leave their joints' limits,
+    /// or do not close on the nominal robot.
     pub fn new(model: &Model, commands: &[&[f64]]) -> Result<Self> {
         let nominal = Geometry::nominal(model);
         let rows = crate::error_model::pose_rows(&nominal, commands, None)?;
         let h = crate::error_model::stack(&rows, model.n_parameters());
         Ok(NominalLinearisation {
+            robot: robot_fingerprint(model),
             commands: commands.iter().map(|c| c.to_vec()).collect(),
             states: rows.into_iter().map(|r| r.state).collect(),
             identifiability: analyse(model, &h),
@@ -105,6 +109,15 @@ pub(crate) fn nominal_linearisation(
     poses: &[MeasuredPose],
     cache: Option<&NominalLinearisation>,
 ) -> Result<NominalAtPoses> {
+    if let Some(c) = cache.filter(|c| c.robot != robot_fingerprint(model)) {
+        return Err(Error::Parameters {
+            reason: format!(
+                "the kept nominal linearisation ({} poses) is of another robot than {}",
+                c.commands.len(),
+                model.name
+            ),
+        });
+    }
     let nominal = Geometry::nominal(model);
     let Some((c, p)) = cache
         .map(|c| (c, c.usable_prefix(poses)))
@@ -129,6 +142,35 @@ pub(crate) fn nominal_linearisation(
     let identifiability =
         (p == poses.len() && p == c.commands.len()).then(|| c.identifiability.clone());
     Ok((h, dp, states, identifiability))
+}
+
+/// What the nominal linearisation depends on in a model: its name, its
+/// structure (limbs, joint kinds, parameter and command counts) and its
+/// nominal transforms, base and tool, to the bit.
+fn robot_fingerprint(model: &Model) -> u64 {
+    use std::collections::hash_map::DefaultHasher;
+    use std::hash::{Hash, Hasher};
+    let pose = |p: &crate::se3::Pose, h: &mut DefaultHasher| {
+        for x in p.to_homogeneous().iter() {
+            x.to_bits().hash(h);
+        }
+    };
+    let mut h = DefaultHasher::new();
+    model.name.hash(&mut h);
+    (model.n_parameters(), model.n_commands(), model.main).hash(&mut h);
+    pose(&model.base_in_world, &mut h);
+    pose(&model.tool_in_measurement, &mut h);
+    for limb in &model.limbs {
+        (limb.joints.len(), limb.closes_on_platform).hash(&mut h);
+        for j in &limb.joints {
+            (j.kind == crate::robot::JointKind::Revolute).hash(&mut h);
+        }
+        for t in &limb.transforms {
+            pose(t, &mut h);
+        }
+        pose(&limb.attach, &mut h);
+    }
+    h.finish()
 }
 
 #[cfg(test)]
@@ -161,7 +203,7 @@ mod tests {
         for (data, cache) in [
             (measured.clone(), &whole),
             (measured[..30].to_vec(), &whole),
-            (again, &whole),
+            (again.clone(), &whole),
             (measured.clone(), &other),
         ] {
             let fresh = identify_with(&model, &reference, &data, &zero, &opts).unwrap();
@@ -192,14 +234,30 @@ mod tests {
         // the usable prefixes
         assert_eq!(whole.usable_prefix(&measured), 50);
         assert_eq!(whole.usable_prefix(&measured[..30]), 30);
-        let mut again = measured[..40].to_vec();
-        again.extend(measured[..3].iter().cloned());
         assert_eq!(whole.usable_prefix(&again), 36);
         assert_eq!(other.usable_prefix(&measured), 0);
     }
 
+    /// A linearisation of one robot is refused for another (here the same
+    /// robot with another tool), not used.
     #[test]
-    fn a_command_that_does_not_close_is_named_by_its_position() {
+    fn a_linearisation_of_another_robot_is_refused() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let plan = crate::plan::verification_plan(&model);
+        let cmds = plan_commands(&model, &plan[..12]).unwrap();
+        let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
+        let kept = NominalLinearisation::new(&model, &refs).unwrap();
+        let mut other = model.clone();
+        other.tool_in_measurement.translation.vector.z += 1.0;
+        let truth = Geometry::nominal(&model);
+        let measured = simulate_measured(&truth, &cmds, &TrackerSettings::default(), 1).unwrap();
+        assert!(nominal_linearisation(&model, &measured, Some(&kept)).is_ok());
+        let e = nominal_linearisation(&other, &measured, Some(&kept)).unwrap_err();
+        assert!(e.to_string().contains("of another robot"), "{e}");
+    }
+
+    #[test]
+    fn a_command_outside_its_limits_is_named_by_its_position() {
         let model = crate::robot::builtin::load_robot("paper").unwrap();
         let plan = crate::plan::verification_plan(&model);
         let mut cmds = plan_commands(&model, &plan[..3]).unwrap();

@@ -1,9 +1,9 @@
-//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`), compiled
-//! twice: for the baseline x86-64 (SSE2, two doubles per instruction) and
+//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`, and the
+//! thin product `six_rows_times_thin`), compiled twice: for the baseline x86-64 (SSE2, two doubles per instruction) and
 //! with AVX2 (four), the second chosen at run time when the processor has
 //! it. Both versions do the same operations in the same order (the loops
-//! have no fused multiply-add and the four running sums of `dot` stay four
-//! lanes), so the results are the same to the bit; only the vector width
+//! have no fused multiply-add, the four running sums of `dot` stay four
+//! lanes and the 36 sums of the thin product are each one running sum), so the results are the same to the bit; only the vector width
 //! differs. Other architectures take the portable loop.
 
 /// `aᵀb` over the common length, with four running sums (a single sum is one

@@ -372,7 +372,8 @@ pub fn compensated_commands(
 type Commands = Vec<(String, Vec<f64>)>;
 
 /// What the experiment needs of the robot alone, the same for every truth:
-/// the two plans, their nominal commands and the identification reference.
+/// the two plans, their nominal commands, the identification plan's nominal
+/// linearisation and the identification reference.
 struct Setup {
     id_plan: Vec<TargetPose>,
     ver_plan: Vec<TargetPose>,
@@ -643,10 +644,11 @@ fn pose_study(
     let plan: Vec<TargetPose> = order[..largest].iter().map(|&k| cands[k].clone()).collect();
     let cmds = plan_commands(model, &plan)?;
     let all = simulate_measured(truth, &cmds, &settings.tracker, settings.seed + 500)?;
-    // and their nominal linearisation once (each size's is a prefix of it)
+    // and their nominal linearisation once (each size's is a prefix of it;
+    // where it fails, each size's identification meets the failure itself
+    // and that size is left out, as before)
     let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
-    let nominal =
-        NominalLinearisation::new(model, &refs).map_err(|e| e.name_pose(|k| cmds[k].0.clone()))?;
+    let nominal = NominalLinearisation::new(model, &refs).ok();
     let mut out = Vec::new();
     for n in POSE_STUDY_SIZES {
         if n > order.len() {
@@ -666,9 +668,13 @@ fn pose_study(
             report: Report::Estimate,
             ..Options::default()
         };
-        let Ok(est) = crate::identification::identify_with_nominal(
-            model, reference, &measured, &zero, &opts, &nominal,
-        ) else {
+        let est = match &nominal {
+            Some(kept) => crate::identification::identify_with_nominal(
+                model, reference, &measured, &zero, &opts, kept,
+            ),
+            None => crate::identification::identify_with(model, reference, &measured, &zero, &opts),
+        };
+        let Ok(est) = est else {
             continue;
         };
         let (eval, _) = compensated_accuracy(truth, &est.values, ver_plan)?;

@@ -189,8 +189,9 @@ impl<'r> DesignState<'r> {
         }
     }
 
-    /// Adds (s = 1) or removes (s = −1) candidate `a` to `M⁻¹` alone, and
-    /// returns the step's factors, with which [`DesignState::update_block`]
+    /// Adds (s = 1) or removes (s = −1) candidate `a` to `M⁻¹` alone (its
+    /// block `G_a` must be up to date: it gives `S`), and returns the
+    /// step's factors, with which [`DesignState::update_block`]
     /// brings any block `G_k` past this step, now or later (the same
     /// operations either way).
     ///
@@ -250,7 +251,7 @@ fn check_candidate_rows(rows: &[DMatrix<f64>]) -> Result<()> {
     match rows.iter().position(|r| r.shape() != (6, p)) {
         Some(k) => Err(Error::Parameters {
             reason: format!(
-                "candidate {k} has {} x {} rows, not 6 x {p} as the first",
+                "candidate {k} has {} x {} rows, not 6 x {p} (six rows, as many columns as candidate 0)",
                 rows[k].nrows(),
                 rows[k].ncols()
             ),
@@ -320,17 +321,24 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
     })
 }
 
+/// The relative distance below the best current gain within which a
+/// stale bound is brought up to date before the best is chosen
+/// ([`greedy_order`]): many times the rounding of a gain.
+const NEAR_TIE: f64 = 1e-12;
+
 /// The first `n` poses of the greedy D-optimal pass (no exchange): each
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
 ///
 /// Lazy: a candidate's gain only falls as poses are added (`log det` is
 /// submodular), so its last computed gain bounds it. Each step brings up to
-/// date only the candidate of the largest bound (ties to the lowest index)
-/// until that one's gain is current; it is then the greedy choice, as if
-/// every gain had been recomputed. A candidate's block goes through the
-/// same steps in the same order either way, so its gain is the same to the
-/// bit (the eager pass, [`d_optimal`]'s, is tested against this).
+/// date the candidate of the largest bound (ties to the lowest index) until
+/// that one's gain is current, and also every candidate whose bound is
+/// within [`NEAR_TIE`] of it (in floating point a gain may rise by a
+/// rounding step); the best is then the greedy choice, as if every gain had
+/// been recomputed. A candidate's block goes through the same steps in the
+/// same order either way, so its gain is the same to the bit (the eager
+/// pass, [`d_optimal`]'s, is tested against this).
 ///
 /// # Errors
 /// Candidates' rows not all 6 x p of one p.
@@ -352,14 +360,23 @@ pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
                 }
             }
             let k = best.expect("a free candidate");
-            if done[k] == steps.len() {
+            // the candidate to bring up to date: the best, else one whose
+            // bound is within rounding of the current best's (a block update
+            // can raise a computed gain by a rounding step), else none
+            let stale = if done[k] < steps.len() {
+                Some(k)
+            } else {
+                let near = bound[k] - NEAR_TIE * bound[k].abs();
+                (0..rows.len()).find(|&j| !taken[j] && done[j] < steps.len() && bound[j] >= near)
+            };
+            let Some(j) = stale else {
                 break k;
+            };
+            for step in &steps[done[j]..] {
+                state.update_block(j, step);
             }
-            for step in &steps[done[k]..] {
-                state.update_block(k, step);
-            }
-            done[k] = steps.len();
-            bound[k] = state.gain(k, 1.0);
+            done[j] = steps.len();
+            bound[j] = state.gain(j, 1.0);
         };
         steps.push(state.step(k, 1.0));
         taken[k] = true;
