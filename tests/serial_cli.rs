@@ -13,9 +13,9 @@ fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/ur10")
 }
 
-/// The example's series `series` (B, C or D: its export file under
-/// `data/`) imported with the example's profile into folder `out` of `d`.
-fn import_series(d: &Path, series: &str, out: &str, extra: &[&str]) {
+/// The example's series `series` (B or D: its export file under `data/`)
+/// imported with the example's profile into folder `series` of `d`.
+fn import_series(d: &Path, series: &str, extra: &[&str]) {
     let file = match series {
         "B" => "data/Series_B/measurements_joint_configurations.csv",
         "D" => "data/Series_D/measurements_iso_cubes.csv",
@@ -32,7 +32,7 @@ fn import_series(d: &Path, series: &str, out: &str, extra: &[&str]) {
         "--input",
         &input,
         "--out",
-        out,
+        series,
     ];
     args.extend_from_slice(extra);
     ok(d, &args);
@@ -45,7 +45,7 @@ fn the_ur10_example_runs_as_its_readme_says() {
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
     for s in ["B", "D"] {
-        import_series(&d, s, s, &["--id-prefix", s]);
+        import_series(&d, s, &["--id-prefix", s]);
         assert!(
             d.join(s).join("measurements.csv").exists() && d.join(s).join("poses.csv").exists()
         );
@@ -177,7 +177,7 @@ fn compensation_lists_approximate_poses_and_failures_one_by_one_and_writes_the_r
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
-    import_series(&d, "B", "B", &[]);
+    import_series(&d, "B", &[]);
     ok(
         &d,
         &[
@@ -309,7 +309,7 @@ fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
     let ex = example();
     let p = |s: &str| ex.join(s).display().to_string();
     let robot = p("robot.urdf");
-    import_series(&d, "D", "D", &[]);
+    import_series(&d, "D", &[]);
     // series D alone: its poses turn the probe about one axis only, so the
     // probe frame cannot be registered; refused with that reason
     let e = fails(
@@ -329,7 +329,7 @@ fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
         "{e}"
     );
     assert!(!d.join("p.toml").exists());
-    import_series(&d, "B", "B", &[]);
+    import_series(&d, "B", &[]);
     let identify = |extra: &[&str]| {
         let mut args = vec![
             "identify",

@@ -66,11 +66,7 @@ trait ColumnSink {
     fn column(&mut self, i: usize, v: &Twist);
     /// Adds `block` to the six columns from parameter `start` on (a fixed
     /// transform's `δζ`).
-    fn block(&mut self, start: usize, block: &Matrix6<f64>) {
-        for c in 0..6 {
-            self.column(start + c, &block.column(c).into_owned());
-        }
-    }
+    fn block(&mut self, start: usize, block: &Matrix6<f64>);
 }
 
 impl ColumnSink for PoseJacobian {
@@ -101,6 +97,8 @@ impl<F: FnMut(usize, &Twist)> ColumnSink for CommandSink<'_, F> {
             (self.add)(c, v);
         }
     }
+    /// A fixed transform's `δζ` columns are no command's.
+    fn block(&mut self, _start: usize, _block: &Matrix6<f64>) {}
 }
 
 /// The columns of [`error_rows`], each added into `sink` (an offset's

@@ -82,7 +82,7 @@ pub fn civdp(h: &DMatrix<f64>, cols: &[usize], scaling: Scaling) -> Civdp {
 /// The multicollinearity diagnosis of a set of commands on the nominal robot
 /// (Tables 2–4): `H` at the commands (Eq. (27)), its irreducible set, and
 /// the CIVDP of each limb (Eqs. (28)–(30)). One pipeline for `diagnose`
-/// and the experiment.
+/// and the experiment ([`diagnose_nominal`]).
 pub fn diagnose_commands(
     model: &Model,
     commands: &[&[f64]],
@@ -91,12 +91,23 @@ pub fn diagnose_commands(
     crate::identification::identifiability::Identifiability,
     Diagnosis,
 )> {
-    let nominal = crate::kinematics::Geometry::nominal(model);
-    let rows = crate::error_model::pose_rows(&nominal, commands, None)?;
-    let h = crate::error_model::stack(&rows, model.n_parameters());
-    let id = crate::identification::identifiability::analyse(model, &h);
-    let d = diagnose(model, &h, &id.irreducible, scaling);
-    Ok((id, d))
+    let nominal = crate::identification::NominalLinearisation::new(model, commands)?;
+    let d = diagnose_nominal(model, &nominal, scaling);
+    Ok((nominal.identifiability().clone(), d))
+}
+
+/// [`diagnose_commands`] of a nominal linearisation already computed.
+pub fn diagnose_nominal(
+    model: &Model,
+    nominal: &crate::identification::NominalLinearisation,
+    scaling: Scaling,
+) -> Diagnosis {
+    diagnose(
+        model,
+        nominal.h(),
+        &nominal.identifiability().irreducible,
+        scaling,
+    )
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 use crate::error::{Error, Result};
 use crate::error_model::pose_rows;
 use crate::kinematics::{forward_kinematics, Geometry};
-use crate::linalg::{cholesky_inverse, gram, Cholesky};
+use crate::linalg::{gram, Cholesky};
 use crate::robot::Model;
 
 /// What a [`WhitenedLinearise`] call must deliver.
@@ -102,8 +102,6 @@ pub struct MapEstimate {
     pub whitened_h: DMatrix<f64>,
     /// The whitened residual `W δP` at the estimate.
     pub whitened_residual: DVector<f64>,
-    /// `W H S` (prior-scaled columns) of the last linearisation.
-    scaled_h: DMatrix<f64>,
     /// The prior sigmas `S` of the fit (the posterior's scale).
     sigmas: Vec<f64>,
     /// The Cholesky factor of `JᵀJ + (1 + μ) I` there, with its μ.
@@ -241,7 +239,6 @@ pub fn map_estimate(
         values: x,
         whitened_h: h,
         whitened_residual: r,
-        scaled_h: j,
         sigmas: sigmas.to_vec(),
         factor,
         convergence: super::Convergence {
@@ -258,16 +255,16 @@ pub fn map_estimate(
 pub fn map_posterior(est: &MapEstimate) -> Result<(DMatrix<f64>, f64)> {
     let (n, sigmas) = (est.values.len(), &est.sigmas);
     let inv = match &est.factor {
-        Some((mu, chol)) if *mu == 0.0 => cholesky_inverse(chol.l_dirty()),
+        Some((mu, chol)) if *mu == 0.0 => chol.inverse(),
         _ => {
-            let mut a = gram(&est.scaled_h);
+            let mut a = gram(&scale_columns(&est.whitened_h, sigmas));
             for i in 0..n {
                 a[(i, i)] += 1.0;
             }
             let chol = Cholesky::new(a).ok_or_else(|| Error::Identification {
                 reason: "the posterior information matrix is not positive definite".into(),
             })?;
-            cholesky_inverse(chol.l_dirty())
+            chol.inverse()
         }
     };
     let p_eff = n as f64 - inv.trace();
@@ -303,16 +300,28 @@ pub fn map_fit(
     weights: &[Matrix6<f64>],
     pose_weights: &[f64],
 ) -> Result<MapFit> {
-    let mean = vec![0.0; model.n_parameters()];
     // each pose's whitening times its robust weight
     let rows: Vec<Matrix6<f64>> = weights
         .iter()
         .zip(pose_weights)
         .map(|(w, p)| w * *p)
         .collect();
+    map_fit_whitened(model, poses, initial, &rows)
+}
+
+/// [`map_fit`] with each pose's rows whitened by `rows[k]` (no robust
+/// weights), about the prior mean zero, every closure solved first at
+/// `initial` and warm-started from there.
+pub(crate) fn map_fit_whitened(
+    model: &Model,
+    poses: &[super::MeasuredPose],
+    initial: &[f64],
+    rows: &[Matrix6<f64>],
+) -> Result<MapFit> {
+    let mean = vec![0.0; model.n_parameters()];
     let warm = super::WarmLinearisation::default();
     let linearise = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        warm.whitened(&Geometry::new(model, x)?, poses, &rows, need)
+        warm.whitened(&Geometry::new(model, x)?, poses, rows, need)
     };
     map_solve(initial, &mean, &model.prior_sigmas, &linearise)
 }

@@ -735,32 +735,23 @@ pub fn identify_with(
     initial: &[f64],
     opts: &Options,
 ) -> Result<Identification> {
-    identify_from(model, reference, poses, initial, opts, None)
+    identify_with_nominal(model, reference, poses, initial, opts, None)
 }
 
 /// [`identify_with`], the nominal robot's linearisation taken from `nominal`
-/// for the poses sent its commands (a prefix of them, or all): the same
-/// identification to the bit, without solving those closures again. For
-/// loops and studies that come back to a plan's nominal commands.
+/// (when given) for the poses sent its commands (a prefix of them, or all):
+/// the same identification to the bit, without solving those closures
+/// again. For loops and studies that come back to a plan's nominal commands.
+///
+/// # Errors
+/// As [`identify`]; a linearisation of another robot is refused.
 pub fn identify_with_nominal(
     model: &Model,
     reference: &Reference,
     poses: &[MeasuredPose],
     initial: &[f64],
     opts: &Options,
-    nominal: &NominalLinearisation,
-) -> Result<Identification> {
-    identify_from(model, reference, poses, initial, opts, Some(nominal))
-}
-
-/// [`identify_with`] and [`identify_with_nominal`].
-fn identify_from(
-    model: &Model,
-    reference: &Reference,
-    poses: &[MeasuredPose],
-    initial: &[f64],
-    opts: &Options,
-    cache: Option<&NominalLinearisation>,
+    nominal: Option<&NominalLinearisation>,
 ) -> Result<Identification> {
     opts.validate()?;
     // the initial estimate: one finite value per source error, within bounds
@@ -791,12 +782,7 @@ fn identify_from(
         }
         // nothing here reads the nominal H (no analysis): the closures are
         // solved first at the initial estimate, the linearisations warm-started from there
-        let warm = WarmLinearisation::default();
-        let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
-            warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
-        };
-        let mean = vec![0.0; model.n_parameters()];
-        let fit = map::map_solve(initial, &mean, &model.prior_sigmas, &linearise)?;
+        let fit = map::map_fit_whitened(model, poses, initial, &weights)?;
         return Ok(map_identification(
             model,
             poses,
@@ -807,8 +793,8 @@ fn identify_from(
             Vec::new(),
         ));
     }
-    let (h0, dp0, states0, kept_analysis) = nominal::nominal_linearisation(model, poses, cache)?;
-    let analysis = || kept_analysis.clone().unwrap_or_else(|| analyse(model, &h0));
+    let (h0, dp0, states0, kept_analysis) = nominal::nominal_linearisation(model, poses, nominal)?;
+    let analysis = || kept_analysis.unwrap_or_else(|| analyse(model, &h0));
     let warm = WarmLinearisation::from_states(states0);
     let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         if values.iter().all(|v| *v == 0.0) {

@@ -118,24 +118,22 @@ pub(crate) fn nominal_linearisation(
             ),
         });
     }
-    let nominal = Geometry::nominal(model);
     let Some((c, p)) = cache
         .map(|c| (c, c.usable_prefix(poses)))
         .filter(|&(_, p)| p > 0)
     else {
-        let (h, dp, states) = super::jacobian_and_residual_from(&nominal, poses, None)?;
+        let (h, dp, states) =
+            super::jacobian_and_residual_from(&Geometry::nominal(model), poses, None)?;
         return Ok((h, dp, states, None));
     };
     let n = model.n_parameters();
     let mut h = DMatrix::zeros(6 * poses.len(), n);
-    h.view_mut((0, 0), (6 * p, n))
-        .copy_from(&c.h.view((0, 0), (6 * p, n)));
+    h.rows_mut(0, 6 * p).copy_from(&c.h.rows(0, 6 * p));
     let mut states = c.states[..p].to_vec();
     if p < poses.len() {
         let (rest, _, rest_states) =
-            super::jacobian_and_residual_from(&nominal, &poses[p..], None)?;
-        h.view_mut((6 * p, 0), (6 * (poses.len() - p), n))
-            .copy_from(&rest);
+            super::jacobian_and_residual_from(&Geometry::nominal(model), &poses[p..], None)?;
+        h.rows_mut(6 * p, rest.nrows()).copy_from(&rest);
         states.extend(rest_states);
     }
     let dp = super::residual_of(poses, &states);
@@ -144,9 +142,13 @@ pub(crate) fn nominal_linearisation(
     Ok((h, dp, states, identifiability))
 }
 
-/// What the nominal linearisation depends on in a model: its name, its
-/// structure (limbs, joint kinds, parameter and command counts) and its
-/// nominal transforms, base and tool, to the bit.
+/// A fingerprint of what a nominal linearisation depends on in `model`,
+/// every number to the bit: its structure (limbs, joints: kind, actuation,
+/// home, limits; the actuated and passive joints, main limb, platform,
+/// parameter count), its nominal transforms, base and tool, and its setup
+/// (the non-geometric terms' masses and gravity). A kept linearisation is
+/// used only for a model of the same fingerprint. Plain bit hashing, a few
+/// microseconds: it runs at every identification given one.
 fn robot_fingerprint(model: &Model) -> u64 {
     use std::collections::hash_map::DefaultHasher;
     use std::hash::{Hash, Hasher};
@@ -157,13 +159,20 @@ fn robot_fingerprint(model: &Model) -> u64 {
     };
     let mut h = DefaultHasher::new();
     model.name.hash(&mut h);
-    (model.n_parameters(), model.n_commands(), model.main).hash(&mut h);
+    (model.n_parameters(), model.main).hash(&mut h);
+    (&model.actuated, &model.passive).hash(&mut h);
+    model.platform.map(|p| p.joint).hash(&mut h);
+    format!("{:?}", model.setup).hash(&mut h);
     pose(&model.base_in_world, &mut h);
     pose(&model.tool_in_measurement, &mut h);
     for limb in &model.limbs {
         (limb.joints.len(), limb.closes_on_platform).hash(&mut h);
         for j in &limb.joints {
-            (j.kind == crate::robot::JointKind::Revolute).hash(&mut h);
+            (j.kind == crate::robot::JointKind::Revolute, j.actuated).hash(&mut h);
+            j.home.to_bits().hash(&mut h);
+            j.limits
+                .map(|(lo, hi)| (lo.to_bits(), hi.to_bits()))
+                .hash(&mut h);
         }
         for t in &limb.transforms {
             pose(t, &mut h);
@@ -207,8 +216,8 @@ mod tests {
             (measured.clone(), &other),
         ] {
             let fresh = identify_with(&model, &reference, &data, &zero, &opts).unwrap();
-            let kept =
-                identify_with_nominal(&model, &reference, &data, &zero, &opts, cache).unwrap();
+            let kept = identify_with_nominal(&model, &reference, &data, &zero, &opts, Some(cache))
+                .unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(
                 bits(&fresh.values),

@@ -26,6 +26,9 @@ pub struct CheckSet {
     pub name: String,
     /// Its target poses, `{R_m}` in `{R_w}`.
     pub plan: Vec<TargetPose>,
+    /// The set is the verification plan itself ([`verification_plan`]),
+    /// which an experiment verifies in every loop anyway.
+    pub is_verification_plan: bool,
 }
 
 /// Whether the nominal robot reaches every pose of `plan` (with a margin:
@@ -101,6 +104,7 @@ pub fn check_sets(model: &Model) -> Vec<CheckSet> {
     let mut out = vec![CheckSet {
         name: "paper".into(),
         plan: verification_plan(model),
+        is_verification_plan: true,
     }];
     for deg in [10.0f64, 30.0] {
         let plan = tilted_grid_plan(model, &[30.0, -30.0], 6, 500.0, deg.to_radians());
@@ -108,6 +112,7 @@ pub fn check_sets(model: &Model) -> Vec<CheckSet> {
             out.push(CheckSet {
                 name: format!("tilt{deg}"),
                 plan,
+                is_verification_plan: false,
             });
         }
     }
@@ -115,12 +120,14 @@ pub fn check_sets(model: &Model) -> Vec<CheckSet> {
         out.push(CheckSet {
             name: "wide".into(),
             plan,
+            is_verification_plan: false,
         });
     }
     if let Some(plan) = largest_grid(model, &ik, &[100.0, -100.0], 375.0) {
         out.push(CheckSet {
             name: "high".into(),
             plan,
+            is_verification_plan: false,
         });
     }
     let random = random_tilted_poses(model, 72, 30f64.to_radians(), 77);
@@ -128,6 +135,7 @@ pub fn check_sets(model: &Model) -> Vec<CheckSet> {
         out.push(CheckSet {
             name: "random".into(),
             plan: random,
+            is_verification_plan: false,
         });
     }
     out

@@ -378,8 +378,10 @@ struct Setup {
     id_plan: Vec<TargetPose>,
     ver_plan: Vec<TargetPose>,
     nominal_id: Commands,
-    /// The nominal robot's linearisation at `nominal_id` (the first loop's
-    /// commands in every run, and the first of a pooled loop's).
+    /// The nominal robot's linearisation at `nominal_id`: the first loop's
+    /// commands in every run, the diagnosis tables, and the first poses of
+    /// a pooled loop that reports everything (the experiment's last; a
+    /// lean pooled loop reads no nominal linearisation).
     nominal: NominalLinearisation,
     nominal_ver: Commands,
     reference: crate::identification::Reference,
@@ -471,7 +473,7 @@ fn calibration_loops(
             data,
             &estimate,
             &opts,
-            &setup.nominal,
+            Some(&setup.nominal),
         )?;
         after_loop(&measured, &est)?;
         estimate.clone_from(&est.values);
@@ -502,10 +504,9 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let before = accuracy(&truth, ver_plan, &setup.nominal_ver)?;
     // Tables 2-4 on the nominal robot at the plan's commands
     let identifiability = setup.nominal.identifiability().clone();
-    let diagnosis = crate::identification::diagnosis::diagnose(
+    let diagnosis = crate::identification::diagnosis::diagnose_nominal(
         model,
-        setup.nominal.h(),
-        &identifiability.irreducible,
+        &setup.nominal,
         crate::identification::diagnosis::Scaling::Paper,
     );
     let targets: std::collections::HashMap<&str, &TargetPose> =
@@ -565,15 +566,8 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     };
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
-        let is_verification_plan = |plan: &[TargetPose]| {
-            plan.len() == ver_plan.len()
-                && plan
-                    .iter()
-                    .zip(ver_plan)
-                    .all(|(a, b)| a.id == b.id && a.pose == b.pose)
-        };
         for set in crate::study::checks::check_sets(model) {
-            if let Some(last_loop) = loops.last().filter(|_| is_verification_plan(&set.plan)) {
+            if let Some(last_loop) = loops.last().filter(|_| set.is_verification_plan) {
                 // the verification plan itself (the paper's layers): the last
                 // loop verified it with this estimate, losing no pose
                 checks_before.push((set.name.clone(), before.clone()));
@@ -649,18 +643,23 @@ fn pose_study(
     // and that size is left out, as before)
     let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
     let nominal = NominalLinearisation::new(model, &refs).ok();
+    // the measured poses keep the plan's order (a pose lost to the tracker
+    // is left out): a size's data are those before its first pose not planned
+    let index: std::collections::HashMap<&str, usize> = plan
+        .iter()
+        .enumerate()
+        .map(|(k, t)| (t.id.as_str(), k))
+        .collect();
     let mut out = Vec::new();
     for n in POSE_STUDY_SIZES {
         if n > order.len() {
             break;
         }
-        let first: std::collections::HashSet<&str> =
-            plan[..n].iter().map(|t| t.id.as_str()).collect();
-        let measured: Vec<MeasuredPose> = all
+        let m = all
             .iter()
-            .filter(|m| first.contains(m.id.as_str()))
-            .cloned()
-            .collect();
+            .take_while(|p| index.get(p.id.as_str()).is_some_and(|&k| k < n))
+            .count();
+        let measured = &all[..m];
         // the estimate is all the study reads: no flat directions (the
         // refusal of sizes too poor to identify the reference set stays)
         let opts = Options {
@@ -668,13 +667,14 @@ fn pose_study(
             report: Report::Estimate,
             ..Options::default()
         };
-        let est = match &nominal {
-            Some(kept) => crate::identification::identify_with_nominal(
-                model, reference, &measured, &zero, &opts, kept,
-            ),
-            None => crate::identification::identify_with(model, reference, &measured, &zero, &opts),
-        };
-        let Ok(est) = est else {
+        let Ok(est) = crate::identification::identify_with_nominal(
+            model,
+            reference,
+            measured,
+            &zero,
+            &opts,
+            nominal.as_ref(),
+        ) else {
             continue;
         };
         let (eval, _) = compensated_accuracy(truth, &est.values, ver_plan)?;
