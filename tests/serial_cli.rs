@@ -573,3 +573,143 @@ fn bad_profiles_and_mismatched_kinds_are_refused() {
         "{e}"
     );
 }
+
+/// The experiment on a robot the paper's grids do not fit (the built-in 6R
+/// arm): refused with the flag that gives plans of one's own, then run on
+/// plans the arm reaches, where three loops take the verification error from
+/// millimetres to micrometres. And on the paper robot, its own verification
+/// layers given as a file change nothing of the JSON.
+#[test]
+fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
+    let d = tempdir("experiment-6r");
+    let err = fails(&d, &["experiment", "--robot", "6r", "--out", "e"]);
+    assert!(
+        err.contains("--id-poses: none given") && err.contains("out of this robot's reach"),
+        "{err}"
+    );
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "6r", "--tilt", "20", "--size", "300", "--out", "id.csv",
+        ],
+    );
+    let err = fails(
+        &d,
+        &[
+            "experiment",
+            "--robot",
+            "6r",
+            "--id-poses",
+            "id.csv",
+            "--out",
+            "e",
+        ],
+    );
+    assert!(err.contains("--ver-poses: none given"), "{err}");
+    assert!(!d.join("e").exists(), "nothing written on a refusal");
+    let ver = [
+        "plan", "--robot", "6r", "--layers", "30,-30", "--size", "300", "--out", "ver.csv",
+    ];
+    ok(&d, &ver);
+    let out = ok(
+        &d,
+        &[
+            "experiment",
+            "--robot",
+            "6r",
+            "--id-poses",
+            "id.csv",
+            "--ver-poses",
+            "ver.csv",
+            "--out",
+            "e",
+            "--json",
+        ],
+    );
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let (before, after) = (
+        j["before"]["pos_max_mm"].as_f64().unwrap(),
+        j["after"]["pos_max_mm"].as_f64().unwrap(),
+    );
+    assert!(
+        before > 1.0 && after < 0.01,
+        "before {before} mm, after {after} mm"
+    );
+    assert_eq!(
+        j["before_layers"].as_object().unwrap().len(),
+        2,
+        "the file's two layers"
+    );
+    assert!(
+        j["checks"].get("paper").is_none(),
+        "the paper's layers are out of reach"
+    );
+    assert!(!j["pose_study"].as_array().unwrap().is_empty());
+    let html = std::fs::read_to_string(d.join("e/report.html")).unwrap();
+    assert!(
+        html.contains("72 poses of one's own")
+            && html.contains("Identification poses of one's own (108)")
+    );
+
+    // the paper robot: its default verification plan, written by `plan`, as a file
+    ok(
+        &d,
+        &["plan", "--layers", "30,-30", "--out", "paper-ver.csv"],
+    );
+    let base = ok(
+        &d,
+        &["experiment", "--out", "p1", "--json", "--no-pose-study"],
+    );
+    let own = ok(
+        &d,
+        &[
+            "experiment",
+            "--ver-poses",
+            "paper-ver.csv",
+            "--out",
+            "p2",
+            "--json",
+            "--no-pose-study",
+        ],
+    );
+    let (base, own): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_str(&base).unwrap(),
+        serde_json::from_str(&own).unwrap(),
+    );
+    // the file keeps the poses to its printed digits: equal to 1e-9
+    for key in ["before", "after", "loops", "checks", "identified"] {
+        assert_close(&base[key], &own[key], key);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Two JSON values of the same shape whose numbers agree to 1e-9 (relative, or absolute below 1).
+fn assert_close(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(1.0),
+                "{at}: {x} against {y}"
+            );
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (k, (u, v)) in x.iter().zip(y).enumerate() {
+                assert_close(u, v, &format!("{at}[{k}]"));
+            }
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(
+                x.keys().collect::<Vec<_>>(),
+                y.keys().collect::<Vec<_>>(),
+                "{at}"
+            );
+            for (k, u) in x {
+                assert_close(u, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}

@@ -39,6 +39,11 @@ pub struct ExperimentArgs {
     /// Tilt (deg) of the identification grid (0: the paper's grid at one orientation).
     #[arg(long, default_value_t = 10.0)]
     id_tilt: f64,
+    /// Verification poses of one's own (a poses file, e.g. from plan on layers
+    /// the robot reaches) instead of the paper's layers z = ±30 mm; the report
+    /// maps them layer by layer (by z).
+    #[arg(long)]
+    ver_poses: Option<PathBuf>,
     /// Skip the study of the verification error against the number of (D-optimal)
     /// poses (6 to 54, one map identification each; in the report and the JSON).
     #[arg(long)]
@@ -67,6 +72,11 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
         method: a.method.unwrap_or(defaults.method),
         id_tilt_deg: a.id_tilt,
         plan: identification_poses(&model, a.id_poses.as_deref(), a.id_tilt)?,
+        ver_plan: a
+            .ver_poses
+            .as_deref()
+            .map(|p| kinecal::io::read_poses(p, &model.reference_pose()))
+            .transpose()?,
         pose_study: !a.no_pose_study,
         ..defaults
     };

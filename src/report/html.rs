@@ -414,7 +414,7 @@ pub fn experiment_html(model: &Model, r: &ExperimentResult, command: &str) -> St
         let mut t =
             String::from("<h2>Verification error against the number of poses</h2>\n<figure>");
         t.push_str(&pose_study_chart(r));
-        t.push_str("<figcaption>the first N poses of the greedy D-optimal order over tilted candidates (20°), one map identification each, compensated verification on the paper's layers</figcaption></figure>\n<table><tr><th>poses</th><th>pos max (mm)</th><th>ori max (deg)</th></tr>\n");
+        t.push_str("<figcaption>the first N poses of the greedy D-optimal order over tilted candidates (20°), one map identification each, compensated verification on the verification poses</figcaption></figure>\n<table><tr><th>poses</th><th>pos max (mm)</th><th>ori max (deg)</th></tr>\n");
         for (n, st) in &r.pose_study {
             writeln!(
                 t,
@@ -498,7 +498,7 @@ pre {{ background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 0.8em; }}
 </style></head>
 <body data-render-check="pending">
 <h1>Kinematic calibration of the {robot} robot (virtual robot and tracker)</h1>
-<p class="summary">Verification poses (layers z = ±30 mm, noise-free): maximum position error
+<p class="summary">Verification poses ({ver_what}, noise-free): maximum position error
 <b>{bp:.3} mm → {ap:.4} mm</b>, maximum orientation error <b>{bo:.3}° → {ao:.4}°</b>
 after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estimator.</p>
 <h2>Error maps (paper Figures 6-7)</h2>
@@ -511,12 +511,12 @@ after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estim
 <h2>Check sets: the workspace and tilted tools, compensated, noise-free</h2>
 <p>paper: the layers z = ±30; tilt10 / tilt30: the same poses with the tool tilted; wide: the
 largest reachable grid at z = 0; high: the layers z = ±100; random: random poses of the task
-workspace tilted up to 30°. Identification grid tilted {tilt}°.</p>
+workspace tilted up to 30°. {id_what}.</p>
 {checks}
 {notes}
 {pose_study}
 <h2>Irreducible source errors and the diagnosis (paper Tables 2-4)</h2>
-<p>{rank} irreducible source errors at the 108 identification poses.</p>
+<p>{rank} irreducible source errors at the {n_id} identification poses.</p>
 <pre>{diagnosis}</pre>
 <h2>Identified source errors next to the truth (paper Table 5)</h2>
 <p>The identified values absorb the truth's non-irreducible errors: they predict the robot, they do not equal its parameters.</p>
@@ -552,6 +552,14 @@ tracker noise {sigma} mm per point and axis, {reps} repeats per pose, joint nois
         reps = s.tracker.reps,
         pn = s.tracker.prismatic_noise,
         rn = s.tracker.revolute_noise,
-        tilt = s.id_tilt_deg,
+        ver_what = match &s.ver_plan {
+            None => "layers z = ±30 mm".to_string(),
+            Some(p) => format!("{} poses of one's own", p.len()),
+        },
+        id_what = match &s.plan {
+            None => format!("Identification grid tilted {}°", s.id_tilt_deg),
+            Some(p) => format!("Identification poses of one's own ({})", p.len()),
+        },
+        n_id = r.identification_before.poses.len(),
     )
 }

@@ -26,8 +26,9 @@ pub struct CheckSet {
     pub name: String,
     /// Its target poses, `{R_m}` in `{R_w}`.
     pub plan: Vec<TargetPose>,
-    /// The set is the verification plan itself ([`verification_plan`]),
-    /// which an experiment verifies in every loop anyway.
+    /// The set is the default verification plan ([`verification_plan`]),
+    /// which an experiment verifies in every loop anyway (unless it was
+    /// given a verification plan of its own).
     pub is_verification_plan: bool,
 }
 
@@ -101,11 +102,15 @@ pub fn random_tilted_poses(model: &Model, n: usize, tilt_max: f64, seed: u64) ->
 /// grid is left out).
 pub fn check_sets(model: &Model) -> Vec<CheckSet> {
     let ik = NominalIk::for_model(model);
-    let mut out = vec![CheckSet {
-        name: "paper".into(),
-        plan: verification_plan(model),
-        is_verification_plan: true,
-    }];
+    let mut out = Vec::new();
+    let paper = verification_plan(model);
+    if reachable(model, &ik, &paper) {
+        out.push(CheckSet {
+            name: "paper".into(),
+            plan: paper,
+            is_verification_plan: true,
+        });
+    }
     for deg in [10.0f64, 30.0] {
         let plan = tilted_grid_plan(model, &[30.0, -30.0], 6, 500.0, deg.to_radians());
         if reachable(model, &ik, &plan) {

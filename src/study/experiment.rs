@@ -217,6 +217,12 @@ pub struct ExperimentSettings {
     /// An identification plan of one's own (e.g. `plan --optimal`), instead of
     /// the tilted grid of `id_tilt_deg` (default None).
     pub plan: Option<Vec<TargetPose>>,
+    /// A verification plan of one's own (e.g. `plan` on layers the robot
+    /// reaches), instead of the paper's layers z = ±30 mm
+    /// ([`verification_plan`]); default None. The loops verify on it, and so
+    /// do the pose study and the uncertainty map; the paper's layers are
+    /// then an ordinary check set, left out where the robot cannot reach them.
+    pub ver_plan: Option<Vec<TargetPose>>,
     /// Also run [`POSE_STUDY_SIZES`]: one identification (map) from the first
     /// N greedy D-optimal poses of the tilted candidates, verified on the
     /// paper's layers (default true; about 0.2 s more).
@@ -238,6 +244,7 @@ impl Default for ExperimentSettings {
             checks: true,
             pool_loops: true,
             plan: None,
+            ver_plan: None,
             pose_study: true,
         }
     }
@@ -387,19 +394,49 @@ struct Setup {
     reference: crate::identification::Reference,
 }
 
+/// The error of a default plan the robot does not reach, naming the
+/// setting (`option`) that gives a plan of one's own: the paper's plans are
+/// grids about the reference pose, which a robot of another reach may not attain.
+fn out_of_reach(option: &'static str, what: &'static str) -> impl Fn(crate::Error) -> crate::Error {
+    move |e| {
+        crate::Error::Option {
+        option: option.into(),
+        reason: format!(
+            "none given, and the default ({what}) is out of this robot's reach: {e}; give poses it reaches (a poses file, e.g. from kinecal plan)"
+        ),
+    }
+    }
+}
+
 impl Setup {
     fn new(model: &Model, settings: &ExperimentSettings) -> Result<Self> {
-        let id_plan = match &settings.plan {
-            Some(p) => p.clone(),
-            None => experiment_identification_plan(model, settings.id_tilt_deg),
+        let (id_plan, nominal_id) = match &settings.plan {
+            Some(p) => (p.clone(), plan_commands(model, p)?),
+            None => {
+                let p = experiment_identification_plan(model, settings.id_tilt_deg);
+                let c = plan_commands(model, &p).map_err(out_of_reach(
+                    "id_poses",
+                    "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm",
+                ))?;
+                (p, c)
+            }
         };
-        let ver_plan = verification_plan(model);
-        let nominal_id = plan_commands(model, &id_plan)?;
+        let (ver_plan, nominal_ver) = match &settings.ver_plan {
+            Some(p) => (p.clone(), plan_commands(model, p)?),
+            None => {
+                let p = verification_plan(model);
+                let c = plan_commands(model, &p).map_err(out_of_reach(
+                    "ver_poses",
+                    "the paper's 6 x 6 grid on z = ±30 mm over 500 mm",
+                ))?;
+                (p, c)
+            }
+        };
         let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
         Ok(Setup {
             nominal: NominalLinearisation::new(model, &refs)
                 .map_err(|e| e.name_pose(|k| nominal_id[k].0.clone()))?,
-            nominal_ver: plan_commands(model, &ver_plan)?,
+            nominal_ver,
             nominal_id,
             id_plan,
             ver_plan,
@@ -567,7 +604,8 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
         for set in crate::study::checks::check_sets(model) {
-            if let Some(last_loop) = loops.last().filter(|_| set.is_verification_plan) {
+            let is_ver_plan = set.is_verification_plan && settings.ver_plan.is_none();
+            if let Some(last_loop) = loops.last().filter(|_| is_ver_plan) {
                 // the verification plan itself (the paper's layers): the last
                 // loop verified it with this estimate, losing no pose
                 checks_before.push((set.name.clone(), before.clone()));
