@@ -582,51 +582,31 @@ fn bad_profiles_and_mismatched_kinds_are_refused() {
 #[test]
 fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
     let d = tempdir("experiment-6r");
-    let err = fails(&d, &["experiment", "--robot", "6r", "--out", "e"]);
+    let args = |s: &str| -> Vec<String> { s.split(' ').map(String::from).collect() };
+    let run = |s: &str, good: bool| {
+        let a = args(s);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        if good {
+            ok(&d, &a)
+        } else {
+            fails(&d, &a)
+        }
+    };
+    let json = |s: &str| -> serde_json::Value { serde_json::from_str(&run(s, true)).unwrap() };
+    let err = run("experiment --robot 6r --out e", false);
     assert!(
         err.contains("--id-poses: none given") && err.contains("out of this robot's reach"),
         "{err}"
     );
-    ok(
-        &d,
-        &[
-            "plan", "--robot", "6r", "--tilt", "20", "--size", "300", "--out", "id.csv",
-        ],
-    );
-    let err = fails(
-        &d,
-        &[
-            "experiment",
-            "--robot",
-            "6r",
-            "--id-poses",
-            "id.csv",
-            "--out",
-            "e",
-        ],
-    );
+    run("plan --robot 6r --tilt 20 --size 300 --out id.csv", true);
+    let err = run("experiment --robot 6r --id-poses id.csv --out e", false);
     assert!(err.contains("--ver-poses: none given"), "{err}");
     assert!(!d.join("e").exists(), "nothing written on a refusal");
-    let ver = [
-        "plan", "--robot", "6r", "--layers", "30,-30", "--size", "300", "--out", "ver.csv",
-    ];
-    ok(&d, &ver);
-    let out = ok(
-        &d,
-        &[
-            "experiment",
-            "--robot",
-            "6r",
-            "--id-poses",
-            "id.csv",
-            "--ver-poses",
-            "ver.csv",
-            "--out",
-            "e",
-            "--json",
-        ],
+    run(
+        "plan --robot 6r --layers 30,-30 --size 300 --out ver.csv",
+        true,
     );
-    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let j = json("experiment --robot 6r --id-poses id.csv --ver-poses ver.csv --out e --json");
     let (before, after) = (
         j["before"]["pos_max_mm"].as_f64().unwrap(),
         j["after"]["pos_max_mm"].as_f64().unwrap(),
@@ -652,30 +632,9 @@ fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
     );
 
     // the paper robot: its default verification plan, written by `plan`, as a file
-    ok(
-        &d,
-        &["plan", "--layers", "30,-30", "--out", "paper-ver.csv"],
-    );
-    let base = ok(
-        &d,
-        &["experiment", "--out", "p1", "--json", "--no-pose-study"],
-    );
-    let own = ok(
-        &d,
-        &[
-            "experiment",
-            "--ver-poses",
-            "paper-ver.csv",
-            "--out",
-            "p2",
-            "--json",
-            "--no-pose-study",
-        ],
-    );
-    let (base, own): (serde_json::Value, serde_json::Value) = (
-        serde_json::from_str(&base).unwrap(),
-        serde_json::from_str(&own).unwrap(),
-    );
+    run("plan --layers 30,-30 --out paper-ver.csv", true);
+    let base = json("experiment --out p1 --json --no-pose-study");
+    let own = json("experiment --ver-poses paper-ver.csv --out p2 --json --no-pose-study");
     // the file keeps the poses to its printed digits: equal to 1e-9
     for key in ["before", "after", "loops", "checks", "identified"] {
         assert_close(&base[key], &own[key], key);
