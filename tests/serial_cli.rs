@@ -625,6 +625,14 @@ fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
         "the paper's layers are out of reach"
     );
     assert!(!j["pose_study"].as_array().unwrap().is_empty());
+    // compare-methods takes the same plans (and refuses the paper's the same way)
+    let err = run("compare-methods --robot 6r --seeds 1", false);
+    assert!(err.contains("--id-poses: none given"), "{err}");
+    let table = run(
+        "compare-methods --robot 6r --seeds 1 --id-poses id.csv --ver-poses ver.csv",
+        true,
+    );
+    assert!(table.contains("108 identification poses") && table.contains("72 verification poses"));
     let html = std::fs::read_to_string(d.join("e/report.html")).unwrap();
     assert!(
         html.contains("72 poses of one's own")

@@ -11,7 +11,6 @@ use kinecal::report;
 use kinecal::study::experiment::{
     compare_methods, monte_carlo_summary, run_experiment, ExperimentSettings,
 };
-use kinecal::study::simulation::TrackerSettings;
 
 use super::args::{check_writable, emit, progress_bar, JsonArg, RobotArg};
 
@@ -72,11 +71,7 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
         method: a.method.unwrap_or(defaults.method),
         id_tilt_deg: a.id_tilt,
         plan: identification_poses(&model, a.id_poses.as_deref(), a.id_tilt)?,
-        ver_plan: a
-            .ver_poses
-            .as_deref()
-            .map(|p| kinecal::io::read_poses(p, &model.reference_pose()))
-            .transpose()?,
+        ver_plan: verification_poses(&model, a.ver_poses.as_deref())?,
         pose_study: !a.no_pose_study,
         ..defaults
     };
@@ -180,6 +175,17 @@ fn identification_poses(
     }
 }
 
+/// The verification plan of the experiment: a poses file of one's own, or
+/// None for the paper's layers.
+fn verification_poses(
+    model: &kinecal::Model,
+    ver_poses: Option<&std::path::Path>,
+) -> Result<Option<Vec<kinecal::kinematics::TargetPose>>> {
+    Ok(ver_poses
+        .map(|p| kinecal::io::read_poses(p, &model.reference_pose()))
+        .transpose()?)
+}
+
 /// Arguments of `kinecal compare-methods`.
 #[derive(clap::Args)]
 pub struct CompareArgs {
@@ -199,9 +205,13 @@ pub struct CompareArgs {
     /// With --loops: the methods to compare, comma-separated (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     methods: Vec<Method>,
-    /// With --loops: identification poses of one's own (a poses file).
+    /// Identification poses of one's own (a poses file) instead of the paper's
+    /// grid (tilted by --tilt with --loops).
     #[arg(long)]
     id_poses: Option<PathBuf>,
+    /// Verification poses of one's own (a poses file) instead of the paper's layers z = ±30 mm.
+    #[arg(long)]
+    ver_poses: Option<PathBuf>,
     #[command(flatten)]
     json: JsonArg,
 }
@@ -215,20 +225,32 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
     }
     let pb = progress_bar(seeds.len() as u64, "seeds");
     pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-    let runs = compare_methods(
-        &model,
-        &seeds,
-        &Method::ALL,
-        &TrackerSettings::default(),
-        &|| pb.inc(1),
-    );
+    let settings = ExperimentSettings {
+        plan: identification_poses(&model, a.id_poses.as_deref(), a.tilt)
+            .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("--id-tilt", "--tilt")))?,
+        ver_plan: verification_poses(&model, a.ver_poses.as_deref())?,
+        ..Default::default()
+    };
+    let runs = compare_methods(&model, &seeds, &Method::ALL, &settings, &|| pb.inc(1));
     pb.finish_and_clear();
     let runs = runs?;
     let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
     emit(
         a.json.json,
         || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
-        || report::text::compare_text(&runs, &names, &seeds),
+        || {
+            let counts = (
+                settings.plan.as_ref().map_or_else(
+                    || kinecal::plan::identification_plan(&model).len(),
+                    Vec::len,
+                ),
+                settings
+                    .ver_plan
+                    .as_ref()
+                    .map_or_else(|| kinecal::plan::verification_plan(&model).len(), Vec::len),
+            );
+            report::text::compare_text(&runs, &names, &seeds, counts)
+        },
     )
 }
 
@@ -250,6 +272,7 @@ fn compare_experiments_cli(
         id_tilt_deg: a.tilt,
         plan: identification_poses(model, a.id_poses.as_deref(), a.tilt)
             .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("--id-tilt", "--tilt")))?,
+        ver_plan: verification_poses(model, a.ver_poses.as_deref())?,
         ..Default::default()
     };
     base.validate()?;
@@ -263,8 +286,11 @@ fn compare_experiments_cli(
         || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
         || {
             format!(
-                "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), identification grid tilted {}°; compensated, noise-free, against the truth\n{}",
-                a.tilt,
+                "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), {}; compensated, noise-free, against the truth\n{}",
+                match &base.plan {
+                    None => format!("identification grid tilted {}°", a.tilt),
+                    Some(p) => format!("identification poses of one's own ({})", p.len()),
+                },
                 comparison_table(&runs, &methods)
             )
         },

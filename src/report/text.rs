@@ -148,10 +148,16 @@ pub fn evaluation_text(eval: &Evaluation) -> String {
 }
 
 /// `kinecal compare-methods`: the median over truth seeds of each method's
-/// parameter error and held-out prediction error.
-pub fn compare_text(runs: &[MethodRun], methods: &[&str], seeds: &[u64]) -> String {
+/// parameter error and held-out prediction error; `(n_id, n_ver)`: the
+/// identification and verification pose counts.
+pub fn compare_text(
+    runs: &[MethodRun],
+    methods: &[&str],
+    seeds: &[u64],
+    (n_id, n_ver): (usize, usize),
+) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "median over truth seeds {seeds:?} (108 identification poses x 3 reps; prediction on the 72 verification poses, noise-free)");
+    let _ = writeln!(s, "median over truth seeds {seeds:?} ({n_id} identification poses x 3 reps; prediction on the {n_ver} verification poses, noise-free)");
     let _ = writeln!(
         s,
         "{:>13} | {:>11} {:>12} | {:>12} {:>13} {:>12} {:>13}",

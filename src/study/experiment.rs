@@ -125,19 +125,32 @@ pub struct MethodRun {
     pub pred_ori_mean_deg: f64,
 }
 
-/// Identifies with every method from one simulated 108-pose data set per
-/// truth seed and measures the held-out prediction error on the 72
-/// verification poses. `progress` is called after each seed.
+/// Identifies with every method from one simulated data set per truth seed
+/// (the paper's 108-pose grid, or `settings.plan`) and measures the held-out
+/// prediction error on the verification poses (the paper's 72, or
+/// `settings.ver_plan`), with the tracker of `settings.tracker` (the other
+/// settings are the experiment's). `progress` is called after each seed.
 pub fn compare_methods(
     model: &Model,
     seeds: &[u64],
     methods: &[Method],
-    settings: &TrackerSettings,
+    settings: &ExperimentSettings,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<MethodRun>> {
     use rayon::prelude::*;
-    let id_cmds = plan_commands(model, &identification_plan(model))?;
-    let ver_cmds = plan_commands(model, &verification_plan(model))?;
+    let (_, id_cmds) = plan_and_commands(
+        model,
+        settings.plan.as_ref(),
+        || identification_plan(model),
+        ID_POSES,
+    )?;
+    let (_, ver_cmds) = plan_and_commands(
+        model,
+        settings.ver_plan.as_ref(),
+        || verification_plan(model),
+        VER_POSES,
+    )?;
+    let settings = &settings.tracker;
     let runs: Vec<Result<Vec<MethodRun>>> = seeds
         .par_iter()
         .map(|&seed| {
@@ -394,44 +407,54 @@ struct Setup {
     reference: crate::identification::Reference,
 }
 
-/// The error of a default plan the robot does not reach, naming the
-/// setting (`option`) that gives a plan of one's own: the paper's plans are
-/// grids about the reference pose, which a robot of another reach may not attain.
-fn out_of_reach(option: &'static str, what: &'static str) -> impl Fn(crate::Error) -> crate::Error {
-    move |e| {
-        crate::Error::Option {
+/// The setting of an identification plan of one's own, and what its default is.
+const ID_POSES: (&str, &str) = (
+    "id_poses",
+    "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm",
+);
+/// The setting of a verification plan of one's own, and what its default is.
+const VER_POSES: (&str, &str) = (
+    "ver_poses",
+    "the paper's 6 x 6 grid on z = ±30 mm over 500 mm",
+);
+
+/// A plan and its nominal commands: `own` where given, else `default()`.
+/// The paper's plans are grids about the reference pose, which a robot of
+/// another reach may not attain: a default it does not reach is refused
+/// naming the setting `(option, what the default is)` that gives a plan of one's own.
+fn plan_and_commands(
+    model: &Model,
+    own: Option<&Vec<TargetPose>>,
+    default: impl FnOnce() -> Vec<TargetPose>,
+    (option, what): (&str, &str),
+) -> Result<(Vec<TargetPose>, Commands)> {
+    if let Some(p) = own {
+        return Ok((p.clone(), plan_commands(model, p)?));
+    }
+    let p = default();
+    let c = plan_commands(model, &p).map_err(|e| crate::Error::Option {
         option: option.into(),
         reason: format!(
             "none given, and the default ({what}) is out of this robot's reach: {e}; give poses it reaches (a poses file, e.g. from kinecal plan)"
         ),
-    }
-    }
+    })?;
+    Ok((p, c))
 }
 
 impl Setup {
     fn new(model: &Model, settings: &ExperimentSettings) -> Result<Self> {
-        let (id_plan, nominal_id) = match &settings.plan {
-            Some(p) => (p.clone(), plan_commands(model, p)?),
-            None => {
-                let p = experiment_identification_plan(model, settings.id_tilt_deg);
-                let c = plan_commands(model, &p).map_err(out_of_reach(
-                    "id_poses",
-                    "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm",
-                ))?;
-                (p, c)
-            }
-        };
-        let (ver_plan, nominal_ver) = match &settings.ver_plan {
-            Some(p) => (p.clone(), plan_commands(model, p)?),
-            None => {
-                let p = verification_plan(model);
-                let c = plan_commands(model, &p).map_err(out_of_reach(
-                    "ver_poses",
-                    "the paper's 6 x 6 grid on z = ±30 mm over 500 mm",
-                ))?;
-                (p, c)
-            }
-        };
+        let (id_plan, nominal_id) = plan_and_commands(
+            model,
+            settings.plan.as_ref(),
+            || experiment_identification_plan(model, settings.id_tilt_deg),
+            ID_POSES,
+        )?;
+        let (ver_plan, nominal_ver) = plan_and_commands(
+            model,
+            settings.ver_plan.as_ref(),
+            || verification_plan(model),
+            VER_POSES,
+        )?;
         let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
         Ok(Setup {
             nominal: NominalLinearisation::new(model, &refs)
