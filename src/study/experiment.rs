@@ -421,22 +421,27 @@ const VER_POSES: (&str, &str) = (
 /// A plan and its nominal commands: `own` where given, else `default()`.
 /// The paper's plans are grids about the reference pose, which a robot of
 /// another reach may not attain: a default it does not reach is refused
-/// naming the setting `(option, what the default is)` that gives a plan of one's own.
+/// naming the setting `(option, what the default is)` that gives a plan of
+/// one's own; a pose of one's own it does not reach is refused naming the setting.
 fn plan_and_commands(
     model: &Model,
     own: Option<&Vec<TargetPose>>,
     default: impl FnOnce() -> Vec<TargetPose>,
     (option, what): (&str, &str),
 ) -> Result<(Vec<TargetPose>, Commands)> {
+    let refused = |reason: String| crate::Error::Option {
+        option: option.into(),
+        reason,
+    };
     if let Some(p) = own {
-        return Ok((p.clone(), plan_commands(model, p)?));
+        let c = plan_commands(model, p).map_err(|e| refused(e.to_string()))?;
+        return Ok((p.clone(), c));
     }
     let p = default();
-    let c = plan_commands(model, &p).map_err(|e| crate::Error::Option {
-        option: option.into(),
-        reason: format!(
+    let c = plan_commands(model, &p).map_err(|e| {
+        refused(format!(
             "none given, and the default ({what}) is out of this robot's reach: {e}; give poses it reaches (a poses file, e.g. from kinecal plan)"
-        ),
+        ))
     })?;
     Ok((p, c))
 }
