@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};
 use crate::robot::Model;
-use crate::se3::{exp_se3, left_jacobian_se3, log_se3, log_so3, rotation_matrix, Pose, Twist};
+use crate::se3::{exp_se3, left_jacobian_se3, log_so3, rotation_matrix, Pose, Twist};
 
 /// The largest source error a [`Geometry`] accepts: (mm, rad). Anything
 /// larger is a unit mistake or a diverged estimate, and would only make the
@@ -312,9 +312,23 @@ pub fn home_state(geom: &Geometry) -> State {
     compute_state(geom, q)
 }
 
-/// Closure residual of every closing limb, `log(end · (platform · attach)⁻¹)`
-/// (spatial), stacked in limb order into `r` (6 per closing limb); returns
-/// its largest component (NaN when one is not finite).
+/// The error twist of a limb's loop error `e = end · (platform · attach)⁻¹`
+/// to first order: `(p, 2 sgn(w) q_v)`, its translation and twice the vector
+/// part of its unit quaternion `(w, q_v)` (the sign makes `w ≥ 0`). It is zero
+/// exactly where `e` is the identity, and equals `log e` (spatial) up to
+/// terms of second order in `e`, so Newton with the spatial twists of the
+/// passive joints as its Jacobian converges quadratically to the same root
+/// as on `log e`; it takes no trigonometric function.
+fn loop_error(e: &Pose) -> Twist {
+    let q = e.rotation.quaternion();
+    let k = if q.w < 0.0 { -2.0 } else { 2.0 };
+    let p = e.translation.vector;
+    Twist::new(p.x, p.y, p.z, k * q.i, k * q.j, k * q.k)
+}
+
+/// Closure residual of every closing limb, the [`loop_error`] of
+/// `end · (platform · attach)⁻¹` (spatial), stacked in limb order into `r`
+/// (6 per closing limb); returns its largest component (NaN when one is not finite).
 fn closure_residual(model: &Model, s: &State, r: &mut [f64]) -> f64 {
     let Some(platform) = s.platform(model) else {
         return 0.0;
@@ -327,7 +341,7 @@ fn closure_residual(model: &Model, s: &State, r: &mut [f64]) -> f64 {
         .filter(|(_, l)| l.closes_on_platform);
     for (i, (l, limb)) in closing.enumerate() {
         let target = platform * limb.attach;
-        let e = log_se3(&(s.ends[l] * target.inverse()));
+        let e = loop_error(&(s.ends[l] * target.inverse()));
         for (k, v) in e.iter().enumerate() {
             r[6 * i + k] = *v;
             norm = norm.max(v.abs());
@@ -791,4 +805,39 @@ pub struct CommandRow {
     pub id: String,
     /// One value per actuated joint, in command order (mm, rad).
     pub commands: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::rng::Rng;
+
+    /// The closure's loop error against the logarithm: zero at the identity,
+    /// equal to `log_se3` up to second order (the difference falls 100-fold
+    /// when the error falls 10-fold), whatever the quaternion's sign.
+    #[test]
+    fn the_loop_error_is_the_log_to_first_order() {
+        assert_eq!(loop_error(&Pose::identity()), Twist::zeros());
+        let mut r = Rng::new(3);
+        for _ in 0..200 {
+            let dir = Twist::from_fn(|_, _| r.normal());
+            let (mut prev, mut ratio) = (f64::NAN, f64::INFINITY);
+            for eps in [1e-2, 1e-3, 1e-4] {
+                let e = exp_se3(&(dir * eps));
+                let flipped = Pose::from_parts(
+                    e.translation,
+                    nalgebra::UnitQuaternion::new_unchecked(-e.rotation.into_inner()),
+                );
+                let (a, b) = (loop_error(&e), loop_error(&flipped));
+                assert_eq!(a, b, "the quaternion's sign does not matter");
+                let d = (a - crate::se3::log_se3(&e)).amax();
+                assert!(d <= 10.0 * eps * eps * dir.amax().powi(2), "{eps}: {d}");
+                if prev.is_finite() && d > 1e-14 {
+                    ratio = prev / d;
+                }
+                prev = d;
+            }
+            assert!(ratio > 50.0, "second order: {ratio}");
+        }
+    }
 }
