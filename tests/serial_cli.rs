@@ -624,6 +624,10 @@ fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
         j["checks"].get("paper").is_none(),
         "the paper's layers are out of reach"
     );
+    assert_eq!(
+        j["checks"]["own"]["pos_max_mm"], j["after"]["pos_max_mm"],
+        "check set own"
+    );
     assert!(!j["pose_study"].as_array().unwrap().is_empty());
     // compare-methods takes the same plans (and refuses the paper's the same way)
     let err = run("compare-methods --robot 6r --seeds 1", false);
@@ -632,18 +636,34 @@ fn the_experiment_runs_on_a_serial_arm_with_plans_of_its_own() {
         "compare-methods --robot 6r --seeds 1 --id-poses id.csv --ver-poses ver.csv",
         true,
     );
+    let loops = run(
+        "compare-methods --robot 6r --seeds 1 --loops 1 --methods map --id-poses id.csv --ver-poses ver.csv",
+        true,
+    );
+    assert!(
+        loops.contains("own") && loops.contains("108 poses of one's own"),
+        "{loops}"
+    );
     assert!(table.contains("108 identification poses") && table.contains("72 verification poses"));
     let html = std::fs::read_to_string(d.join("e/report.html")).unwrap();
     assert!(
         html.contains("72 poses of one's own")
-            && html.contains("Identification poses of one's own (108)")
+            && html.contains("Identification plan: 108 poses of one's own")
+            && html.contains("--id-poses id.csv --ver-poses ver.csv")
     );
 
     // the paper robot: its default verification plan, written by `plan`, as a file
     run("plan --layers 30,-30 --out paper-ver.csv", true);
     let base = json("experiment --out p1 --json --no-pose-study");
-    let own = json("experiment --ver-poses paper-ver.csv --out p2 --json --no-pose-study");
-    // the file keeps the poses to its printed digits: equal to 1e-9
+    let mut own = json("experiment --ver-poses paper-ver.csv --out p2 --json --no-pose-study");
+    // the file keeps the poses to its printed digits: equal to 1e-9; its
+    // set `own` is the paper's layers again
+    let own_set = own["checks"]
+        .as_object_mut()
+        .unwrap()
+        .remove("own")
+        .unwrap();
+    assert_close(&own_set, &own["checks"]["paper"], "own");
     for key in ["before", "after", "loops", "checks", "identified"] {
         assert_close(&base[key], &own[key], key);
     }

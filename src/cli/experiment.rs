@@ -98,18 +98,7 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
     }
     let r = run_experiment(&model, &settings)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let html = report::html::experiment_html(
-        &model,
-        &r,
-        &format!(
-            "kinecal experiment --robot {} --truth-seed {} --seed {} --loops {} --method {}",
-            a.robot.robot,
-            settings.truth_seed,
-            settings.seed,
-            settings.loops,
-            settings.method.name()
-        ),
-    );
+    let html = report::html::experiment_html(&model, &r, &reproduce_command(a, &settings));
     kinecal::io::write_new(&html_path, &html, a.force).map_err(super::args::with_force_hint)?;
     // the truth and the final estimate, for checks on poses of one's own
     let n = model.n_parameters();
@@ -157,6 +146,29 @@ pub fn experiment(a: &ExperimentArgs) -> Result<()> {
             )
         },
     )
+}
+
+/// The command that runs this experiment again (the report shows it).
+fn reproduce_command(a: &ExperimentArgs, settings: &ExperimentSettings) -> String {
+    let mut c = format!(
+        "kinecal experiment --robot {} --truth-seed {} --seed {} --loops {} --method {}",
+        a.robot.robot,
+        settings.truth_seed,
+        settings.seed,
+        settings.loops,
+        settings.method.name()
+    );
+    match &a.id_poses {
+        Some(p) => c.push_str(&format!(" --id-poses {}", p.display())),
+        None => c.push_str(&format!(" --id-tilt {}", a.id_tilt)),
+    }
+    if let Some(p) = &a.ver_poses {
+        c.push_str(&format!(" --ver-poses {}", p.display()));
+    }
+    if a.no_pose_study {
+        c.push_str(" --no-pose-study");
+    }
+    c
 }
 
 /// The identification plan of the experiment: a poses file of one's own,
@@ -233,24 +245,12 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
     };
     let runs = compare_methods(&model, &seeds, &Method::ALL, &settings, &|| pb.inc(1));
     pb.finish_and_clear();
-    let runs = runs?;
+    let (runs, counts) = runs?;
     let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
     emit(
         a.json.json,
         || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
-        || {
-            let counts = (
-                settings.plan.as_ref().map_or_else(
-                    || kinecal::plan::identification_plan(&model).len(),
-                    Vec::len,
-                ),
-                settings
-                    .ver_plan
-                    .as_ref()
-                    .map_or_else(|| kinecal::plan::verification_plan(&model).len(), Vec::len),
-            );
-            report::text::compare_text(&runs, &names, &seeds, counts)
-        },
+        || report::text::compare_text(&runs, &names, &seeds, counts),
     )
 }
 
@@ -286,11 +286,8 @@ fn compare_experiments_cli(
         || serde_json::to_value(&runs).unwrap_or(serde_json::Value::Null),
         || {
             format!(
-                "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), {}; compensated, noise-free, against the truth\n{}",
-                match &base.plan {
-                    None => format!("identification grid tilted {}°", a.tilt),
-                    Some(p) => format!("identification poses of one's own ({})", p.len()),
-                },
+                "median over truth seeds {seeds:?} (noise seed 1000 + s) of the max error, {loops} loop(s), identification plan: {}; compensated, noise-free, against the truth\n{}",
+                base.id_plan_text(),
                 comparison_table(&runs, &methods)
             )
         },

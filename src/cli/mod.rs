@@ -52,8 +52,8 @@ enum Command {
     /// The paper's experiment on the virtual robot: measure-identify-compensate loops,
     /// verification on two held-out layers, tables and an HTML report.
     Experiment(experiment::ExperimentArgs),
-    /// Compares the estimators on the virtual robot: one 108-pose data set per
-    /// truth seed, held-out prediction error on the 72 verification poses.
+    /// Compares the estimators on the virtual robot: one data set per truth seed
+    /// (the paper's 108-pose grid), held-out prediction error on the verification poses (its 72).
     CompareMethods(experiment::CompareArgs),
     /// Accuracy and repeatability of measured poses against targets (Table 6, ISO 9283).
     Evaluate(inspect::EvaluateArgs),

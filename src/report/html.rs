@@ -182,7 +182,7 @@ fn convergence_chart(r: &ExperimentResult) -> String {
     )
 }
 
-/// Verification error (paper layers) against the number of D-optimal poses.
+/// Verification error (the verification plan) against the number of D-optimal poses.
 fn pose_study_chart(r: &ExperimentResult) -> String {
     register_font();
     let pts = &r.pose_study;
@@ -511,7 +511,8 @@ after {loops_n} measure-identify-compensate loops with the <b>{method}</b> estim
 <h2>Check sets: the workspace and tilted tools, compensated, noise-free</h2>
 <p>paper: the layers z = ±30; tilt10 / tilt30: the same poses with the tool tilted; wide: the
 largest reachable grid at z = 0; high: the layers z = ±100; random: random poses of the task
-workspace tilted up to 30°. {id_what}.</p>
+workspace tilted up to 30°; own: the verification poses of one's own, where given.
+Identification plan: {id_what}.</p>
 {checks}
 {notes}
 {pose_study}
@@ -552,14 +553,8 @@ tracker noise {sigma} mm per point and axis, {reps} repeats per pose, joint nois
         reps = s.tracker.reps,
         pn = s.tracker.prismatic_noise,
         rn = s.tracker.revolute_noise,
-        ver_what = match &s.ver_plan {
-            None => "layers z = ±30 mm".to_string(),
-            Some(p) => format!("{} poses of one's own", p.len()),
-        },
-        id_what = match &s.plan {
-            None => format!("Identification grid tilted {}°", s.id_tilt_deg),
-            Some(p) => format!("Identification poses of one's own ({})", p.len()),
-        },
+        ver_what = esc(&s.ver_plan_text()),
+        id_what = esc(&s.id_plan_text()),
         n_id = r.identification_before.poses.len(),
     )
 }

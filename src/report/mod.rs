@@ -237,11 +237,8 @@ pub fn experiment_text(model: &Model, r: &crate::study::experiment::ExperimentRe
     if !r.checks.is_empty() {
         writeln!(
             s,
-            "\ncheck sets after the last loop (compensated, noise-free; {})",
-            match &r.settings.plan {
-                None => format!("identification grid tilted {}°", r.settings.id_tilt_deg),
-                Some(p) => format!("identification poses of one's own ({})", p.len()),
-            }
+            "\ncheck sets after the last loop (compensated, noise-free; identification plan: {})",
+            r.settings.id_plan_text()
         )
         .unwrap();
         writeln!(

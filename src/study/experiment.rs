@@ -115,13 +115,13 @@ pub struct MethodRun {
     pub param_err_mm: f64,
     /// max |x - x_true| over the estimated angular parameters (deg).
     pub param_err_deg: f64,
-    /// Prediction error on the 72 verification poses (noise-free).
+    /// Prediction error on the verification poses (noise-free).
     pub pred_pos_max_mm: f64,
-    /// Mean position error on the 72 verification poses (mm).
+    /// Mean position error on the verification poses (mm).
     pub pred_pos_mean_mm: f64,
-    /// Largest orientation error on the 72 verification poses (deg).
+    /// Largest orientation error on the verification poses (deg).
     pub pred_ori_max_deg: f64,
-    /// Mean orientation error on the 72 verification poses (deg).
+    /// Mean orientation error on the verification poses (deg).
     pub pred_ori_mean_deg: f64,
 }
 
@@ -130,25 +130,26 @@ pub struct MethodRun {
 /// prediction error on the verification poses (the paper's 72, or
 /// `settings.ver_plan`), with the tracker of `settings.tracker` (the other
 /// settings are the experiment's). `progress` is called after each seed.
+/// Returns the runs and the identification and verification pose counts.
 pub fn compare_methods(
     model: &Model,
     seeds: &[u64],
     methods: &[Method],
     settings: &ExperimentSettings,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<MethodRun>> {
+) -> Result<(Vec<MethodRun>, (usize, usize))> {
     use rayon::prelude::*;
     let (_, id_cmds) = plan_and_commands(
         model,
         settings.plan.as_ref(),
         || identification_plan(model),
-        ID_POSES,
+        ("id_poses", GRID_TEXT),
     )?;
     let (_, ver_cmds) = plan_and_commands(
         model,
         settings.ver_plan.as_ref(),
         || verification_plan(model),
-        VER_POSES,
+        ("ver_poses", LAYERS_TEXT),
     )?;
     let settings = &settings.tracker;
     let runs: Vec<Result<Vec<MethodRun>>> = seeds
@@ -198,7 +199,7 @@ pub fn compare_methods(
     for r in runs {
         all.extend(r?);
     }
-    Ok(all)
+    Ok((all, (id_cmds.len(), ver_cmds.len())))
 }
 
 /// Settings of the paper's experiment on the virtual robot.
@@ -238,8 +239,29 @@ pub struct ExperimentSettings {
     pub ver_plan: Option<Vec<TargetPose>>,
     /// Also run [`POSE_STUDY_SIZES`]: one identification (map) from the first
     /// N greedy D-optimal poses of the tilted candidates, verified on the
-    /// paper's layers (default true; about 0.2 s more).
+    /// verification plan (default true; about 0.2 s more).
     pub pose_study: bool,
+}
+
+impl ExperimentSettings {
+    /// The identification plan in words, for reports: `the paper's grid
+    /// tilted 10°`, or `108 poses of one's own`.
+    pub fn id_plan_text(&self) -> String {
+        match (&self.plan, self.id_tilt_deg) {
+            (Some(p), _) => format!("{} poses of one's own", p.len()),
+            (None, 0.0) => "the paper's grid".to_string(),
+            (None, t) => format!("the paper's grid tilted {t}°"),
+        }
+    }
+
+    /// The verification plan in words, for reports: `the paper's layers z =
+    /// ±30 mm`, or `72 poses of one's own`.
+    pub fn ver_plan_text(&self) -> String {
+        match &self.ver_plan {
+            Some(p) => format!("{} poses of one's own", p.len()),
+            None => "the paper's layers z = ±30 mm".to_string(),
+        }
+    }
 }
 
 /// Numbers of poses of the pose study.
@@ -327,7 +349,7 @@ pub struct LoopResult {
     pub residual_rms: (f64, f64),
     /// The estimate after the loop (all source errors, mm and rad).
     pub estimate: Vec<f64>,
-    /// Verification (72 poses, noise-free) with commands compensated by this estimate.
+    /// Verification (the verification plan, noise-free) with commands compensated by this estimate.
     pub verification: Evaluation,
 }
 
@@ -338,7 +360,7 @@ pub struct ExperimentResult {
     pub settings: ExperimentSettings,
     /// The virtual robot's source errors, canonical order (mm, rad).
     pub truth: Vec<f64>,
-    /// Identifiability at the 108 poses (Table 2).
+    /// Identifiability at the identification poses (Table 2).
     pub identifiability: crate::identification::identifiability::Identifiability,
     /// The diagnosis (Tables 3-4), paper scaling.
     pub diagnosis: crate::identification::diagnosis::Diagnosis,
@@ -360,7 +382,7 @@ pub struct ExperimentResult {
     /// position (mm, x) and orientation (rad, first rotation component)
     /// uncertainty, so the error maps can draw it.
     pub uncertainty: Option<Evaluation>,
-    /// (number of poses, verification on the paper's layers) of the pose study.
+    /// (number of poses, verification on the verification plan) of the pose study.
     pub pose_study: Vec<(usize, crate::study::evaluation::Stats)>,
 }
 
@@ -407,16 +429,10 @@ struct Setup {
     reference: crate::identification::Reference,
 }
 
-/// The setting of an identification plan of one's own, and what its default is.
-const ID_POSES: (&str, &str) = (
-    "id_poses",
-    "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm",
-);
-/// The setting of a verification plan of one's own, and what its default is.
-const VER_POSES: (&str, &str) = (
-    "ver_poses",
-    "the paper's 6 x 6 grid on z = ±30 mm over 500 mm",
-);
+/// The paper's identification grid ([`identification_plan`]), in words.
+const GRID_TEXT: &str = "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm";
+/// The paper's verification layers ([`verification_plan`]), in words.
+const LAYERS_TEXT: &str = "the paper's 6 x 6 grid on z = ±30 mm over 500 mm";
 
 /// A plan and its nominal commands: `own` where given, else `default()`.
 /// The paper's plans are grids about the reference pose, which a robot of
@@ -448,17 +464,21 @@ fn plan_and_commands(
 
 impl Setup {
     fn new(model: &Model, settings: &ExperimentSettings) -> Result<Self> {
+        let grid = match settings.id_tilt_deg {
+            0.0 => GRID_TEXT.to_string(),
+            t => format!("{GRID_TEXT}, tilted {t}°"),
+        };
         let (id_plan, nominal_id) = plan_and_commands(
             model,
             settings.plan.as_ref(),
             || experiment_identification_plan(model, settings.id_tilt_deg),
-            ID_POSES,
+            ("id_poses", &grid),
         )?;
         let (ver_plan, nominal_ver) = plan_and_commands(
             model,
             settings.ver_plan.as_ref(),
             || verification_plan(model),
-            VER_POSES,
+            ("ver_poses", LAYERS_TEXT),
         )?;
         let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
         Ok(Setup {
@@ -555,10 +575,13 @@ fn calibration_loops(
     })
 }
 
-/// Runs the experiment: 108-pose plan, nominal commands, simulated tracker,
+/// Runs the experiment: the identification plan (the paper's 108-pose grid
+/// tilted by `id_tilt_deg`, or `plan`), nominal commands, simulated tracker,
 /// identify, compensate, measure again with the compensated commands and
 /// identify relative to the last estimate, `loops` times; verification on the
-/// 72 poses of layers z = +30 / -30 after each loop.
+/// verification plan (the 72 poses of layers z = +30 / -30, or `ver_plan`)
+/// after each loop, then on the check sets (and, with `ver_plan`, as check
+/// set `own`).
 pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
     settings.validate()?;
     let setup = Setup::new(model, settings)?;
@@ -631,6 +654,11 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     };
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
+        if let Some(last_loop) = loops.last().filter(|_| settings.ver_plan.is_some()) {
+            // a verification plan of one's own is a check set too: `own`
+            checks_before.push(("own".to_string(), before.clone()));
+            checks.push(("own".to_string(), last_loop.verification.clone(), 0));
+        }
         for set in crate::study::checks::check_sets(model) {
             let is_ver_plan = set.is_verification_plan && settings.ver_plan.is_none();
             if let Some(last_loop) = loops.last().filter(|_| is_ver_plan) {
