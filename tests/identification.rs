@@ -258,13 +258,17 @@ fn map_recovers_a_noise_free_robot_on_every_check_set() {
     assert!(max_mm < 3.0, "{max_mm}");
     assert!(est.covariance.is_some());
 
-    // the lean reports give the same estimate and covariance, without the
-    // data's own analysis or the flat directions
+    // the lean reports give the same estimate and residual, without the
+    // posterior, the data's own analysis or the flat directions
     for report in [Report::Estimate, Report::EstimateOfIdentifiedData] {
         let lean = run(Method::Map, report).unwrap();
         assert_eq!(lean.values, est.values, "{report:?}");
-        assert_eq!(lean.covariance, est.covariance, "{report:?}");
         assert_eq!(lean.residual_rms, est.residual_rms, "{report:?}");
+        assert_eq!(lean.covariance, None, "{report:?}");
+        assert!(
+            lean.standard_errors.iter().all(Option::is_none),
+            "{report:?}"
+        );
         assert!(lean.flat.is_empty(), "{report:?}");
     }
     // from an estimate away from the nominal robot, the estimate alone

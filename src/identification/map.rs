@@ -306,24 +306,26 @@ pub fn map_fit(
         .zip(pose_weights)
         .map(|(w, p)| w * *p)
         .collect();
-    map_fit_whitened(model, poses, initial, &rows)
+    let est = map_estimate_whitened(model, poses, initial, &rows)?;
+    let (covariance, noise_factor) = map_posterior(&est)?;
+    Ok(est.into_fit(covariance, noise_factor))
 }
 
-/// [`map_fit`] with each pose's rows whitened by `rows[k]` (no robust
-/// weights), about the prior mean zero, every closure solved first at
-/// `initial` and warm-started from there.
-pub(crate) fn map_fit_whitened(
+/// The iterations of [`map_fit`] (no posterior) with each pose's rows
+/// whitened by `rows[k]` (no robust weights), about the prior mean zero,
+/// every closure solved first at `initial` and warm-started from there.
+pub(crate) fn map_estimate_whitened(
     model: &Model,
     poses: &[super::MeasuredPose],
     initial: &[f64],
     rows: &[Matrix6<f64>],
-) -> Result<MapFit> {
+) -> Result<MapEstimate> {
     let mean = vec![0.0; model.n_parameters()];
     let warm = super::WarmLinearisation::default();
     let linearise = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         warm.whitened(&Geometry::new(model, x)?, poses, rows, need)
     };
-    map_solve(initial, &mean, &model.prior_sigmas, &linearise)
+    map_estimate(initial, &mean, &model.prior_sigmas, &linearise)
 }
 
 /// Predicted uncertainty of the measurement frame's pose at some commands.

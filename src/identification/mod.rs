@@ -299,9 +299,13 @@ pub enum Report {
     /// poorer than the reference), notes, standard errors, the covariance
     /// (map) and the flat directions.
     Full,
-    /// As [`Report::Full`] without the flat directions (an SVD): `flat` is empty.
+    /// The estimate, its residual and the data's identifiability (the
+    /// refusal of data poorer than the reference, and its notes), without the
+    /// posterior and the flat directions: `covariance` is None (map), the
+    /// standard errors are None (map), `flat` is empty. What the loops of an
+    /// experiment read.
     Estimate,
-    /// `map` only: the estimate and its residual, for data known to identify
+    /// `map` only: the estimate and its residual (no posterior), for data known to identify
     /// at least the reference set — they contain poses identified before,
     /// as a pooled loop's do (a superset of rows has at least the rank of
     /// its subset). The data's own identifiability analysis (the nominal
@@ -782,12 +786,12 @@ pub fn identify_with_nominal(
         }
         // nothing here reads the nominal H (no analysis): the closures are
         // solved first at the initial estimate, the linearisations warm-started from there
-        let fit = map::map_fit_whitened(model, poses, initial, &weights)?;
+        let est = map::map_estimate_whitened(model, poses, initial, &weights)?;
         return Ok(map_identification(
             model,
             poses,
             &weights,
-            fit,
+            (est, None),
             reference_rank.clone(),
             Vec::new(),
             Vec::new(),
@@ -869,28 +873,32 @@ pub fn identify_with_nominal(
     };
     if let Some(est) = map_fit {
         let est = est?;
-        // the posterior (an inverse) and the flat directions' SVD, side by side
+        // the posterior (an inverse) and the flat directions' SVD, side by
+        // side; a lean report reads neither
+        let full = opts.report == Report::Full;
         let (posterior, spectrum) = rayon::join(
-            || map::map_posterior(&est),
+            || full.then(|| map::map_posterior(&est)).transpose(),
             || {
-                (opts.report == Report::Full)
-                    .then(|| {
-                        practical::flat_spectrum(
-                            &est.whitened_h,
-                            &id.irreducible,
-                            &model.prior_sigmas,
-                        )
-                    })
-                    .flatten()
+                full.then(|| {
+                    practical::flat_spectrum(&est.whitened_h, &id.irreducible, &model.prior_sigmas)
+                })
+                .flatten()
             },
         );
-        let (covariance, noise_factor) = posterior?;
-        let flat = spectrum.map_or_else(Vec::new, |s| {
-            practical::flat_directions_of(&s, noise_factor)
-        });
-        let fit = est.into_fit(covariance, noise_factor);
+        let posterior = posterior?;
+        let flat = match (&spectrum, &posterior) {
+            (Some(s), Some((_, noise_factor))) => practical::flat_directions_of(s, *noise_factor),
+            _ => Vec::new(),
+        };
+        let covariance = posterior.map(|(c, _)| c);
         return Ok(map_identification(
-            model, poses, &weights, fit, id, notes, flat,
+            model,
+            poses,
+            &weights,
+            (est, covariance),
+            id,
+            notes,
+            flat,
         ));
     }
     let mut values = initial.to_vec();
@@ -987,35 +995,37 @@ pub fn identify_with_nominal(
 
 /// The [`Identification`] of a MAP fit: residual report from the last
 /// linearisation's whitened residual (no more FK), standard errors from the
-/// posterior covariance.
+/// posterior covariance where there is one (a lean report has none).
 fn map_identification(
     model: &Model,
     poses: &[MeasuredPose],
     weights: &[Matrix6<f64>],
-    fit: map::MapFit,
+    (est, covariance): (map::MapEstimate, Option<DMatrix<f64>>),
     identifiability: Identifiability,
     notes: Vec<String>,
     flat: Vec<practical::FlatDirection>,
 ) -> Identification {
-    let mut dp = fit.whitened_residual.clone();
+    let mut dp = est.whitened_residual;
     for (k, w) in weights.iter().enumerate() {
         let d = w.try_inverse().unwrap_or_else(Matrix6::zeros) * dp.fixed_rows::<6>(6 * k);
         dp.fixed_rows_mut::<6>(6 * k).copy_from(&d);
     }
     let (residual_rms, warnings) = residual_report(poses, &dp);
+    let n = model.n_parameters();
     Identification {
-        standard_errors: (0..model.n_parameters())
-            .map(|i| Some(fit.covariance[(i, i)].max(0.0).sqrt()))
-            .collect(),
-        values: fit.values,
+        standard_errors: match &covariance {
+            Some(c) => (0..n).map(|i| Some(c[(i, i)].max(0.0).sqrt())).collect(),
+            None => vec![None; n],
+        },
+        values: est.values,
         identifiability,
-        estimated: (0..model.n_parameters()).collect(),
+        estimated: (0..n).collect(),
         residual_rms,
         warnings,
         notes,
-        covariance: Some(fit.covariance),
+        covariance,
         flat,
-        convergence: fit.convergence,
+        convergence: est.convergence,
     }
 }
 
