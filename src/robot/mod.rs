@@ -90,7 +90,7 @@ impl Joint {
     pub fn displacement(&self, q: f64) -> Pose {
         match self.kind {
             JointKind::Revolute => {
-                let (s, c) = (0.5 * q).sin_cos();
+                let (s, c) = crate::se3::trig::sin_cos(0.5 * q);
                 let rot = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
                     c, 0.0, 0.0, s,
                 ));
@@ -107,7 +107,7 @@ impl Joint {
     pub fn displaced(&self, a: &Pose, q: f64) -> Pose {
         match self.kind {
             JointKind::Revolute => {
-                let (s, c) = (0.5 * q).sin_cos();
+                let (s, c) = crate::se3::trig::sin_cos(0.5 * q);
                 let r = a.rotation.quaternion();
                 let rot = nalgebra::Quaternion::new(
                     r.w * c - r.k * s,

@@ -11,6 +11,8 @@
 //!   to the fixed frame: `Ad_g = [[R, [p×]R], [0, R]]` (Eq. (4)).
 //! - Poses are [`Pose`] (`nalgebra::Isometry3<f64>`); lengths in mm, angles in rad.
 
+pub mod trig;
+
 use nalgebra::{
     Isometry3, Matrix3, Matrix4, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6,
 };
@@ -101,7 +103,7 @@ fn so3_coefficients(theta: f64) -> (f64, f64, f64) {
         let t2 = theta * theta;
         (1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = trig::sin_cos(theta);
         (
             s / theta,
             (1.0 - c) / (theta * theta),
@@ -124,7 +126,7 @@ pub fn left_jacobian_so3_inv(phi: &Vector3<f64>) -> Matrix3<f64> {
     let coef = if theta < 1e-4 {
         1.0 / 12.0 + theta * theta / 720.0
     } else {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = trig::sin_cos(theta);
         1.0 / (theta * theta) - (1.0 + c) / (2.0 * theta * s)
     };
     Matrix3::identity() - 0.5 * k + coef * k * k
