@@ -431,7 +431,7 @@ pub fn forward_kinematics_into(geom: &Geometry, commands: &[f64], state: &mut St
         }
         _ => update_state(geom, state),
     }
-    check_limits(model, state, commands)?;
+    check_limits(model, state)?;
     let m = &state.measurement;
     if !(m.translation.vector.iter().all(|x| x.is_finite())
         && m.rotation.coords.iter().all(|x| x.is_finite()))
@@ -643,15 +643,14 @@ fn closure_iterations(
 /// Joint limits: an actuated joint's limits bound its *command* (the
 /// controller's range; an identified offset is a model quantity and may
 /// absorb other errors), a passive joint's limits bound its solved value.
-fn check_limits(model: &Model, s: &State, commands: &[f64]) -> Result<()> {
-    for (l, limb) in model.limbs.iter().enumerate() {
-        for (j, joint) in limb.joints.iter().enumerate() {
-            let v = match model.actuated.iter().position(|&x| x == (l, j)) {
-                Some(c) => commands[c],
-                None => s.q[l][j],
-            };
-            check_joint_limit(limb, joint, v)?;
-        }
+/// The commands are checked before the closure ([`check_command_limits`]);
+/// this checks the passive joints after it.
+fn check_limits(model: &Model, s: &State) -> Result<()> {
+    // every joint is actuated or passive, and the actuated ones (their
+    // commands) were checked before the closure
+    for &(l, j) in &model.passive {
+        let limb = &model.limbs[l];
+        check_joint_limit(limb, &limb.joints[j], s.q[l][j])?;
     }
     Ok(())
 }
