@@ -318,7 +318,10 @@ pub fn home_state(geom: &Geometry) -> State {
 /// exactly where `e` is the identity, and equals `log e` (spatial) up to
 /// terms of second order in `e`, so Newton with the spatial twists of the
 /// passive joints as its Jacobian converges quadratically to the same root
-/// as on `log e`; it takes no trigonometric function.
+/// as on `log e` (for a square or overdetermined closure; one with more
+/// passive joints than equations takes minimum-norm steps, whose root on its
+/// self-motion depends on the path: there it moves by the second-order
+/// difference of the two residuals); it takes no trigonometric function.
 fn loop_error(e: &Pose) -> Twist {
     let q = e.rotation.quaternion();
     let k = if q.w < 0.0 { -2.0 } else { 2.0 };
