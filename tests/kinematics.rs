@@ -94,8 +94,12 @@ fn actual_robot_closes_and_reaches_its_own_inverse() {
         .enumerate()
         .filter(|(_, l)| l.closes_on_platform)
     {
-        let d = (s1.ends[l].translation.vector - (p * limb.attach).translation.vector).norm();
+        let target = p * limb.attach;
+        let d = (s1.ends[l].translation.vector - target.translation.vector).norm();
         assert!(d < 1e-9, "limb {l}: {d}");
+        // and in orientation (the closure's residual is not the log itself)
+        let a = s1.ends[l].rotation.angle_to(&target.rotation);
+        assert!(a < 1e-12, "limb {l}: {a} rad");
     }
     let (cmd, _) = inverse_kinematics(&g, &target, None, "ref").unwrap();
     let s = forward_kinematics(&g, &cmd, None).unwrap();
