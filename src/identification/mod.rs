@@ -498,8 +498,10 @@ pub fn registration_covariance(
 /// registration covariance of its pose from tracker noise `sigma` (mm),
 /// averaged over its visits.
 pub fn pose_whitening(model: &Model, poses: &[MeasuredPose], sigma: f64) -> Vec<Matrix6<f64>> {
+    use rayon::prelude::*;
+    // one 6 x 6 eigendecomposition per pose, each on its own: in parallel
     poses
-        .iter()
+        .par_iter()
         .map(|p| {
             whitening_matrix(&registration_covariance(
                 model,
