@@ -55,21 +55,16 @@ fn reduce_pi_2(x: f64) -> (i64, f64, f64) {
     let mut w = f * PIO2_1T;
     let mut y0 = r - w;
     let ex = exponent(x);
-    if ex - exponent(y0) > 16 {
-        // cancellation: a second part of π/2
-        let t = r;
-        w = f * PIO2_2;
-        r = t - w;
-        w = f * PIO2_2T - ((t - r) - w);
-        y0 = r - w;
-        if ex - exponent(y0) > 49 {
-            // and a third
-            let t = r;
-            w = f * PIO2_3;
-            r = t - w;
-            w = f * PIO2_3T - ((t - r) - w);
-            y0 = r - w;
+    // cancellation (y0 far below x): a second part of π/2, then a third
+    for (part, tail, bits) in [(PIO2_2, PIO2_2T, 16), (PIO2_3, PIO2_3T, 49)] {
+        if ex - exponent(y0) <= bits {
+            break;
         }
+        let t = r;
+        w = f * part;
+        r = t - w;
+        w = f * tail - ((t - r) - w);
+        y0 = r - w;
     }
     let y1 = (r - y0) - w;
     (n, y0, y1)
