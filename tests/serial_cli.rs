@@ -700,3 +700,51 @@ fn assert_close(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
         _ => assert_eq!(a, b, "{at}"),
     }
 }
+
+/// Broken verification files of one's own are refused by file and line or
+/// by the flag and pose, and an existing report is not overwritten by a
+/// refused run.
+#[test]
+fn broken_verification_poses_are_refused_by_name_and_nothing_is_overwritten() {
+    let d = tempdir("ver-poses-bad");
+    let head = "pose,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n";
+    let row = "a,0,0,30,0,0,0\n";
+    let cases = [
+        ("empty.csv", head.to_string(), "empty.csv: no data rows"),
+        (
+            "dup.csv",
+            format!("{head}{row}{row}"),
+            "dup.csv:3: column 'pose': duplicate pose 'a'",
+        ),
+        ("nan.csv", format!("{head}a,NaN,0,30,0,0,0\n"), "nan.csv:2"),
+        ("cut.csv", format!("{head}a,0,0\n"), "cut.csv:2"),
+        (
+            "far.csv",
+            format!("{head}far,2000,0,0,0,0,0\n"),
+            "--ver-poses: pose 'far' is unreachable",
+        ),
+    ];
+    // a report from an earlier run, which a refused run must keep
+    ok(&d, &["experiment", "--out", "e", "--no-pose-study"]);
+    let report = std::fs::read(d.join("e/report.html")).unwrap();
+    for (name, text, want) in cases {
+        write(&d, name, &text);
+        for cmd in ["experiment", "compare-methods"] {
+            let mut args = vec![cmd, "--ver-poses", name];
+            if cmd == "experiment" {
+                args.extend(["--out", "e", "--force", "--no-pose-study"]);
+            } else {
+                args.extend(["--seeds", "1"]);
+            }
+            let err = fails(&d, &args);
+            assert!(err.contains(want), "{cmd} {name}: {err}");
+        }
+    }
+    let err = fails(
+        &d,
+        &["experiment", "--ver-poses", "missing.csv", "--out", "e"],
+    );
+    assert!(err.contains("missing.csv"), "{err}");
+    assert_eq!(std::fs::read(d.join("e/report.html")).unwrap(), report);
+    let _ = std::fs::remove_dir_all(&d);
+}
