@@ -232,17 +232,20 @@ pub struct CompareArgs {
 pub fn compare(a: &CompareArgs) -> Result<()> {
     let model = a.robot.load()?;
     let seeds = parse_seeds(&a.seeds)?;
-    if let Some(loops) = a.loops {
-        return compare_experiments_cli(a, &model, &seeds, loops);
-    }
-    let pb = progress_bar(seeds.len() as u64, "seeds");
-    pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    // both modes' plans (and, with --loops, the tilt of the default grid)
     let settings = ExperimentSettings {
+        id_tilt_deg: a.tilt,
         plan: identification_poses(&model, a.id_poses.as_deref(), a.tilt)
             .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("--id-tilt", "--tilt")))?,
         ver_plan: verification_poses(&model, a.ver_poses.as_deref())?,
         ..Default::default()
     };
+    if let Some(loops) = a.loops {
+        let base = ExperimentSettings { loops, ..settings };
+        return compare_experiments_cli(a, &model, &seeds, &base);
+    }
+    let pb = progress_bar(seeds.len() as u64, "seeds");
+    pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
     let runs = compare_methods(&model, &seeds, &Method::ALL, &settings, &|| pb.inc(1));
     pb.finish_and_clear();
     let (runs, counts) = runs?;
@@ -259,26 +262,19 @@ fn compare_experiments_cli(
     a: &CompareArgs,
     model: &kinecal::Model,
     seeds: &[u64],
-    loops: usize,
+    base: &ExperimentSettings,
 ) -> Result<()> {
     use kinecal::study::compare::{compare_experiments, comparison_table};
+    let loops = base.loops;
     let methods: Vec<Method> = if a.methods.is_empty() {
         Method::ALL.to_vec()
     } else {
         a.methods.clone()
     };
-    let base = ExperimentSettings {
-        loops,
-        id_tilt_deg: a.tilt,
-        plan: identification_poses(model, a.id_poses.as_deref(), a.tilt)
-            .map_err(|e| anyhow::anyhow!("{}", e.to_string().replace("--id-tilt", "--tilt")))?,
-        ver_plan: verification_poses(model, a.ver_poses.as_deref())?,
-        ..Default::default()
-    };
     base.validate()?;
     let pb = progress_bar((seeds.len() * methods.len()) as u64, "experiments");
     pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-    let runs = compare_experiments(model, seeds, &methods, &base, &|| pb.inc(1));
+    let runs = compare_experiments(model, seeds, &methods, base, &|| pb.inc(1));
     pb.finish_and_clear();
     let runs = runs?;
     emit(

@@ -87,9 +87,7 @@ pub fn map_solve(
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
 ) -> Result<MapFit> {
-    let est = map_estimate(initial, mean, sigmas, linearise)?;
-    let (covariance, noise_factor) = map_posterior(&est)?;
-    Ok(est.into_fit(covariance, noise_factor))
+    map_estimate(initial, mean, sigmas, linearise)?.with_posterior()
 }
 
 /// The iterations of a MAP fit, before its posterior: what
@@ -112,8 +110,12 @@ pub struct MapEstimate {
 
 impl MapEstimate {
     /// The fit, with the posterior of [`map_posterior`].
-    pub fn into_fit(self, covariance: DMatrix<f64>, noise_factor: f64) -> MapFit {
-        MapFit {
+    ///
+    /// # Errors
+    /// As [`map_posterior`].
+    pub fn with_posterior(self) -> Result<MapFit> {
+        let (covariance, noise_factor) = map_posterior(&self)?;
+        Ok(MapFit {
             values: self.values,
             covariance,
             whitened_h: self.whitened_h,
@@ -121,7 +123,7 @@ impl MapEstimate {
             noise_factor,
             iterations: self.convergence.iterations,
             convergence: self.convergence,
-        }
+        })
     }
 }
 
@@ -306,9 +308,7 @@ pub fn map_fit(
         .zip(pose_weights)
         .map(|(w, p)| w * *p)
         .collect();
-    let est = map_estimate_whitened(model, poses, initial, &rows)?;
-    let (covariance, noise_factor) = map_posterior(&est)?;
-    Ok(est.into_fit(covariance, noise_factor))
+    map_estimate_whitened(model, poses, initial, &rows)?.with_posterior()
 }
 
 /// The iterations of [`map_fit`] (no posterior) with each pose's rows

@@ -26,9 +26,8 @@ pub struct CheckSet {
     pub name: String,
     /// Its target poses, `{R_m}` in `{R_w}`.
     pub plan: Vec<TargetPose>,
-    /// The set is the default verification plan ([`verification_plan`]),
-    /// which an experiment verifies in every loop anyway (unless it was
-    /// given a verification plan of its own).
+    /// The set is the verification plan in force ([`verification_plan`] by
+    /// default), which an experiment verifies in every loop anyway.
     pub is_verification_plan: bool,
 }
 

@@ -654,16 +654,27 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     };
     let (mut checks, mut checks_before) = (Vec::new(), Vec::new());
     if settings.checks {
-        if let Some(last_loop) = loops.last().filter(|_| settings.ver_plan.is_some()) {
-            // a verification plan of one's own is a check set too: `own`
-            checks_before.push(("own".to_string(), before.clone()));
-            checks.push(("own".to_string(), last_loop.verification.clone(), 0));
-        }
-        for set in crate::study::checks::check_sets(model) {
-            let is_ver_plan = set.is_verification_plan && settings.ver_plan.is_none();
-            if let Some(last_loop) = loops.last().filter(|_| is_ver_plan) {
-                // the verification plan itself (the paper's layers): the last
-                // loop verified it with this estimate, losing no pose
+        // a verification plan of one's own is check set `own`, and the
+        // paper's layers then an ordinary set
+        let own = settings
+            .ver_plan
+            .as_ref()
+            .map(|p| crate::study::checks::CheckSet {
+                name: "own".into(),
+                plan: p.clone(),
+                is_verification_plan: true,
+            });
+        let has_own = own.is_some();
+        let paper = crate::study::checks::check_sets(model)
+            .into_iter()
+            .map(|mut set| {
+                set.is_verification_plan &= !has_own;
+                set
+            });
+        for set in own.into_iter().chain(paper) {
+            if let Some(last_loop) = loops.last().filter(|_| set.is_verification_plan) {
+                // the verification plan in force: the last loop verified it
+                // with this estimate, losing no pose
                 checks_before.push((set.name.clone(), before.clone()));
                 checks.push((set.name, last_loop.verification.clone(), 0));
                 continue;
