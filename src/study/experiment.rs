@@ -139,18 +139,7 @@ pub fn compare_methods(
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Vec<MethodRun>, (usize, usize))> {
     use rayon::prelude::*;
-    let (_, id_cmds) = plan_and_commands(
-        model,
-        settings.plan.as_ref(),
-        || identification_plan(model),
-        ("id_poses", GRID_TEXT),
-    )?;
-    let (_, ver_cmds) = plan_and_commands(
-        model,
-        settings.ver_plan.as_ref(),
-        || verification_plan(model),
-        ("ver_poses", LAYERS_TEXT),
-    )?;
+    let ((_, id_cmds), (_, ver_cmds)) = experiment_plans(model, settings, 0.0)?;
     let settings = &settings.tracker;
     let runs: Vec<Result<Vec<MethodRun>>> = seeds
         .par_iter()
@@ -412,6 +401,8 @@ pub fn compensated_commands(
 
 /// Commands by pose id, in plan order.
 type Commands = Vec<(String, Vec<f64>)>;
+/// A plan and its nominal commands.
+type PlanCommands = (Vec<TargetPose>, Commands);
 
 /// What the experiment needs of the robot alone, the same for every truth:
 /// the two plans, their nominal commands, the identification plan's nominal
@@ -434,6 +425,34 @@ const GRID_TEXT: &str = "the paper's 6 x 6 grid on z = 60, 0, -60 mm over 500 mm
 /// The paper's verification layers ([`verification_plan`]), in words.
 const LAYERS_TEXT: &str = "the paper's 6 x 6 grid on z = ±30 mm over 500 mm";
 
+/// The identification and verification plans with their nominal commands:
+/// `settings.plan` or the paper's grid tilted by `tilt_deg`
+/// ([`experiment_identification_plan`]), `settings.ver_plan` or the paper's
+/// layers ([`verification_plan`]); see [`plan_and_commands`].
+fn experiment_plans(
+    model: &Model,
+    settings: &ExperimentSettings,
+    tilt_deg: f64,
+) -> Result<(PlanCommands, PlanCommands)> {
+    let grid = match tilt_deg {
+        0.0 => GRID_TEXT.to_string(),
+        t => format!("{GRID_TEXT}, tilted {t}°"),
+    };
+    let id = plan_and_commands(
+        model,
+        settings.plan.as_ref(),
+        || experiment_identification_plan(model, tilt_deg),
+        ("id_poses", &grid),
+    )?;
+    let ver = plan_and_commands(
+        model,
+        settings.ver_plan.as_ref(),
+        || verification_plan(model),
+        ("ver_poses", LAYERS_TEXT),
+    )?;
+    Ok((id, ver))
+}
+
 /// A plan and its nominal commands: `own` where given, else `default()`.
 /// The paper's plans are grids about the reference pose, which a robot of
 /// another reach may not attain: a default it does not reach is refused
@@ -444,7 +463,7 @@ fn plan_and_commands(
     own: Option<&Vec<TargetPose>>,
     default: impl FnOnce() -> Vec<TargetPose>,
     (option, what): (&str, &str),
-) -> Result<(Vec<TargetPose>, Commands)> {
+) -> Result<PlanCommands> {
     let refused = |reason: String| crate::Error::Option {
         option: option.into(),
         reason,
@@ -464,22 +483,8 @@ fn plan_and_commands(
 
 impl Setup {
     fn new(model: &Model, settings: &ExperimentSettings) -> Result<Self> {
-        let grid = match settings.id_tilt_deg {
-            0.0 => GRID_TEXT.to_string(),
-            t => format!("{GRID_TEXT}, tilted {t}°"),
-        };
-        let (id_plan, nominal_id) = plan_and_commands(
-            model,
-            settings.plan.as_ref(),
-            || experiment_identification_plan(model, settings.id_tilt_deg),
-            ("id_poses", &grid),
-        )?;
-        let (ver_plan, nominal_ver) = plan_and_commands(
-            model,
-            settings.ver_plan.as_ref(),
-            || verification_plan(model),
-            ("ver_poses", LAYERS_TEXT),
-        )?;
+        let ((id_plan, nominal_id), (ver_plan, nominal_ver)) =
+            experiment_plans(model, settings, settings.id_tilt_deg)?;
         let refs: Vec<&[f64]> = nominal_id.iter().map(|(_, c)| c.as_slice()).collect();
         Ok(Setup {
             nominal: NominalLinearisation::new(model, &refs)
