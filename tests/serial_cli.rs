@@ -21,9 +21,10 @@ fn import_series(d: &Path, series: &str, extra: &[&str]) {
         "D" => "data/Series_D/measurements_iso_cubes.csv",
         other => panic!("no series {other} in these tests"),
     };
-    let (profile, input) = (
+    let (profile, input, robot) = (
         example().join("profile.toml").display().to_string(),
         example().join(file).display().to_string(),
+        example().join("robot.urdf").display().to_string(),
     );
     let mut args = vec![
         "import",
@@ -33,6 +34,8 @@ fn import_series(d: &Path, series: &str, extra: &[&str]) {
         &input,
         "--out",
         series,
+        "--robot",
+        &robot,
     ];
     args.extend_from_slice(extra);
     ok(d, &args);
@@ -229,7 +232,7 @@ fn compensation_lists_approximate_poses_and_failures_one_by_one_and_writes_the_r
     });
     std::fs::write(
         d.join("targets.csv"),
-        kinecal::io::format_poses(&targets, &kinecal::se3::Pose::identity()),
+        kinecal::io::format_poses(&targets, &model.reference_pose()),
     )
     .unwrap();
     std::fs::write(
@@ -543,6 +546,8 @@ fn bad_profiles_and_mismatched_kinds_are_refused() {
             &input,
             "--out",
             "D",
+            "--robot",
+            &ex.join("robot.urdf").display().to_string(),
         ],
     );
     let dh =
@@ -747,4 +752,116 @@ fn broken_verification_poses_are_refused_by_name_and_nothing_is_overwritten() {
     assert!(err.contains("missing.csv"), "{err}");
     assert_eq!(std::fs::read(d.join("e/report.html")).unwrap(), report);
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// One meaning of a poses file's rotation vectors (from the robot's
+/// reference orientation, docs/formats.md) for plan, ik, compensate and
+/// evaluate on an arm whose reference orientation is not the identity (the
+/// built-in UR10, Rx(90°) at home): with zero source errors the compensated
+/// commands are the nominal IK's and reach every planned orientation. The
+/// plan's first pose is out of Newton's reach from the stretched home (a
+/// singular configuration): ik starts it from the closed form. An import
+/// with goal poses needs the robot whose reference orientation they are
+/// written from.
+#[test]
+fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
+    let d = tempdir("orientation");
+    ok(
+        &d,
+        &[
+            "truth",
+            "--robot",
+            "ur10",
+            "--seed",
+            "1",
+            "--scale",
+            "0",
+            "--out",
+            "zero.toml",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "ur10", "--tilt", "10", "--layers", "0", "--grid", "2", "--size",
+            "100", "--out", "p.csv",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "ik", "--robot", "ur10", "--poses", "p.csv", "--out", "i.csv",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "compensate",
+            "--robot",
+            "ur10",
+            "--params",
+            "zero.toml",
+            "--poses",
+            "p.csv",
+            "--out",
+            "c.csv",
+        ],
+    );
+    let model = kinecal::load_robot("ur10").unwrap();
+    let read = |f: &str| kinecal::io::read_commands(&model, &d.join(f)).unwrap();
+    let (ik, comp) = (read("i.csv"), read("c.csv"));
+    assert_eq!(ik.len(), 4);
+    for (a, b) in ik.iter().zip(&comp) {
+        assert_eq!(a.id, b.id);
+        for (x, y) in a.commands.iter().zip(&b.commands) {
+            assert!((x - y).abs() < 1e-6, "{}: ik {x} vs compensated {y}", a.id);
+        }
+    }
+    // the nominal forward kinematics of the compensated commands is the target
+    let targets = kinecal::io::read_poses(&d.join("p.csv"), &model.reference_pose()).unwrap();
+    let nominal = kinecal::kinematics::Geometry::nominal(&model);
+    for (t, c) in targets.iter().zip(&comp) {
+        let s = kinecal::kinematics::forward_kinematics(&nominal, &c.commands, None).unwrap();
+        let e = kinecal::kinematics::pose_error(&s.measurement, &t.pose);
+        assert!(
+            e.fixed_rows::<3>(0).norm() < 1e-6 && e.fixed_rows::<3>(3).norm() < 1e-9,
+            "{}: {e}",
+            t.id
+        );
+    }
+    // an import that writes goal poses without the robot they are relative to
+    let input = example()
+        .join("data/Series_D/measurements_iso_cubes.csv")
+        .display()
+        .to_string();
+    let profile = example().join("profile.toml").display().to_string();
+    let e = fails(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &profile,
+            "--input",
+            &input,
+            "--out",
+            "D",
+        ],
+    );
+    assert!(e.contains("--robot") && e.contains("[goal]"), "{e}");
+    assert!(!d.join("D").exists(), "nothing written: {e}");
+    // above the stretched home the arm does not reach: said so, not a joint limit
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "ur10", "--layers", "50", "--grid", "2", "--size", "100", "--out",
+            "high.csv",
+        ],
+    );
+    let e = fails(
+        &d,
+        &[
+            "ik", "--robot", "ur10", "--poses", "high.csv", "--out", "h.csv",
+        ],
+    );
+    assert!(e.contains("out of the arm's reach"), "{e}");
 }

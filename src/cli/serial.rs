@@ -123,6 +123,11 @@ pub struct ImportArgs {
     /// Pose id prefix (overrides the profile's).
     #[arg(long)]
     id_prefix: Option<String>,
+    /// The robot (built-in name or description file) whose reference
+    /// orientation the goal poses' rotation vectors in poses.csv are taken
+    /// from; needed when the profile has a `[goal]` block.
+    #[arg(long)]
+    robot: Option<String>,
     #[arg(long)]
     force: bool,
 }
@@ -482,6 +487,19 @@ pub fn import(a: &ImportArgs) -> Result<()> {
     let input = std::fs::read_to_string(&a.input)
         .with_context(|| format!("reading {}", a.input.display()))?;
     let imp = import_text(&profile, &input, &a.input.display().to_string())?;
+    // poses.csv gives orientations from the robot's reference orientation
+    let reference = match (&a.robot, imp.goals.is_empty()) {
+        (_, true) => None,
+        (Some(r), false) => Some(
+            kinecal::load_robot(r)
+                .with_context(|| format!("loading robot '{r}'"))?
+                .reference_pose(),
+        ),
+        (None, false) => bail!(
+            "{}: the profile's [goal] block gives goal poses: poses.csv writes their orientations from the robot's reference orientation, so name the robot with --robot (built-in name or description file)",
+            a.profile.display()
+        ),
+    };
     let meas = a.out.join("measurements.csv");
     let poses = a.out.join("poses.csv");
     for f in [&meas, &poses] {
@@ -501,12 +519,8 @@ pub fn import(a: &ImportArgs) -> Result<()> {
         ),
         a.force,
     )?;
-    if !imp.goals.is_empty() {
-        write_out(
-            &poses,
-            &io::format_poses(&imp.goals, &kinecal::se3::Pose::identity()),
-            a.force,
-        )?;
+    if let Some(reference) = &reference {
+        write_out(&poses, &io::format_poses(&imp.goals, reference), a.force)?;
     }
     outln!(
         "{} poses imported from {}",
@@ -533,7 +547,9 @@ pub fn compensate_serial(
             path: out.display().to_string(),
         }));
     }
-    let mut targets = io::read_poses(poses, &kinecal::se3::Pose::identity())?;
+    // the rotation vectors are from the robot's reference orientation, as
+    // for plan, ik and evaluate (docs/formats.md), also with --in-base
+    let mut targets = io::read_poses(poses, &model.reference_pose())?;
     if in_base {
         let x = kinecal::identification::general::base_of(&model, &cal.values);
         for t in &mut targets {

@@ -20,6 +20,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::ik::passive::LegPassive;
+use crate::ik::ur_closed_form::UrIk;
 use crate::kinematics::{compute_state, Geometry};
 use crate::robot::{home_values, JointKind, Model};
 use crate::se3::{exp_so3, rotation_matrix, Pose};
@@ -441,7 +442,8 @@ fn q_home(model: &Model, l: usize, j: usize) -> f64 {
 }
 
 /// The nominal inverse kinematics of a model: the closed form where the
-/// structure has one, else Newton on the nominal robot.
+/// structure has one, else Newton on the nominal robot (from home, or for a
+/// UR-type arm where that fails, from its closed-form branch nearest home).
 #[derive(Debug, Clone)]
 pub enum NominalIk {
     /// The closed form of a Tricept + spherical wrist (the paper's 3UPS&UP + RRR), dimensions read from the model.
@@ -554,7 +556,29 @@ impl NominalIk {
         match self {
             NominalIk::ClosedForm(c) => c.solve(target, pose),
             NominalIk::Newton => {
-                crate::ik::inverse_kinematics(&Geometry::nominal(model), target, None, pose)
+                let nominal = Geometry::nominal(model);
+                crate::ik::inverse_kinematics(&nominal, target, None, pose)
+                    .or_else(|from_home| {
+                        // Newton from home fails where home is singular (a UR
+                        // arm stretched, as a URDF's zero joints put it):
+                        // from the closed form's branch nearest home instead
+                        let Some(ur) = UrIk::from_model(model) else {
+                            return Err(from_home);
+                        };
+                        let flange =
+                            model.base_in_world.inverse() * target * model.tool_in_measurement;
+                        match ur.solve_near(&flange, &model.home_commands()) {
+                            Some(seed) => {
+                                crate::ik::inverse_kinematics(&nominal, target, Some(&seed), pose)
+                            }
+                            None => Err(Error::Unreachable {
+                                pose: pose.to_string(),
+                                reason: format!(
+                                    "out of the arm's reach: its closed form (UR) has no solution there (Newton from home: {from_home})"
+                                ),
+                            }),
+                        }
+                    })
                     .map(|(c, _)| c)
             }
         }
