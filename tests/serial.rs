@@ -546,3 +546,85 @@ fn measurement_files_of_every_kind_read_back_what_was_written() {
         "{e}"
     );
 }
+
+/// The serial measurements reader refuses what the paper robot's readers
+/// refuse, by file, line and column: metres where mm are expected, a
+/// duplicated or unknown column, a value beyond any robot coordinate; a
+/// spreadsheet's byte-order mark is read past.
+#[test]
+fn serial_measurement_files_in_metres_or_with_odd_columns_are_refused() {
+    use kinecal::io::observations::{format_observations, parse_observations};
+    let model = load_robot("ur10").unwrap();
+    let q = configs(5, 3);
+    let obs = pose_obs(&q, &fk(&model, &q));
+    let names: Vec<String> = model.actuated_joints().map(|j| j.name.clone()).collect();
+    let text = format_observations(&names, true, &obs);
+    let err = |t: &str| {
+        parse_observations(&model, t, "m.csv")
+            .unwrap_err()
+            .to_string()
+    };
+    // a BOM is not part of the first column's name
+    let bom = format!("\u{feff}{text}");
+    assert_eq!(parse_observations(&model, &bom, "m.csv").unwrap().len(), 5);
+    // metres: every x, y, z divided by 1000
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let xi = head.iter().position(|c| *c == "x_mm").unwrap();
+    let metres: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                return format!("{l}\n");
+            }
+            let f: Vec<String> = l
+                .split(',')
+                .enumerate()
+                .map(|(k, v)| {
+                    if (xi..xi + 3).contains(&k) {
+                        format!("{}", v.parse::<f64>().unwrap() / 1000.0)
+                    } else {
+                        v.to_string()
+                    }
+                })
+                .collect();
+            format!("{}\n", f.join(","))
+        })
+        .collect();
+    let e = err(&metres);
+    assert!(e.contains("m.csv:2") && e.contains("metres"), "{e}");
+    // a duplicated column and an unknown one, named on the header line
+    let dup = text.replacen("qz\n", "qz,x_mm\n", 1);
+    let dup: String = dup
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l}\n")
+            } else {
+                format!("{l},1.0\n")
+            }
+        })
+        .collect();
+    let e = err(&dup);
+    assert!(
+        e.contains("m.csv:1") && e.contains("x_mm") && e.contains("duplicate"),
+        "{e}"
+    );
+    let odd = dup.replacen("qz,x_mm\n", "qz,temperature\n", 1);
+    let e = err(&odd);
+    assert!(
+        e.contains("temperature") && e.contains("unknown column"),
+        "{e}"
+    );
+    // a coordinate no robot has
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut f: Vec<String> = lines[2].split(',').map(str::to_string).collect();
+    f[xi] = "3e9".into();
+    lines[2] = f.join(",");
+    let e = err(&(lines.join("\n") + "\n"));
+    assert!(
+        e.contains("m.csv:3") && e.contains("x_mm") && e.contains("beyond"),
+        "{e}"
+    );
+}

@@ -268,19 +268,7 @@ impl Table {
                 Err(err("empty value".into()))
             };
         }
-        let v: f64 = s
-            .parse()
-            .map_err(|_| err(format!("'{}' is not a number", shown(s))))?;
-        if !v.is_finite() {
-            return Err(err(format!("'{}' is not finite", shown(s))));
-        }
-        if v.abs() > MAX_VALUE {
-            return Err(err(format!(
-                "{}: beyond ±{MAX_VALUE:e} (no robot coordinate, mm or deg, is that large)",
-                shown(s)
-            )));
-        }
-        Ok(Some(v))
+        parse_value(s).map(Some).map_err(err)
     }
 
     pub(crate) fn required(&self, line: &Line, column: &str) -> Result<f64> {
@@ -328,16 +316,44 @@ impl Table {
     /// Refuses a file whose mm columns all look like metres (`max` is the
     /// largest |value| among them; `line` the first data line).
     pub(crate) fn check_not_metres(&self, columns: &[String], max: f64, line: usize) -> Result<()> {
-        if max > 0.0 && max < METRES_SUSPECT {
-            return Err(Error::Data {
-                file: self.file.clone(),
-                line,
-                column: columns.join(","),
-                reason: format!("every |value| is below {METRES_SUSPECT} (largest {max}): these look like metres, mm are expected"),
-            });
-        }
-        Ok(())
+        check_not_metres(&self.file, columns, max, line)
     }
+}
+
+/// A finite number of a field, within ±[`MAX_VALUE`]; the reason otherwise.
+pub(crate) fn parse_value(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("'{}' is not a number", shown(s)))?;
+    if !v.is_finite() {
+        return Err(format!("'{}' is not finite", shown(s)));
+    }
+    if v.abs() > MAX_VALUE {
+        return Err(format!(
+            "{}: beyond ±{MAX_VALUE:e} (no robot coordinate, mm or deg, is that large)",
+            shown(s)
+        ));
+    }
+    Ok(v)
+}
+
+/// Refuses mm columns `columns` of `file` whose largest |value| `max` is
+/// below [`METRES_SUSPECT`]: they look like metres (`line`: the first data line).
+pub(crate) fn check_not_metres(
+    file: &str,
+    columns: &[String],
+    max: f64,
+    line: usize,
+) -> Result<()> {
+    if max > 0.0 && max < METRES_SUSPECT {
+        return Err(Error::Data {
+            file: file.to_string(),
+            line,
+            column: columns.join(","),
+            reason: format!("every |value| is below {METRES_SUSPECT} (largest {max}): these look like metres, mm are expected"),
+        });
+    }
+    Ok(())
 }
 
 pub(crate) fn read_text(path: &Path) -> Result<String> {

@@ -46,6 +46,8 @@ fn data(file: &str, line: usize, column: &str, reason: impl Into<String>) -> Err
 /// Parses measurements of any kind for `model`; checks the kind against the
 /// robot's measurement block.
 pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<Observation>> {
+    // a UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -115,6 +117,35 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
         ),
     };
     let mi: Vec<usize> = meas_cols.iter().map(|c| need(c)).collect::<Result<_>>()?;
+    // every column once, and none the file's kind does not have
+    let commands = command_columns(model);
+    let known = |c: &str| {
+        c == "pose"
+            || c == "rep"
+            || commands.iter().any(|x| x == c)
+            || meas_cols.iter().any(|x| x == c)
+            || std_cols.iter().any(|x| x == c)
+    };
+    for (i, c) in cols.iter().enumerate() {
+        if cols[..i].contains(c) {
+            return Err(data(file, hl, c, "duplicate column"));
+        }
+        if !known(c) {
+            return Err(data(
+                file,
+                hl,
+                c,
+                format!(
+                    "unknown column for robot '{}' ({} measurements): expected pose, rep, {}, {} and optionally {}",
+                    model.name,
+                    file_kind.name(),
+                    commands.join(","),
+                    meas_cols.join(","),
+                    std_cols.join(",")
+                ),
+            ));
+        }
+    }
     let si: Vec<Option<usize>> = std_cols.iter().map(|c| find(c)).collect();
     let has_std = si.iter().all(Option::is_some);
     if !has_std && si.iter().any(Option::is_some) {
@@ -134,6 +165,7 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
     let units: Vec<Unit> = model.actuated_joints().map(|j| j.unit()).collect();
     let mut out = Vec::new();
     let mut seen = std::collections::HashSet::new();
+    let (mut max_coord, mut first_line) = (0.0f64, None);
     for (ln, raw) in lines {
         let f: Vec<&str> = raw.split(',').map(str::trim).collect();
         if f.len() != cols.len() {
@@ -145,13 +177,7 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
             ));
         }
         let num = |i: usize| -> Result<f64> {
-            let v: f64 = f[i]
-                .parse()
-                .map_err(|_| data(file, ln, cols[i], format!("'{}' is not a number", f[i])))?;
-            if !v.is_finite() {
-                return Err(data(file, ln, cols[i], "not finite"));
-            }
-            Ok(v)
+            crate::io::csv::parse_value(f[i]).map_err(|e| data(file, ln, cols[i], e))
         };
         let mut id = f[id_col].to_string();
         if id.is_empty() {
@@ -171,6 +197,14 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
             .map(|(&i, u)| num(i).map(|v| if *u == Unit::Rad { v.to_radians() } else { v }))
             .collect::<Result<_>>()?;
         let m: Vec<f64> = mi.iter().map(|&i| num(i)).collect::<Result<_>>()?;
+        // the largest |coordinate| (mm columns), for the metres check
+        let mm = |c: &(usize, &f64)| file_kind != MeasurementKind::Pose || c.0 < 3;
+        max_coord = m
+            .iter()
+            .enumerate()
+            .filter(mm)
+            .fold(max_coord, |a, (_, v)| a.max(v.abs()));
+        first_line.get_or_insert(ln);
         let measured = match file_kind {
             MeasurementKind::Pose => {
                 let q = Quaternion::new(m[3], m[4], m[5], m[6]);
@@ -236,6 +270,11 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
             reason: "no data rows".into(),
         });
     }
+    let mm_cols: Vec<String> = match file_kind {
+        MeasurementKind::Pose => meas_cols[..3].to_vec(),
+        _ => meas_cols.clone(),
+    };
+    crate::io::csv::check_not_metres(file, &mm_cols, max_coord, first_line.unwrap_or(hl))?;
     Ok(out)
 }
 
