@@ -154,3 +154,141 @@ pub fn show_when_slow(
         pb.set_draw_target(indicatif::ProgressDrawTarget::stderr());
     }
 }
+
+/// The flags whose value is a file (or folder) the command writes.
+const OUTPUT_FLAGS: [&str; 2] = ["out", "covariance"];
+
+/// The files `import` writes into its `--out` folder.
+const IMPORT_OUTPUTS: [&str; 2] = ["measurements.csv", "poses.csv"];
+
+/// Why these command-line arguments would write over a file they also
+/// read (or one output over another), if they would: every flag value
+/// that names an existing file is an input, except those of
+/// [`OUTPUT_FLAGS`]; `import --out DIR` writes [`IMPORT_OUTPUTS`] in DIR.
+/// `--force` allows replacing an earlier output, never an input.
+pub fn output_over_input(args: &[std::ffi::OsString]) -> Option<String> {
+    let mut pairs: Vec<(String, PathBuf)> = Vec::new();
+    let mut i = 0;
+    while i < args.len() {
+        let a = args[i].to_string_lossy();
+        if let Some(flag) = a.strip_prefix("--") {
+            match flag.split_once('=') {
+                Some((f, v)) => pairs.push((f.to_string(), PathBuf::from(v))),
+                None if i + 1 < args.len() => {
+                    pairs.push((flag.to_string(), PathBuf::from(&args[i + 1])));
+                }
+                None => {}
+            }
+        }
+        i += 1;
+    }
+    let import = args.get(1).is_some_and(|c| c == "import");
+    let canonical = |p: &Path| std::fs::canonicalize(p).ok();
+    let mut outputs: Vec<(&str, PathBuf, PathBuf)> = Vec::new();
+    for (f, p) in &pairs {
+        if !OUTPUT_FLAGS.contains(&f.as_str()) {
+            continue;
+        }
+        let written: Vec<PathBuf> = if import && f == "out" {
+            IMPORT_OUTPUTS.iter().map(|n| p.join(n)).collect()
+        } else {
+            vec![p.clone()]
+        };
+        for w in written {
+            // an output not yet written is no file read here; its folder is
+            let key = canonical(&w).or_else(|| {
+                let name = w.file_name()?;
+                let parent = w.parent().filter(|d| !d.as_os_str().is_empty());
+                Some(canonical(parent.unwrap_or(Path::new(".")))?.join(name))
+            });
+            if let Some(key) = key {
+                if let Some((g, _, _)) = outputs.iter().find(|(_, _, k)| *k == key) {
+                    return Some(format!(
+                        "--{f} {} and --{g} name the same file: give each output a name of its own",
+                        w.display()
+                    ));
+                }
+                outputs.push((f, w, key));
+            }
+        }
+    }
+    for (f, p) in &pairs {
+        if OUTPUT_FLAGS.contains(&f.as_str()) || !p.is_file() {
+            continue;
+        }
+        let Some(key) = canonical(p) else { continue };
+        if let Some((g, w, _)) = outputs.iter().find(|(_, _, k)| *k == key) {
+            return Some(format!(
+                "--{g} would write {} over the file given to --{f}: an output never replaces an input, not even with --force; choose another name",
+                w.display()
+            ));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &str) -> Vec<std::ffi::OsString> {
+        s.split_whitespace().map(Into::into).collect()
+    }
+
+    #[test]
+    fn an_output_over_an_input_or_another_output_is_refused() {
+        let d = std::env::temp_dir().join(format!("kinecal-args-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("sub")).unwrap();
+        for f in ["p.csv", "m.csv", "sub/measurements.csv"] {
+            std::fs::write(d.join(f), "x").unwrap();
+        }
+        let p = |f: &str| d.join(f).display().to_string();
+        // the same file by another spelling
+        let other = format!("{}/sub/../p.csv", d.display());
+        for (line, flags) in [
+            (
+                format!("k ik --poses {} --out {other} --force", p("p.csv")),
+                ("out", "poses"),
+            ),
+            (
+                format!(
+                    "k identify --measurements={} --out {}",
+                    p("m.csv"),
+                    p("m.csv")
+                ),
+                ("out", "measurements"),
+            ),
+            (
+                format!(
+                    "k import --input {} --out {}",
+                    p("sub/measurements.csv"),
+                    p("sub")
+                ),
+                ("out", "input"),
+            ),
+        ] {
+            let e = output_over_input(&args(&line)).unwrap_or_else(|| panic!("{line}"));
+            assert!(
+                e.contains(&format!("--{}", flags.0)) && e.contains(&format!("--{}", flags.1)),
+                "{line}: {e}"
+            );
+        }
+        let e = output_over_input(&args(&format!(
+            "k identify --measurements {} --out {} --covariance {}",
+            p("m.csv"),
+            p("new.toml"),
+            p("new.toml")
+        )))
+        .unwrap();
+        assert!(e.contains("--covariance") && e.contains("--out"), "{e}");
+        // distinct files, and an existing output replaced with --force, pass
+        for line in [
+            format!("k ik --poses {} --out {}", p("p.csv"), p("c.csv")),
+            format!("k ik --poses {} --out {} --force", p("p.csv"), p("m.csv")),
+            format!("k import --input {} --out {}", p("p.csv"), p("sub")),
+        ] {
+            assert_eq!(output_over_input(&args(&line)), None, "{line}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

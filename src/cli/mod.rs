@@ -72,6 +72,11 @@ enum Command {
 /// exit code. A closed standard output (`kinecal … | head`) ends quietly.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    let raw: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if let Some(why) = args::output_over_input(&raw) {
+        eprintln!("error: {why}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Model(a) => inspect::model(&a),
         Command::Jacobian(a) => inspect::jacobian(&a),
