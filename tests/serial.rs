@@ -628,3 +628,24 @@ fn serial_measurement_files_in_metres_or_with_odd_columns_are_refused() {
         "{e}"
     );
 }
+
+/// Data that identifies fewer source errors than the arm's excitation plan
+/// (30 for a 6R arm with full poses) is refused, as for the paper robot,
+/// naming what it cannot identify; enough configurations pass.
+#[test]
+fn serial_data_poorer_than_the_excitation_is_refused_by_name() {
+    let model = load_robot("ur10").unwrap();
+    let q = configs(4, 5);
+    let few = pose_obs(&q, &fk(&model, &q));
+    let e = calibrate(&model, &few, &CalibrateOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("these 4 poses identify") && e.contains("of the 30") && e.contains("L1."),
+        "{e}"
+    );
+    let q = configs(12, 5);
+    let enough = pose_obs(&q, &fk(&model, &q));
+    let cal = calibrate(&model, &enough, &CalibrateOptions::default()).unwrap();
+    assert_eq!(cal.estimated.len(), 30);
+}

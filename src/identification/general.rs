@@ -469,6 +469,20 @@ pub fn calibrate(
     let values = register_frames(model, obs, eb, et)?;
     let h = nominal_h(model, obs, opts)?;
     let id = analyse(model, &h);
+    // data poorer than the robot's excitation plan is refused, naming what it
+    // cannot identify, as for the paper robot (a robot whose excitation
+    // cannot be planned is not held to it)
+    if let Ok((reference, n_excitation)) = excitation_with_count(model) {
+        if id.rank < reference.rank {
+            return Err(super::refusal(
+                model,
+                &h,
+                (&reference, n_excitation),
+                &id,
+                obs.len(),
+            ));
+        }
+    }
     let mut cols = id.irreducible.clone();
     cols.sort_unstable();
     let n_rows: usize = obs.iter().map(Observation::rows).sum();
@@ -607,6 +621,11 @@ pub fn is_rotation(r: &Matrix3<f64>) -> bool {
 /// own measurement kind (points or a full pose per configuration): the rows
 /// at the excitation commands, whatever was measured there.
 pub fn excitation_identifiability(model: &Model) -> Result<Identifiability> {
+    excitation_with_count(model).map(|(id, _)| id)
+}
+
+/// [`excitation_identifiability`] with the number of excitation poses.
+fn excitation_with_count(model: &Model) -> Result<(Identifiability, usize)> {
     let poses = crate::plan::excitation_poses(model)?;
     let obs: Vec<Observation> = poses
         .iter()
@@ -623,5 +642,8 @@ pub fn excitation_identifiability(model: &Model) -> Result<Identifiability> {
             std: None,
         })
         .collect();
-    data_identifiability(model, &obs, &CalibrateOptions::default())
+    Ok((
+        data_identifiability(model, &obs, &CalibrateOptions::default())?,
+        poses.len(),
+    ))
 }

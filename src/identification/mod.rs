@@ -1140,7 +1140,7 @@ fn residual_report(poses: &[MeasuredPose], resid: &DVector<f64>) -> ((f64, f64),
 
 /// The refusal of data that cannot support the identification, naming the
 /// parameters it cannot tell apart.
-fn refusal(
+pub(crate) fn refusal(
     model: &Model,
     h: &DMatrix<f64>,
     (reference, n_excitation): (&Identifiability, usize),
