@@ -128,20 +128,70 @@ fn is_name(s: &str) -> bool {
 }
 
 /// Names a command column `{name}_{mm|deg}` may not take: the stems of the
-/// other columns of the data files (`pose`, `rep`, the pose columns and the
-/// reflector columns `m<k>x`).
+/// other columns of the data files (`pose`, `rep`, the pose columns, their
+/// standard deviations `std_x`…`std_rz`, the reflector columns `m<k>x` and
+/// their standard deviations `m<k>x_std`).
 fn is_reserved_column_stem(name: &str) -> bool {
-    const FIXED: [&str; 12] = [
-        "pose", "rep", "x", "y", "z", "rx", "ry", "rz", "qw", "qx", "qy", "qz",
+    const FIXED: [&str; 18] = [
+        "pose", "rep", "x", "y", "z", "rx", "ry", "rz", "qw", "qx", "qy", "qz", "std_x", "std_y",
+        "std_z", "std_rx", "std_ry", "std_rz",
     ];
     if FIXED.contains(&name) {
         return true;
     }
-    let b = name.as_bytes();
+    let b = name.strip_suffix("_std").unwrap_or(name).as_bytes();
     b.len() >= 3
         && b[0] == b'm'
         && matches!(b[b.len() - 1], b'x' | b'y' | b'z')
         && b[1..b.len() - 1].iter().all(u8::is_ascii_digit)
+}
+
+/// The checks of the command columns every description format makes: an
+/// actuated joint's name is unique across the robot (it names a command
+/// column) and is not the stem of a data column ([`is_reserved_column_stem`]).
+/// `actuated` holds each actuated joint's field (as its format names it,
+/// e.g. `joints[4] (wrist_1)`) and name, in command order.
+pub(crate) fn check_command_names(actuated: &[(String, &str)]) -> Result<()> {
+    for (k, (field, name)) in actuated.iter().enumerate() {
+        if let Some((first, _)) = actuated[..k].iter().find(|(_, n)| n == name) {
+            return Err(Error::description(
+                format!("{field}.name"),
+                format!("'{name}' is also the name of {first}: actuated joints name the command columns, their names must be unique across the robot"),
+            ));
+        }
+        if is_reserved_column_stem(name) {
+            return Err(Error::description(
+                format!("{field}.name"),
+                "an actuated joint names a command column, and this name is one of the data columns (pose, rep, x/y/z, rx/ry/rz, qw/qx/qy/qz, std_x…std_rz, m<k>x/y/z, m<k>x_std…)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A joint's `[min, max]` as its file writes it (in `unit`): both finite,
+/// min < max. `field` names the joint's limits as its format does.
+pub(crate) fn check_limits(field: &str, [lo, hi]: [f64; 2], unit: &str) -> Result<()> {
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(Error::description(
+            field,
+            format!("[{lo}, {hi}] {unit}: need finite min < max"),
+        ));
+    }
+    Ok(())
+}
+
+/// A joint's `home` within its checked `[min, max]` ([`check_limits`]), both
+/// in `unit`: the reference configuration every plan starts from must be
+/// reachable. `field` names the joint.
+pub(crate) fn check_home(field: &str, home: f64, [lo, hi]: [f64; 2], unit: &str) -> Result<()> {
+    if home < lo || home > hi {
+        return Err(Error::description(
+            format!("{field}.home"),
+            format!("home {home} {unit} lies outside the limits [{lo}, {hi}] {unit}"),
+        ));
+    }
+    Ok(())
 }
 
 /// Reflectors closer than this (mm) are one point.
@@ -151,19 +201,8 @@ const COINCIDENT_MM: f64 = 1e-3;
 /// measured.
 const COLLINEAR_RATIO: f64 = 1e-3;
 
-/// The reflector layout must define a full pose: at least three points,
-/// no two coincident, not all on one line.
-fn check_reflector_layout(points: &[Vector3<f64>]) -> Result<()> {
-    let field = "measurement.points";
-    if points.len() < 3 {
-        return Err(Error::description(
-            field,
-            format!(
-                "{} reflector(s): a full pose needs at least three, not on one line",
-                points.len()
-            ),
-        ));
-    }
+/// No two reflectors of a layout coincide; `field` names the layout.
+pub(crate) fn check_distinct_reflectors(points: &[Vector3<f64>], field: &str) -> Result<()> {
     for (i, a) in points.iter().enumerate() {
         for (j, b) in points.iter().enumerate().skip(i + 1) {
             if (a - b).norm() < COINCIDENT_MM {
@@ -174,6 +213,22 @@ fn check_reflector_layout(points: &[Vector3<f64>]) -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+/// The reflector layout must define a full pose: at least three points,
+/// no two coincident, not all on one line; `field` names the layout.
+pub(crate) fn check_reflector_layout(points: &[Vector3<f64>], field: &str) -> Result<()> {
+    if points.len() < 3 {
+        return Err(Error::description(
+            field,
+            format!(
+                "{} reflector(s): a full pose needs at least three, not on one line",
+                points.len()
+            ),
+        ));
+    }
+    check_distinct_reflectors(points, field)?;
     let c = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
     let scatter: nalgebra::Matrix3<f64> =
         points.iter().map(|p| (p - c) * (p - c).transpose()).sum();
@@ -192,8 +247,9 @@ fn check_reflector_layout(points: &[Vector3<f64>]) -> Result<()> {
     Ok(())
 }
 
-/// The largest coordinate (mm) a described frame may have.
-const MAX_EXTENT_MM: f64 = 1e5;
+/// The largest coordinate (mm) a described frame, or a tracker position
+/// read from an export, may have: 100 m; beyond is a unit mistake.
+pub(crate) const MAX_EXTENT_MM: f64 = 1e5;
 
 /// Tolerance on orthonormality of a described frame.
 const ORTHO_TOL: f64 = 1e-9;
@@ -319,7 +375,7 @@ impl Description {
                 "non-finite coordinate",
             ));
         }
-        check_reflector_layout(&points)?;
+        check_reflector_layout(&points, "measurement.points")?;
         let (main, platform) = match &self.platform {
             None => {
                 if limbs.len() != 1 {
@@ -365,23 +421,24 @@ impl Description {
                 ));
             }
         }
-        let mut actuated = HashSet::new();
-        for (li, ld) in self.limbs.iter().enumerate() {
-            for (ji, jd) in ld.joints.iter().enumerate() {
-                if jd.actuated && !actuated.insert(jd.name.clone()) {
-                    return Err(Error::description(
-                        format!("limbs[{li}] ({}).joints[{ji}] ({}).name", ld.name, jd.name),
-                        "actuated joints name the command columns: their names must be unique across the robot",
-                    ));
-                }
-                if jd.actuated && is_reserved_column_stem(&jd.name) {
-                    return Err(Error::description(
-                        format!("limbs[{li}] ({}).joints[{ji}] ({}).name", ld.name, jd.name),
-                        "an actuated joint names a command column, and this name is one of the data columns (pose, rep, x/y/z, rx/ry/rz, qw/qx/qy/qz, m<k>x/y/z)",
-                    ));
-                }
-            }
-        }
+        let actuated: Vec<(String, &str)> = self
+            .limbs
+            .iter()
+            .enumerate()
+            .flat_map(|(li, ld)| {
+                ld.joints
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, jd)| jd.actuated)
+                    .map(move |(ji, jd)| {
+                        (
+                            format!("limbs[{li}] ({}).joints[{ji}] ({})", ld.name, jd.name),
+                            jd.name.as_str(),
+                        )
+                    })
+            })
+            .collect();
+        check_command_names(&actuated)?;
         let mut model = Model::assemble(
             self.name.clone(),
             base_in_world,
@@ -409,13 +466,18 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
     let mut transforms = Vec::with_capacity(ld.joints.len() + 1);
     // pose of the previous joint frame after its home displacement
     let mut prev = Pose::identity();
-    let mut names = HashSet::new();
     for (ji, jd) in ld.joints.iter().enumerate() {
         let jf = format!("{field}.joints[{ji}] ({})", jd.name);
-        if !is_name(&jd.name) || !names.insert(jd.name.clone()) {
+        if !is_name(&jd.name) {
+            return Err(Error::description(format!("{jf}.name"), NAME_RULE));
+        }
+        if let Some(first) = ld.joints[..ji].iter().position(|j| j.name == jd.name) {
             return Err(Error::description(
                 format!("{jf}.name"),
-                format!("must be unique in the limb; {NAME_RULE}"),
+                format!(
+                    "'{}' is also the name of {field}.joints[{first}] ({}): joint names must be unique in the limb",
+                    jd.name, jd.name
+                ),
             ));
         }
         let kind = match jd.kind.as_str() {
@@ -440,22 +502,17 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
             return Err(Error::description(format!("{jf}.home"), "non-finite"));
         }
         let home = to_internal(jd.home);
+        let unit = if kind == JointKind::Revolute {
+            "deg"
+        } else {
+            "mm"
+        };
         let limits = match jd.limits {
             None => None,
-            Some([lo, hi]) => {
-                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(Error::description(
-                        format!("{jf}.limits"),
-                        "need finite min < max",
-                    ));
-                }
-                if jd.home < lo || jd.home > hi {
-                    return Err(Error::description(
-                        format!("{jf}.limits"),
-                        "home lies outside the limits",
-                    ));
-                }
-                Some((to_internal(lo), to_internal(hi)))
+            Some(l) => {
+                check_limits(&format!("{jf}.limits"), l, unit)?;
+                check_home(&jf, jd.home, l, unit)?;
+                Some((to_internal(l[0]), to_internal(l[1])))
             }
         };
         transforms.push(prev.inverse() * frame);
@@ -478,4 +535,38 @@ fn build_limb(ld: &LimbDesc, field: &str) -> Result<Limb> {
         closes_on_platform: ld.closes_on_platform,
         attach: Pose::identity(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::builtin::builtin_description;
+
+    #[test]
+    fn joint_checks_name_both_joints_the_home_and_the_std_columns() {
+        let mut d = builtin_description("6r").unwrap();
+        let first = d.limbs[0].joints[0].name.clone();
+        d.limbs[0].joints[3].name = first.clone();
+        let e = d.build().unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("joints[3] ({first}).name"))
+                && e.contains(&format!("joints[0] ({first})")),
+            "{e}"
+        );
+        // a joint std_rx gave a command column std_rx_deg, a measurement std column
+        for name in ["std_rx", "std_z", "m3y_std"] {
+            let mut d = builtin_description("6r").unwrap();
+            d.limbs[0].joints[1].name = name.into();
+            let e = d.build().unwrap_err().to_string();
+            assert!(e.contains("data columns"), "{name}: {e}");
+        }
+        let mut d = builtin_description("6r").unwrap();
+        let j = &mut d.limbs[0].joints[2];
+        j.limits = Some([-10.0, 10.0]);
+        j.home = 11.0;
+        let e = d.build().unwrap_err().to_string();
+        assert!(
+            e.contains(".home") && e.contains("home 11") && e.contains("[-10, 10]"),
+            "{e}"
+        );
+    }
 }

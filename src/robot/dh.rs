@@ -34,6 +34,14 @@
 //! com = [21.0, 0.0, 27.0]        # optional, mm, in the convention's link frame i
 //! ```
 //!
+//! Refused, naming the row (`joints[i] (name)`) or the block: two joints of
+//! one name (both rows named: each names a command column); a joint whose
+//! command column `{name}_{deg|mm}` would be a data column (`pose`, `rep`,
+//! `x`…`qz`, `std_x`…`std_rz`, `m<k>x`…, as for every description); limits
+//! that are not finite min < max; a `home` outside the joint's limits; a
+//! mass that is not finite, 0 to 1e4 kg; reflector points that coincide, or
+//! (kind `points`) lie on one line.
+//!
 //! Standard: `A_i = Rz(θ_i + q_i) Tz(d_i) Tx(a_i) Rx(α_i)`, the flange is
 //! frame n. Modified (Craig): `A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i + q_i) Tz(d_i)`,
 //! row i holds `(α_{i-1}, a_{i-1}, θ_i, d_i)` and the flange is frame n.
@@ -46,6 +54,7 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
+use super::description::{self, check_command_names, check_home, check_limits};
 use super::{Joint, JointKind, Limb, LinkMass, MeasurementKind, Model, Setup};
 use crate::error::{Error, Result};
 use crate::se3::{pose_from_parts, rot_x, rot_y, rot_z, Pose};
@@ -99,7 +108,7 @@ pub fn rpy_matrix(r: f64, p: f64, y: f64) -> Matrix3<f64> {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DhJoint {
-    /// Joint name: 1-32 letters, digits and `_`.
+    /// Joint name: 1-32 letters, digits and `_`, unique in the table, not the stem of a data column (it names a command column).
     pub name: String,
     /// θ: constant part of the joint angle (deg in the file, rad once built).
     #[serde(default)]
@@ -228,6 +237,11 @@ pub(crate) fn measurement_block(
             ),
         ));
     }
+    let pf = format!("{field}.points");
+    match k {
+        MeasurementKind::Points => description::check_reflector_layout(&pts, &pf)?,
+        _ => description::check_distinct_reflectors(&pts, &pf)?,
+    }
     Ok((k, pts))
 }
 
@@ -259,6 +273,24 @@ impl SerialParts {
         };
         Ok(model)
     }
+}
+
+/// The largest link mass a description may give (kg).
+const MAX_MASS_KG: f64 = 1e4;
+
+/// A link mass (kg) of a serial description: finite, 0 to [`MAX_MASS_KG`];
+/// `field` names the joint or link that carries it.
+pub(crate) fn check_mass(field: &str, m: f64) -> Result<()> {
+    if !(m.is_finite() && (0.0..=MAX_MASS_KG).contains(&m)) {
+        return Err(Error::description(
+            format!("{field}.mass"),
+            format!(
+                "{} kg: need a finite mass of 0 to {MAX_MASS_KG:e} kg",
+                crate::error::shown_number(m)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn tz(d: f64) -> Pose {
@@ -333,12 +365,10 @@ impl DhDescription {
                     .is_some_and(|l| l.iter().any(|v| !v.is_finite() || v.abs() > 1e5))
                 || j.com
                     .is_some_and(|c| c.iter().any(|v| !v.is_finite() || v.abs() > 1e5))
-                || j.mass
-                    .is_some_and(|m| !(m.is_finite() && (0.0..=1e4).contains(&m)))
             {
                 return Err(Error::description(
                     &f,
-                    "a number out of range (angles within ±1e4 deg, limits and com within ±1e5, mass 0 to 1e4 kg)",
+                    "a number out of range (angles within ±1e4 deg, limits and com within ±1e5)",
                 ));
             }
             let kind = match j.kind.as_deref().unwrap_or("revolute") {
@@ -358,19 +388,20 @@ impl DhDescription {
                     v
                 }
             };
+            let unit = if kind == JointKind::Revolute {
+                "deg"
+            } else {
+                "mm"
+            };
             let limits = match j.limits {
                 None => None,
-                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
-                    Some((conv(lo), conv(hi)))
-                }
-                Some(_) => {
-                    return Err(Error::description(
-                        format!("{f}.limits"),
-                        "need finite min < max",
-                    ))
+                Some(l) => {
+                    check_limits(&format!("{f}.limits"), l, unit)?;
+                    check_home(&f, j.home, l, unit)?;
+                    Some((conv(l[0]), conv(l[1])))
                 }
             };
-            if !super::description::is_name_pub(&j.name) {
+            if !description::is_name_pub(&j.name) {
                 return Err(Error::description(
                     format!("{f}.name"),
                     "names are 1-32 characters of letters, digits and '_'",
@@ -396,18 +427,20 @@ impl DhDescription {
                 let com = j.com.ok_or_else(|| {
                     Error::description(format!("{f}.com"), "a mass needs its centre of mass")
                 })?;
-                if !(m.is_finite() && m >= 0.0 && com.iter().all(|v| v.is_finite())) {
-                    return Err(Error::description(
-                        format!("{f}.mass"),
-                        "need a finite mass >= 0",
-                    ));
-                }
+                check_mass(&f, m)?;
                 links.push(LinkMass {
                     mass: m,
                     com: (after * nalgebra::Point3::from(Vector3::from(com))).coords,
                 });
             }
         }
+        let named: Vec<(String, &str)> = self
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| (format!("joints[{i}] ({})", j.name), j.name.as_str()))
+            .collect();
+        check_command_names(&named)?;
         let (kind, points) = measurement_block(
             &self.measurement.kind,
             &self.measurement.points,
@@ -428,5 +461,108 @@ impl DhDescription {
             points,
         }
         .build()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ur10() -> DhDescription {
+        DhDescription::from_toml(super::super::builtin::BUILTIN_DH[0].1, "ur10").unwrap()
+    }
+
+    fn refused(d: &DhDescription) -> String {
+        d.build().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn two_joints_of_one_name_are_refused_naming_both_rows() {
+        // wrist_2 renamed wrist_1 gave two wrist_1_deg columns
+        let mut d = ur10();
+        d.joints[4].name = "wrist_1".into();
+        let e = refused(&d);
+        assert!(
+            e.contains("joints[4] (wrist_1).name") && e.contains("joints[3] (wrist_1)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_command_column_named_like_a_data_column_is_refused() {
+        // a prismatic joint x gave a command column x_mm, read as the measured x
+        for (name, kind) in [
+            ("x", "prismatic"),
+            ("qw", "revolute"),
+            ("pose", "revolute"),
+            ("m2z", "prismatic"),
+            ("std_rx", "revolute"),
+            ("m1x_std", "prismatic"),
+        ] {
+            let mut d = ur10();
+            d.joints[5].name = name.into();
+            d.joints[5].kind = Some(kind.into());
+            let e = refused(&d);
+            assert!(
+                e.contains(&format!("joints[5] ({name}).name")) && e.contains("data columns"),
+                "{name}: {e}"
+            );
+        }
+        let mut d = ur10();
+        d.joints[5].name = "m1".into();
+        d.build().unwrap();
+    }
+
+    #[test]
+    fn a_home_outside_the_limits_is_refused() {
+        // it used to fail later: "could not find 108 reachable configurations about home"
+        let mut d = ur10();
+        d.joints[2].limits = Some([-10.0, 10.0]);
+        d.joints[2].home = 20.0;
+        let e = refused(&d);
+        assert!(
+            e.contains("joints[2] (elbow).home") && e.contains("20 deg") && e.contains("[-10, 10]"),
+            "{e}"
+        );
+        d.joints[2].home = 10.0;
+        d.build().unwrap();
+    }
+
+    #[test]
+    fn degenerate_reflector_layouts_are_refused() {
+        let cases: [(&str, &str, Vec<[f64; 3]>); 3] = [
+            (
+                "points",
+                "coincide",
+                vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [10.0, 0.0, 0.0]],
+            ),
+            (
+                "points",
+                "one line",
+                vec![[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]],
+            ),
+            (
+                "position",
+                "coincide",
+                vec![[5.0, 0.0, 0.0], [5.0, 0.0, 0.0]],
+            ),
+        ];
+        for (kind, word, points) in cases {
+            let mut d = ur10();
+            d.measurement.kind = kind.into();
+            d.measurement.points = points;
+            let e = refused(&d);
+            assert!(e.contains("measurement.points") && e.contains(word), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_mass_that_is_not_finite_and_non_negative_is_refused() {
+        for m in [f64::NAN, -1.0, 2e4] {
+            let mut d = ur10();
+            d.joints[1].mass = Some(m);
+            let e = refused(&d);
+            assert!(e.contains("joints[1] (shoulder_lift).mass"), "{e}");
+        }
     }
 }
