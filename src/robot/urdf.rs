@@ -19,10 +19,20 @@
 //! </kinecal>
 //! ```
 //! `base_link` and `tip_link` may also be given by the caller (they override).
+//!
+//! Refused, naming the joint or link: a `<limit>` bound that is not a
+//! number, one bound alone, or `lower >= upper` (a `<limit>` with neither
+//! bound gives no limits); a `<mass value>` that is not a finite mass of 0
+//! to 1e4 kg; two moving joints of one name once made a column name
+//! (letters, digits, `_`), or one whose command column would be a data
+//! column (as for a D-H table, [`super::dh`]); reflector points that
+//! coincide, or (kind `points`) lie on one line. Every joint's home is 0
+//! (the URDF zero configuration), which need not lie within its limits.
 
 use nalgebra::{Point3, Vector3};
 
-use super::dh::{measurement_block, rpy_matrix, SerialParts};
+use super::description::{check_command_names, check_limits};
+use super::dh::{check_mass, measurement_block, rpy_matrix, SerialParts};
 use super::{Joint, JointKind, LinkMass, Model};
 use crate::error::{Error, Result};
 use crate::se3::{pose_from_parts, Pose};
@@ -79,6 +89,41 @@ fn z_to(a: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
         }
     } else {
         crate::se3::exp_so3(&(v.normalize() * v.norm().atan2(c)))
+    }
+}
+
+/// The `lower`/`upper` of a joint's `<limit>` (rad or m): None when it
+/// gives neither; a bound that is not a number, one bound alone or
+/// `lower >= upper` is refused, naming the joint and the attribute.
+fn limit(l: roxmltree::Node, file: &str, joint: &str, kind: JointKind) -> Result<Option<[f64; 2]>> {
+    let bound = |a: &str| -> Result<Option<f64>> {
+        let Some(s) = l.attribute(a) else {
+            return Ok(None);
+        };
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(Some(v)),
+            _ => Err(bad(
+                file,
+                format!("joint '{joint}' <limit {a}=\"{s}\">: not a finite number"),
+            )),
+        }
+    };
+    match (bound("lower")?, bound("upper")?) {
+        (None, None) => Ok(None),
+        (Some(lo), Some(hi)) => {
+            let unit = if kind == JointKind::Prismatic { "m" } else { "rad" };
+            check_limits(&format!("joint '{joint}' <limit lower upper>"), [lo, hi], unit)
+                .map_err(|e| bad(file, e.to_string()))?;
+            Ok(Some([lo, hi]))
+        }
+        (lo, _) => Err(bad(
+            file,
+            format!(
+                "joint '{joint}' <limit>: gives {} but not {}: give both (or neither, for no limits)",
+                if lo.is_some() { "lower" } else { "upper" },
+                if lo.is_some() { "upper" } else { "lower" }
+            ),
+        )),
     }
 }
 
@@ -163,13 +208,14 @@ pub fn from_urdf(
         };
         let m: f64 = child(i, "mass")
             .and_then(|m| m.attribute("value"))
-            .and_then(|v| v.parse().ok())
+            .and_then(|v| v.trim().parse().ok())
             .ok_or_else(|| {
                 bad(
                     file,
                     format!("link '{l}': <inertial> without a numeric <mass value>"),
                 )
             })?;
+        check_mass(&format!("link '{l}' <inertial>"), m).map_err(|e| bad(file, e.to_string()))?;
         let o = origin(
             child(i, "origin"),
             1000.0,
@@ -179,6 +225,8 @@ pub fn from_urdf(
         Ok(Some((m, o.translation.vector)))
     };
     let mut out_joints = Vec::new();
+    // the URDF name of each moving joint (its Joint name is sanitised)
+    let mut urdf_names = Vec::new();
     let mut transforms = Vec::new();
     let mut links_mass: Vec<(f64, Vector3<f64>)> = Vec::new();
     let mut has_mass = true;
@@ -227,20 +275,18 @@ pub fn from_urdf(
                     JointKind::Revolute
                 };
                 let scale = if kind == JointKind::Prismatic { 1000.0 } else { 1.0 };
-                let limits = if jtype == "continuous" {
-                    None
-                } else {
-                    child(*j, "limit").and_then(|l| {
-                        let lo: f64 = l.attribute("lower")?.parse().ok()?;
-                        let hi: f64 = l.attribute("upper")?.parse().ok()?;
-                        (lo < hi).then_some((lo * scale, hi * scale))
-                    })
+                let limits = match child(*j, "limit") {
+                    Some(l) if jtype != "continuous" => {
+                        limit(l, file, jname, kind)?.map(|[lo, hi]| (lo * scale, hi * scale))
+                    }
+                    _ => None,
                 };
                 let jn: String = jname
                     .chars()
                     .map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' })
                     .take(32)
                     .collect();
+                urdf_names.push(jname);
                 out_joints.push(Joint {
                     name: jn,
                     kind,
@@ -271,12 +317,19 @@ pub fn from_urdf(
         ));
     }
     transforms.push(pending);
-    let mut seen = std::collections::HashSet::new();
-    for j in &out_joints {
-        if !seen.insert(j.name.clone()) {
-            return Err(bad(file, format!("two joints are named '{}'", j.name)));
-        }
-    }
+    let named: Vec<(String, &str)> = urdf_names
+        .iter()
+        .zip(&out_joints)
+        .map(|(u, j)| {
+            let field = if *u == j.name {
+                format!("joint '{u}'")
+            } else {
+                format!("joint '{u}' (as '{}')", j.name)
+            };
+            (field, j.name.as_str())
+        })
+        .collect();
+    check_command_names(&named).map_err(|e| bad(file, e.to_string()))?;
     // the <kinecal> element
     let frame = |tag: &str| -> Result<(Pose, bool)> {
         let Some(n) = kc.and_then(|k| child(k, tag)) else {
@@ -336,4 +389,91 @@ pub fn from_urdf(
         points,
     }
     .build()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const UR10: &str = include_str!("../../examples/ur10/robot.urdf");
+
+    fn refused(text: &str) -> String {
+        from_urdf(text, "r.urdf", None, None)
+            .unwrap_err()
+            .to_string()
+    }
+
+    /// The UR10 with the `<limit>` of joint `elbow` replaced.
+    fn elbow_limit(limit: &str) -> String {
+        let old = r#"<axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" effort="330" velocity="2.09"/></joint>
+  <joint name="wrist_1""#;
+        assert!(UR10.contains(old));
+        UR10.replace(
+            old,
+            &format!("<axis xyz=\"0 0 1\"/>{limit}</joint>\n  <joint name=\"wrist_1\""),
+        )
+    }
+
+    #[test]
+    fn bad_limits_are_refused_naming_the_joint_and_attribute() {
+        // these used to leave the joint silently without limits
+        for (limit, want) in [
+            (r#"<limit lower="1.0" upper="-1.0"/>"#, "min < max"),
+            (r#"<limit lower="-3,14" upper="3.14"/>"#, "lower=\"-3,14\""),
+            (r#"<limit lower="-3.14" upper="nan"/>"#, "upper=\"nan\""),
+            (r#"<limit upper="3.14"/>"#, "gives upper but not lower"),
+        ] {
+            let e = refused(&elbow_limit(limit));
+            assert!(
+                e.contains("r.urdf") && e.contains("joint 'elbow'") && e.contains(want),
+                "{limit}: {e}"
+            );
+        }
+        let m = from_urdf(&elbow_limit(r#"<limit effort="1"/>"#), "r.urdf", None, None).unwrap();
+        assert!(m.limbs[0].joints[2].limits.is_none());
+    }
+
+    #[test]
+    fn a_mass_that_is_not_finite_and_non_negative_is_refused() {
+        for v in ["nan", "-2.0", "inf"] {
+            let e = refused(&UR10.replace(
+                r#"<mass value="4.27"/>"#,
+                &format!(r#"<mass value="{v}"/>"#),
+            ));
+            assert!(e.contains("link 'link3'") && e.contains("mass"), "{v}: {e}");
+        }
+    }
+
+    #[test]
+    fn joint_names_are_checked_as_for_every_description() {
+        // two joints of one name once sanitised, and a command column like a data column
+        let e = refused(
+            &UR10
+                .replace(r#"name="wrist_2""#, r#"name="wrist-1""#)
+                .replace(r#"name="wrist_1""#, r#"name="wrist 1""#),
+        );
+        assert!(
+            e.contains("joint 'wrist-1' (as 'wrist_1')")
+                && e.contains("joint 'wrist 1' (as 'wrist_1')"),
+            "{e}"
+        );
+        let e = refused(&UR10.replace(r#"name="wrist_3""#, r#"name="qx""#));
+        assert!(
+            e.contains("joint 'qx'") && e.contains("data columns"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn degenerate_reflector_layouts_are_refused() {
+        let pts = r#"<point xyz="0 0 0"/><point xyz="10 0 0"/><point xyz="20 0 0"/></kinecal>"#;
+        let text = UR10
+            .replace(r#"kind="pose""#, r#"kind="points""#)
+            .replace("</kinecal>", pts);
+        let e = refused(&text);
+        assert!(
+            e.contains("<kinecal>.points") && e.contains("one line"),
+            "{e}"
+        );
+    }
 }
