@@ -33,7 +33,7 @@ pub fn parse_covariance(model: &Model, text: &str, file: &str) -> Result<DMatrix
         file: format!("{file}:{line}"),
         reason,
     };
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let text = super::csv::strip_bom(text);
     let mut lines = text
         .lines()
         .enumerate()

@@ -29,6 +29,54 @@ pub const MAX_ID_CHARS: usize = 200;
 /// Below this every |coordinate| of a mm file looks like metres.
 pub(crate) const METRES_SUSPECT: f64 = 5.0;
 
+/// A pose id as kinecal's files accept it: not empty, at most
+/// [`MAX_ID_CHARS`] characters, no control characters. `file`, `line` and
+/// `column` name where it was read.
+pub(crate) fn check_id(id: &str, file: &str, line: usize, column: &str) -> Result<()> {
+    let err = |reason: String| Error::Data {
+        file: file.to_string(),
+        line,
+        column: column.to_string(),
+        reason,
+    };
+    if id.is_empty() {
+        return Err(err("empty pose id".into()));
+    }
+    if id.chars().count() > MAX_ID_CHARS || id.chars().any(char::is_control) {
+        return Err(err(format!(
+            "pose id '{}': at most {MAX_ID_CHARS} characters, none of them control characters",
+            shown(id)
+        )));
+    }
+    Ok(())
+}
+
+/// A pose id from elsewhere (an import) that kinecal will write into its
+/// files, which are split on `,` without quoting and skip lines starting
+/// with `#`: [`check_id`], and no `,` nor a leading `#`, else the file
+/// written could not be read back as it was meant.
+pub(crate) fn check_id_to_write(id: &str, file: &str, line: usize, column: &str) -> Result<()> {
+    check_id(id, file, line, column)?;
+    if id.contains(',') || id.starts_with('#') {
+        return Err(Error::Data {
+            file: file.to_string(),
+            line,
+            column: column.to_string(),
+            reason: format!(
+                "pose id '{}': kinecal's files are separated by ',' and skip lines starting with '#'; an id may not hold a ',' nor start with '#'",
+                shown(id)
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The text without a leading UTF-8 byte-order mark (spreadsheet exports
+/// write one; it is not part of the first column's name).
+pub(crate) fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 /// One parsed data line.
 #[derive(Debug, Clone)]
 pub(crate) struct Line {
@@ -223,8 +271,7 @@ impl Table {
     }
 
     pub(crate) fn parse(text: &str, file: &str, expected: &[String]) -> Result<Table> {
-        // a UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let text = strip_bom(text);
         let ends_with_newline = text.ends_with('\n');
         let all: Vec<&str> = text.lines().collect();
         let mut table: Option<Table> = None;
@@ -289,25 +336,7 @@ impl Table {
 
     pub(crate) fn id(&self, line: &Line) -> Result<String> {
         let s = self.text(line, "pose");
-        if s.is_empty() {
-            return Err(Error::Data {
-                file: self.file.clone(),
-                line: line.number,
-                column: "pose".into(),
-                reason: "empty pose id".into(),
-            });
-        }
-        if s.chars().count() > MAX_ID_CHARS || s.chars().any(char::is_control) {
-            return Err(Error::Data {
-                file: self.file.clone(),
-                line: line.number,
-                column: "pose".into(),
-                reason: format!(
-                    "pose id '{}': at most {MAX_ID_CHARS} characters, none of them control characters",
-                    shown(s)
-                ),
-            });
-        }
+        check_id(s, &self.file, line.number, "pose")?;
         Ok(s.to_string())
     }
 

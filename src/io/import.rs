@@ -1,13 +1,23 @@
 //! `kinecal import`: a tracker export read by a [`Profile`] into
 //! kinecal's `measurements.csv` (and `poses.csv` when the export has goal poses).
+//!
+//! A UTF-8 byte-order mark before the header is skipped; a `,` decimal mark
+//! is read in the numeric columns only (an id keeps its commas). Refused,
+//! naming the export's line: a pose id that is empty, repeated, longer than
+//! 200 characters, or holds a control character, a `,` or a leading `#`
+//! (kinecal's files, split on `,` with `#` comment lines, could not read it
+//! back); a measured or goal position beyond 1e5 mm (100 m) once scaled by
+//! its `position_unit` (a unit mistake, e.g. `"m"` on data in mm).
 
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::error::{Error, Result};
-use crate::io::profile::Profile;
+use crate::error::{shown_number, Error, Result};
+use crate::io::csv::{check_id_to_write, strip_bom, IdSet};
+use crate::io::profile::{PoseSpec, Profile};
 use crate::kinematics::TargetPose;
 use crate::measurement::kinds::{Measured, Observation};
+use crate::robot::description::MAX_EXTENT_MM;
 
 /// What an import produced.
 #[derive(Debug, Clone)]
@@ -32,7 +42,7 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
         .and_then(|d| d.chars().next())
         .unwrap_or(',');
     let comma = profile.decimal.as_deref() == Some(",");
-    let mut lines = text
+    let mut lines = strip_bom(text)
         .lines()
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
@@ -50,11 +60,22 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
         .enumerate()
         .map(|(i, c)| (c.as_str(), i))
         .collect();
+    let col = |c: &str| -> Result<usize> {
+        index.get(c).copied().ok_or_else(|| Error::Data {
+            file: file.into(),
+            line: hl,
+            column: c.to_string(),
+            reason: format!(
+                "the profile names this column; the header has: {}",
+                cols.join(", ")
+            ),
+        })
+    };
     let meas = profile.measurement.check(file, "measurement")?;
     let goal = profile
         .goal
         .as_ref()
-        .map(|g| g.check(file, "goal"))
+        .map(|g| g.check_goal(file))
         .transpose()?;
     // every column the profile names must exist
     let mut named: Vec<&str> = profile.joints.columns.iter().map(String::as_str).collect();
@@ -76,16 +97,8 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
     if let Some(c) = &profile.id_column {
         named.push(c);
     }
-    if let Some(c) = named.iter().find(|c| !index.contains_key(**c)) {
-        return Err(Error::Data {
-            file: file.into(),
-            line: hl,
-            column: c.to_string(),
-            reason: format!(
-                "the profile names this column; the header has: {}",
-                cols.join(", ")
-            ),
-        });
+    for c in &named {
+        col(c)?;
     }
     let (jscale, revolute) = match profile.joints.unit.as_str() {
         "rad" => (1.0, true),
@@ -94,19 +107,15 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
         _ => (1000.0, false),
     };
     let prefix = profile.id_prefix.clone().unwrap_or_else(|| "p".into());
+    // the column an id error names: the id column, or the generated ids' prefix
+    let id_field = profile.id_column.as_deref().unwrap_or("id_prefix");
+    let mut seen = IdSet::default();
     let mut observations = Vec::new();
     let mut goals = Vec::new();
     for (row, (ln, raw)) in lines.enumerate() {
-        let fields: Vec<String> = raw
+        let fields: Vec<&str> = raw
             .split(delim)
-            .map(|f| {
-                let f = f.trim().trim_matches('"');
-                if comma {
-                    f.replace(',', ".")
-                } else {
-                    f.to_string()
-                }
-            })
+            .map(|f| f.trim().trim_matches('"'))
             .collect();
         if fields.len() != cols.len() {
             return Err(Error::Data {
@@ -117,7 +126,12 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
             });
         }
         let get = |c: &str| -> Result<f64> {
-            let s = &fields[index[c]];
+            // the decimal mark is a number's: ids and other text keep their commas
+            let s = &if comma {
+                fields[col(c)?].replace(',', ".")
+            } else {
+                fields[col(c)?].to_string()
+            };
             let v: f64 = s.parse().map_err(|_| Error::Data {
                 file: file.into(),
                 line: ln,
@@ -147,8 +161,20 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
             Ok(v)
         };
         let id = match &profile.id_column {
-            Some(c) => fields[index[c.as_str()]].clone(),
+            Some(c) => fields[col(c)?].to_string(),
             None => format!("{prefix}{:05}", row + 1),
+        };
+        check_id_to_write(&id, file, ln, id_field)?;
+        if !seen.insert(&id) {
+            return Err(Error::Data {
+                file: file.into(),
+                line: ln,
+                column: id_field.into(),
+                reason: format!("duplicate pose '{}'", crate::io::shown(&id)),
+            });
+        }
+        let near = |p: &nalgebra::Vector3<f64>, cols: &[String], spec: &PoseSpec, block: &str| {
+            check_extent(p, cols, spec, block, file, ln)
         };
         let commands: Vec<f64> = profile
             .joints
@@ -166,16 +192,23 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
             e => e,
         };
         let measured = if meas.points.is_empty() {
-            Measured::Pose(meas.pose(&get).map_err(with_line)?)
+            let pose = meas.pose(&get).map_err(with_line)?;
+            near(
+                &pose.translation.vector,
+                &meas.position,
+                &meas,
+                "measurement",
+            )?;
+            Measured::Pose(pose)
         } else {
             Measured::Points(
                 meas.points
                     .iter()
                     .map(|p| {
-                        Ok(
-                            nalgebra::Vector3::new(get(&p[0])?, get(&p[1])?, get(&p[2])?)
-                                * meas.position_scale,
-                        )
+                        let v = nalgebra::Vector3::new(get(&p[0])?, get(&p[1])?, get(&p[2])?)
+                            * meas.position_scale;
+                        near(&v, p, &meas, "measurement")?;
+                        Ok(v)
                     })
                     .collect::<Result<_>>()?,
             )
@@ -196,9 +229,11 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
             _ => None,
         };
         if let Some(g) = &goal {
+            let pose = g.pose(&get).map_err(with_line)?;
+            near(&pose.translation.vector, &g.position, g, "goal")?;
             goals.push(TargetPose {
                 id: id.clone(),
-                pose: g.pose(&get).map_err(with_line)?,
+                pose,
             });
         }
         observations.push(Observation {
@@ -222,6 +257,32 @@ pub fn import_text(profile: &Profile, text: &str, file: &str) -> Result<Imported
     })
 }
 
+/// Refuses a position `p` (mm, once scaled by the block's `position_unit`)
+/// beyond [`MAX_EXTENT_MM`] (100 m) from the tracker: a unit mistake, such
+/// as `position_unit = "m"` on an export already in mm.
+fn check_extent(
+    p: &nalgebra::Vector3<f64>,
+    cols: &[String],
+    spec: &PoseSpec,
+    block: &str,
+    file: &str,
+    line: usize,
+) -> Result<()> {
+    match p.iter().find(|v| v.abs() > MAX_EXTENT_MM) {
+        None => Ok(()),
+        Some(v) => Err(Error::Data {
+            file: file.into(),
+            line,
+            column: cols.join(","),
+            reason: format!(
+                "{} mm with {block}.position_unit = '{}': beyond {MAX_EXTENT_MM:e} mm (100 m) of the tracker; is the unit setting right?",
+                shown_number(*v),
+                if spec.position_scale == 1.0 { "mm" } else { "m" }
+            ),
+        }),
+    }
+}
+
 /// Reads an export file with a profile file.
 pub fn import_files(profile: &Path, input: &Path) -> Result<Imported> {
     let read = |p: &Path| {
@@ -232,4 +293,115 @@ pub fn import_files(profile: &Path, input: &Path) -> Result<Imported> {
     };
     let prof = Profile::from_toml(&read(profile)?, &profile.display().to_string())?;
     import_text(&prof, &read(input)?, &input.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A profile of `;`-separated exports with ids in `name` and a 6-D
+    /// pose in mm; `extra` is appended (more keys of `[measurement]`, or
+    /// blocks).
+    fn profile(top: &str, extra: &str) -> Profile {
+        let text = format!(
+            r#"delimiter = ";"
+{top}
+[joints]
+columns = ["j1", "j2"]
+names = ["a", "b"]
+unit = "deg"
+[measurement]
+kind = "pose"
+position = ["x", "y", "z"]
+orientation = ["qw", "qx", "qy", "qz"]
+angles = "quaternion"
+{extra}"#
+        );
+        Profile::from_toml(&text, "p.toml").unwrap()
+    }
+
+    const HEAD: &str = "name;j1;j2;x;y;z;qw;qx;qy;qz\n";
+
+    fn refused(p: &Profile, rows: &str) -> String {
+        import_text(p, &format!("{HEAD}{rows}"), "e.csv")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_goal_of_reflector_points_is_refused_at_load() {
+        // it used to panic: the pose of a points block read an empty column name
+        let text = r#"
+[joints]
+columns = ["j1"]
+names = ["a"]
+[measurement]
+position = ["x", "y", "z"]
+[goal]
+kind = "points"
+points = [["x", "y", "z"]]
+"#;
+        let e = Profile::from_toml(text, "p.toml").unwrap_err().to_string();
+        assert!(e.contains("p.toml") && e.contains("goal.kind"), "{e}");
+    }
+
+    #[test]
+    fn empty_repeated_and_unwritable_ids_are_refused_by_line() {
+        let p = profile(r#"id_column = "name""#, "");
+        let row = |id: &str| format!("{id};0;0;100;200;300;1;0;0;0\n");
+        for (rows, line, want) in [
+            (row("a") + &row("a"), 3, "duplicate pose 'a'"),
+            (row("a") + &row(""), 3, "empty pose id"),
+            (row("b,c"), 2, "may not hold a ','"),
+            (row("#b"), 2, "start with '#'"),
+        ] {
+            let e = refused(&p, &rows);
+            assert!(
+                e.contains(&format!("e.csv:{line}: column 'name'")) && e.contains(want),
+                "{e}"
+            );
+        }
+        let p = profile(r#"id_prefix = "p,""#, "");
+        let e = refused(&p, &row("a"));
+        assert!(e.contains("column 'id_prefix'") && e.contains("','"), "{e}");
+    }
+
+    #[test]
+    fn the_decimal_comma_is_read_in_numbers_only_and_a_bom_is_skipped() {
+        let p = profile("decimal = \",\"\nid_column = \"name\"", "");
+        // an id with a comma is refused as itself, not read as 'b.c'
+        let e = refused(&p, "b,c;0;0;100,5;200;300;1;0;0;0\n");
+        assert!(e.contains("'b,c'"), "{e}");
+        let text = format!("\u{feff}{HEAD}a;0;0;100,5;200;300;1;0;0;0\n");
+        let imp = import_text(&p, &text, "e.csv").unwrap();
+        assert_eq!(imp.observations[0].id, "a");
+        let Measured::Pose(g) = &imp.observations[0].measured else {
+            panic!("a pose")
+        };
+        assert_eq!(g.translation.vector.x, 100.5);
+    }
+
+    #[test]
+    fn a_position_beyond_100_m_once_scaled_is_refused() {
+        // metres asked of data already in mm gave 3,240,873 mm coordinates
+        let p = profile("", "position_unit = \"m\"");
+        let e = refused(&p, "a;0;0;3240.873;200;300;1;0;0;0\n");
+        assert!(
+            e.contains("e.csv:2: column 'x,y,z'") && e.contains("measurement.position_unit = 'm'"),
+            "{e}"
+        );
+        let p = profile(
+            "",
+            "[goal]\nposition = [\"x\", \"y\", \"z\"]\nposition_unit = \"m\"",
+        );
+        let e = refused(&p, "a;0;0;3240.873;200;300;1;0;0;0\n");
+        assert!(e.contains("goal.position_unit = 'm'"), "{e}");
+        let imp = import_text(
+            &profile("", ""),
+            &format!("{HEAD}a;0;0;3240.873;200;300;1;0;0;0\n"),
+            "e.csv",
+        )
+        .unwrap();
+        assert_eq!(imp.observations.len(), 1);
+    }
 }

@@ -97,7 +97,7 @@ fn open_header(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, Table,
             break;
         }
     }
-    let header = raw.strip_prefix('\u{feff}').unwrap_or(&raw);
+    let header = strip_bom(&raw);
     let table = Table::with_header(&file, &pose_columns(), header, number)?;
     Ok((reader, table, number))
 }

@@ -25,7 +25,7 @@
 //! std_orientation = ["measurement_std_rx", "measurement_std_ry", "measurement_std_rz"] # optional, angle_unit
 //! # kind = "points": points = [["p1x","p1y","p1z"], ["p2x","p2y","p2z"]]
 //!
-//! [goal]                     # optional: the commanded pose, written to poses.csv
+//! [goal]                     # optional: the commanded pose (kind "pose" only), written to poses.csv
 //! position = ["Goal x", "Goal y", "Goal z"]
 //! position_unit = "m"
 //! orientation = ["Goal roll", "Goal pitch", "Goal yaw"]
@@ -400,6 +400,21 @@ impl PoseMap {
     }
 }
 
+impl PoseMap {
+    /// Checks the `[goal]` block: a commanded pose (kind `pose`); reflector
+    /// points are what the tracker measures, not what a robot is sent to.
+    pub fn check_goal(&self, file: &str) -> Result<PoseSpec> {
+        if self.kind.as_deref() == Some("points") {
+            return Err(bad(
+                file,
+                "goal.kind",
+                "'points': a goal is a commanded pose (kind 'pose' with position and orientation columns); reflector points belong in [measurement]",
+            ));
+        }
+        self.check(file, "goal")
+    }
+}
+
 impl PoseSpec {
     /// The pose from the values of its columns (`get` reads a column by name).
     pub fn pose(&self, get: &dyn Fn(&str) -> Result<f64>) -> Result<Pose> {
@@ -475,7 +490,7 @@ impl Profile {
         }
         p.measurement.check(file, "measurement")?;
         if let Some(g) = &p.goal {
-            g.check(file, "goal")?;
+            g.check_goal(file)?;
         }
         Ok(p)
     }
