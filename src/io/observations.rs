@@ -46,8 +46,7 @@ fn data(file: &str, line: usize, column: &str, reason: impl Into<String>) -> Err
 /// Parses measurements of any kind for `model`; checks the kind against the
 /// robot's measurement block.
 pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<Observation>> {
-    // a UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let text = crate::io::csv::strip_bom(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -179,10 +178,8 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
         let num = |i: usize| -> Result<f64> {
             crate::io::csv::parse_value(f[i]).map_err(|e| data(file, ln, cols[i], e))
         };
+        crate::io::csv::check_id(f[id_col], file, ln, "pose")?;
         let mut id = f[id_col].to_string();
-        if id.is_empty() {
-            return Err(data(file, ln, "pose", "empty pose id"));
-        }
         if let Some(r) = find("rep") {
             if f[r] != "1" && !f[r].is_empty() {
                 id = format!("{id}#{}", f[r]);
