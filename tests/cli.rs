@@ -530,3 +530,96 @@ fn bad_choice_flags_are_refused_by_name() {
     assert!(!d.join("x.toml").exists() && !d.join("p2.csv").exists() && !d.join("e").exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A flag of the other identification path (the serial arms' on the paper
+/// robot, the paper robot's on a serial arm) is refused by name, not
+/// ignored or taken as a switch of estimator; an explicit --pca-drop beyond
+/// the flagged parameters is refused, not clamped; nothing is written.
+#[test]
+fn flags_of_the_other_identification_path_are_refused_by_name() {
+    let d = tempdir("pathflags");
+    ok(&d, &["plan", "--out", "poses.csv"]);
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    let id = |extra: &[&str]| {
+        let mut a = vec!["identify", "--measurements", "m.csv", "--out", "p.toml"];
+        a.extend_from_slice(extra);
+        fails(&d, &a)
+    };
+    for (extra, flag) in [
+        (&["--cross-validate", "4"][..], "--cross-validate"),
+        (&["--train-subset", "5"][..], "--train-subset"),
+        (&["--use-std"][..], "--use-std"),
+        (&["--rot-weight", "10"][..], "--rot-weight"),
+        (&["--compliance", "2"][..], "--compliance"),
+    ] {
+        let e = id(extra);
+        assert!(
+            e.contains(flag) && e.contains("not for robot 'paper'"),
+            "{flag}: {e}"
+        );
+    }
+    let e = id(&["--method", "stepwise-pca", "--pca-drop", "1000"]);
+    assert!(e.contains("--pca-drop") && e.contains("at most"), "{e}");
+    assert!(!d.join("p.toml").exists());
+    // the paper robot's flags on a serial arm
+    ok(
+        &d,
+        &[
+            "truth", "--robot", "ur10", "--seed", "1", "--out", "ut.toml",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "plan", "--robot", "ur10", "--tilt", "10", "--layers", "0", "--grid", "2", "--size",
+            "100", "--out", "up.csv",
+        ],
+    );
+    ok(
+        &d,
+        &[
+            "ik", "--robot", "ur10", "--poses", "up.csv", "--out", "uc.csv",
+        ],
+    );
+    for extra in [
+        &["--robust"][..],
+        &["--covariance", "c.csv"][..],
+        &["--initial", "ut.toml"][..],
+        &["--iterations", "3"][..],
+    ] {
+        let e = fails(
+            &d,
+            &[
+                &[
+                    "identify",
+                    "--robot",
+                    "ur10",
+                    "--measurements",
+                    "uc.csv",
+                    "--out",
+                    "u.toml",
+                ][..],
+                extra,
+            ]
+            .concat(),
+        );
+        assert!(
+            e.contains(extra[0]) && e.contains("not for robot"),
+            "{extra:?}: {e}"
+        );
+    }
+    assert!(!d.join("u.toml").exists() && !d.join("c.csv").exists());
+}

@@ -69,12 +69,47 @@ pub struct IdentifyArgs {
 pub fn identify(a: &IdentifyArgs) -> Result<()> {
     let model = a.robot.load()?;
     let s = &a.serial;
-    if model.setup.serial
-        || s.cross_validate.is_some()
-        || s.compliance.is_some()
-        || s.cyclic.is_some()
-        || s.screen_cyclic.is_some()
-    {
+    // each path's flags, refused on the other rather than ignored
+    let (own, other) = if model.setup.serial {
+        (
+            "a serial arm from a D-H table or URDF, identified by lm from its nominal description",
+            vec![
+                (a.initial.is_some(), "--initial"),
+                (a.robust, "--robust"),
+                (a.covariance.is_some(), "--covariance"),
+                (a.iterations != 1, "--iterations"),
+                (a.tracker_sigma != 0.010, "--tracker-sigma"),
+                (a.full_pose != FullPose::Registration, "--full-pose"),
+                (a.pca_scaling != Scaling::Unit, "--pca-scaling"),
+                (a.pca_drop.is_some(), "--pca-drop"),
+            ],
+        )
+    } else {
+        (
+            "identified by --method (map by default); the flags are for serial arms from a D-H table or URDF",
+            vec![
+                (s.cross_validate.is_some(), "--cross-validate"),
+                (s.compliance.is_some(), "--compliance"),
+                (s.cyclic.is_some(), "--cyclic"),
+                (s.screen_cyclic.is_some(), "--screen-cyclic"),
+                (s.train_subset.is_some(), "--train-subset"),
+                (s.use_std, "--use-std"),
+                (
+                    s.rot_weight != kinecal::ik::damped::ROT_WEIGHT,
+                    "--rot-weight",
+                ),
+            ],
+        )
+    };
+    let given: Vec<&str> = other.iter().filter(|(g, _)| *g).map(|(_, f)| *f).collect();
+    if !given.is_empty() {
+        bail!(
+            "{}: not for robot '{}' ({own})",
+            given.join(", "),
+            model.name
+        );
+    }
+    if model.setup.serial {
         return super::serial::identify_serial(a, s, &model);
     }
     a.out.check()?;

@@ -50,7 +50,7 @@ pub struct SerialFlags {
     #[arg(long)]
     pub(super) use_std: bool,
     /// Serial arms: mm per rad of orientation residual.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = kinecal::ik::damped::ROT_WEIGHT)]
     pub(super) rot_weight: f64,
     /// Serial arms: after the fit, screen the residual for cyclic errors of every
     /// joint at orders 1..N not in the model, and print the 10 that would lower it most.
@@ -224,6 +224,11 @@ pub fn identify_serial(a: &IdentifyArgs, s: &SerialFlags, model: &Model) -> Resu
     let all = kinecal::io::observations::read_observations(model, &a.measurements)?;
     let obs: Vec<_> = match s.train_subset {
         Some(0) => bail!("--train-subset 0: at least one configuration"),
+        Some(n) if n > all.len() => bail!(
+            "--train-subset {n}: {} has {} configurations",
+            a.measurements.display(),
+            all.len()
+        ),
         Some(n) => even_subset(all.len(), n)
             .into_iter()
             .map(|i| all[i].clone())

@@ -617,11 +617,11 @@ fn linear_step(
     id: &Identifiability,
     opts: &Options,
     irr_svd: &ScaledSvd,
-) -> (Vec<usize>, DVector<f64>) {
+) -> Result<(Vec<usize>, DVector<f64>)> {
     let irr = &id.irreducible;
     let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
     let unscale = |x: DVector<f64>, sc: &[f64]| DVector::from_fn(x.len(), |i, _| x[i] / sc[i]);
-    match opts.method {
+    Ok(match opts.method {
         Method::Ls | Method::Wls | Method::Lm | Method::Map => (
             irr.clone(),
             unscale(svd_filter(svd, dp, |_, s| 1.0 / s), scales),
@@ -666,6 +666,17 @@ fn linear_step(
             let c1: Vec<usize> = (0..irr.len())
                 .filter(|&c| !flagged.contains(&irr[c]))
                 .collect();
+            if drop > c2.len() {
+                // only explicit: the default counts the flagged groups
+                return Err(Error::Option {
+                    option: "pca_drop".into(),
+                    reason: format!(
+                        "{drop}: the diagnosis flags {} parameter(s) of this data, so at most {} principal component(s) can be dropped",
+                        c2.len(),
+                        c2.len()
+                    ),
+                });
+            }
             let mut x = x_ls.clone();
             if !c2.is_empty() {
                 // step 2 (Eqs. (33)–(35)): PCR of the rest on H'2
@@ -679,7 +690,7 @@ fn linear_step(
                     Scaling::Paper => (h2.clone(), vec![1.0; p2.len()]),
                 };
                 let svd2 = thin_svd(&h2s);
-                let keep = svd2.s.len().saturating_sub(drop.min(svd2.s.len()));
+                let keep = svd2.s.len().saturating_sub(drop);
                 let x2 = unscale(
                     svd_filter(&svd2, &r2, |i, s| if i < keep { 1.0 / s } else { 0.0 }),
                     &sc2,
@@ -690,7 +701,7 @@ fn linear_step(
             }
             (irr.clone(), x)
         }
-    }
+    })
 }
 
 /// Identifies the source errors from measured poses about `initial`.
@@ -916,7 +927,7 @@ pub fn identify_with_nominal(
         for _ in 0..opts.iterations {
             let (h, dp) = linearise(&values, Need::JacobianAndResidual)?;
             let sv = ScaledSvd::new(&h, &id.irreducible);
-            let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv);
+            let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv)?;
             for (c, &i) in cols.iter().enumerate() {
                 values[i] += x[c];
             }
