@@ -762,7 +762,7 @@ fn broken_verification_poses_are_refused_by_name_and_nothing_is_overwritten() {
 /// plan's first pose is out of Newton's reach from the stretched home (a
 /// singular configuration): ik starts it from the closed form. An import
 /// with goal poses needs the robot whose reference orientation they are
-/// written from.
+/// written from. The virtual tracker refuses a robot without reflectors.
 #[test]
 fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
     let d = tempdir("orientation");
@@ -807,6 +807,23 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
             "c.csv",
         ],
     );
+    // the virtual tracker measures reflectors, which this description has none of
+    let e = fails(
+        &d,
+        &[
+            "simulate",
+            "--robot",
+            "ur10",
+            "--truth",
+            "zero.toml",
+            "--commands",
+            "i.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    assert!(e.contains("6-D poses") && e.contains("points"), "{e}");
+    assert!(!d.join("m.csv").exists());
     let model = kinecal::load_robot("ur10").unwrap();
     let read = |f: &str| kinecal::io::read_commands(&model, &d.join(f)).unwrap();
     let (ik, comp) = (read("i.csv"), read("c.csv"));

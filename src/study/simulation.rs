@@ -164,6 +164,17 @@ pub fn simulate_measurements(
 ) -> crate::Result<Vec<SimulatedRow>> {
     settings.validate()?;
     let model = truth.model;
+    if model.points.is_empty() {
+        // a file of no measurement columns would pass for a simulation
+        return Err(crate::Error::Description {
+            field: "measurement".into(),
+            reason: format!(
+                "robot '{}' is measured as 6-D poses (kind = \"{}\"); the virtual tracker measures reflector points: give the description's reflectors (kind = \"points\", points = [[x, y, z], ...] in mm in the flange frame) to rehearse its calibration",
+                model.name,
+                model.setup.kind.name()
+            ),
+        });
+    }
     let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
     let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);
     // each pose's closure starts from the last one solved (the poses of a
