@@ -24,6 +24,13 @@ pub struct Registration {
 /// is called collinear.
 pub const COLLINEAR_TOL: f64 = 1e-3;
 
+/// A registration residual beyond this (mm) is not a measurement error
+/// (a tracker's is hundredths of a mm) but a wrong layout: swapped or
+/// mislabelled reflectors (on a symmetric layout a swap can leave only
+/// 10-15 mm), another tool's points. A knocked reflector (a few mm) stays
+/// below it and is left to the robust identification, which names it.
+pub const LAYOUT_MISMATCH_MM: f64 = 10.0;
+
 /// The best-fit rigid transform `T` with `measured ≈ T · model` (Kabsch/SVD,
 /// any number of points ≥ 3; reflections excluded).
 ///
@@ -74,11 +81,22 @@ pub fn register(
     let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
     let t = cq - r * cm;
     let g = pose_from_parts(&r, &t);
-    let residuals = model
+    let residuals: Vec<f64> = model
         .iter()
         .zip(measured)
         .map(|(p, q)| (g * nalgebra::Point3::from(*p) - nalgebra::Point3::from(*q)).norm())
         .collect();
+    let (worst, r) =
+        residuals.iter().enumerate().fold(
+            (0, 0.0f64),
+            |(k, m), (i, &v)| if v > m { (i, v) } else { (k, m) },
+        );
+    if r > LAYOUT_MISMATCH_MM {
+        return Err(bad(format!(
+            "reflector m{} lies {r:.1} mm from where the described layout puts it after the best fit (more than {LAYOUT_MISMATCH_MM} mm): swapped or mislabelled reflectors, or another tool's layout?",
+            worst + 1
+        )));
+    }
     Ok(Registration { pose: g, residuals })
 }
 
@@ -329,6 +347,24 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("singular") && err.contains("z0"), "{err}");
+    }
+
+    /// Two reflectors swapped: refused naming the pose and a reflector; one
+    /// knocked by 5 mm (an outlier for the robust fit) is registered.
+    #[test]
+    fn a_measured_layout_that_is_not_the_tools_is_refused() {
+        let g = exp_se3(&Twist::new(100.0, -20.0, 300.0, 0.3, -0.2, 0.1));
+        let mut m = apply(&g, &tool());
+        m.swap(0, 1);
+        let err = register(&tool(), &m, "p7").unwrap_err().to_string();
+        assert!(
+            err.contains("p7") && err.contains("swapped") && err.contains("reflector m"),
+            "{err}"
+        );
+        let mut m = apply(&g, &tool());
+        m[1].x += 5.0;
+        let reg = register(&tool(), &m, "p8").unwrap();
+        assert!(reg.residuals.iter().any(|r| *r > 1.0));
     }
 
     #[test]
