@@ -453,12 +453,21 @@ pub fn identify_ls(
 
 /// Covariance (6x6, mm and rad, `{R_w}`) of the registered pose error of
 /// `pose` from isotropic point noise `sigma` (mm), averaged over `reps`.
+/// A robot measured as 6-D poses (no reflectors) has `sigma` per position
+/// axis and `sigma / ROT_WEIGHT` rad per rotation axis
+/// ([`crate::ik::damped::ROT_WEIGHT`]: 1 mrad counts as 1 mm, as in the
+/// serial arms' fit).
 pub fn registration_covariance(
     model: &Model,
     pose: &Pose,
     sigma: f64,
     reps: usize,
 ) -> Matrix6<f64> {
+    if model.points.is_empty() {
+        let rot = 1.0 / crate::ik::damped::ROT_WEIGHT;
+        let d = nalgebra::Vector6::new(1.0, 1.0, 1.0, rot * rot, rot * rot, rot * rot);
+        return Matrix6::from_diagonal(&d) * (sigma * sigma / reps.max(1) as f64);
+    }
     let r = rotation_matrix(pose);
     let n = model.points.len() as f64;
     let c = model.points.iter().sum::<Vector3<f64>>() / n;

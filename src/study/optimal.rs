@@ -442,6 +442,26 @@ mod tests {
     /// The lazy greedy pass chooses what the eager one (every gain
     /// recomputed at every step) chooses, on the paper robot's candidates
     /// and on random ones.
+    /// A robot measured as 6-D poses has no reflectors to propagate the
+    /// tracker noise through: its rows are finite (they were NaN, and every
+    /// design of the built-in UR10 had log det -inf, the choice arbitrary),
+    /// and the design beats the first candidates of the grid.
+    #[test]
+    fn a_robot_measured_as_poses_has_a_finite_design() {
+        let model = crate::robot::builtin::load_robot("ur10").unwrap();
+        let ik = NominalIk::for_model(&model);
+        let cands: Vec<TargetPose> = tilted_candidates(&model, 20f64.to_radians(), 1)
+            .into_iter()
+            .filter(|c| ik.solve(&model, &c.pose, &c.id).is_ok())
+            .collect();
+        assert!(cands.len() > 60, "{} reachable candidates", cands.len());
+        let rows = candidate_rows(&model, &cands, 0.010, 1).unwrap();
+        assert!(rows.iter().all(|r| r.iter().all(|x| x.is_finite())));
+        let d = d_optimal(&rows, 30).unwrap();
+        let first: Vec<usize> = (0..30).collect();
+        assert!(d.log_det.is_finite() && d.log_det > log_det(&rows, &first) + 1.0);
+    }
+
     #[test]
     fn the_lazy_greedy_order_is_the_eager_one() {
         let model = crate::robot::builtin::load_robot("paper").unwrap();
