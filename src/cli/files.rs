@@ -80,7 +80,21 @@ fn plan_optimal(a: &PlanArgs, model: &kinecal::Model, n: usize) -> Result<()> {
                     a.tilt_max
                 );
             }
-            tilted_candidates(model, a.tilt_max.to_radians(), 1)
+            let c = tilted_candidates(model, a.tilt_max.to_radians(), 1);
+            if c.is_empty() {
+                let at_reference = kinecal::ik::closed_form::NominalIk::for_model(model)
+                    .solve(model, &model.reference_pose(), "reference")
+                    .err()
+                    .map_or_else(
+                        || "the reference pose itself is reached".to_string(),
+                        |e| format!("the reference pose itself: {e}"),
+                    );
+                bail!(
+                    "--optimal: none of the default candidates (the 6 x 6 grid on z = 60, 0, -60 mm over 500 mm about the reference pose, tilted up to --tilt-max) is reachable by robot '{}' ({at_reference}); give --candidates, a poses file of poses it reaches",
+                    model.name
+                );
+            }
+            c
         }
     };
     let (plan, design) = optimal_plan(model, &cands, n, 0.010, 3)?;
