@@ -345,6 +345,20 @@ impl DhDescription {
                 "give a mass (and com) for every joint or for none",
             ));
         }
+        // a D-H table is in mm: lengths all below 5 mm are metres
+        let longest = self
+            .joints
+            .iter()
+            .map(|j| j.a.abs().max(j.d.abs()))
+            .fold(0.0, f64::max);
+        if longest > 0.0 && longest < crate::io::csv::METRES_SUSPECT {
+            return Err(Error::description(
+                "joints[].a, joints[].d",
+                format!(
+                    "the longest link length is {longest} mm: a D-H table is in mm, these look like metres"
+                ),
+            ));
+        }
         for (i, j) in self.joints.iter().enumerate() {
             let f = format!("joints[{i}] ({})", j.name);
             if ![j.theta, j.d, j.a, j.alpha, j.home]
@@ -474,6 +488,16 @@ mod tests {
 
     fn refused(d: &DhDescription) -> String {
         d.build().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_table_in_metres_is_refused() {
+        let mut d = ur10();
+        for j in &mut d.joints {
+            (j.a, j.d) = (j.a / 1000.0, j.d / 1000.0);
+        }
+        let e = refused(&d);
+        assert!(e.contains("joints[].a") && e.contains("metres"), "{e}");
     }
 
     #[test]

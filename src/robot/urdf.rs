@@ -62,6 +62,22 @@ fn parse_vec(s: Option<&str>, file: &str, what: &str) -> Result<Vector3<f64>> {
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
+/// The `<kinecal>` element's lengths are mm while the rest of a URDF is in
+/// metres: vectors `v` that are not all zero but all below 1 mm (a tool
+/// offset of 0.107 mm, reflectors 0.1 mm apart) are metres written there.
+fn kinecal_block_in_mm(v: &[Vector3<f64>], file: &str, what: &str) -> Result<()> {
+    let largest = v.iter().map(|x| x.amax()).fold(0.0, f64::max);
+    if largest > 0.0 && largest < 1.0 {
+        return Err(bad(
+            file,
+            format!(
+                "{what}: the largest length is {largest} mm: the <kinecal> element is in mm (the URDF's joints are in metres), so these look like metres"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `<origin xyz rpy>` of a node as a pose (xyz scaled by `scale`).
 fn origin(node: Option<roxmltree::Node>, scale: f64, file: &str, what: &str) -> Result<Pose> {
     let Some(o) = node else {
@@ -350,6 +366,12 @@ pub fn from_urdf(
     };
     let (base, estimate_base) = frame("base")?;
     let (tool, estimate_tool) = frame("tool")?;
+    for (what, v) in [
+        ("base", base.translation.vector),
+        ("tool", tool.translation.vector),
+    ] {
+        kinecal_block_in_mm(&[v], file, &format!("<kinecal><{what}> xyz"))?;
+    }
     let pts: Vec<[f64; 3]> = kc
         .map(|k| {
             k.children()
@@ -362,6 +384,8 @@ pub fn from_urdf(
         })
         .transpose()?
         .unwrap_or_default();
+    let pv: Vec<Vector3<f64>> = pts.iter().map(|p| Vector3::from(*p)).collect();
+    kinecal_block_in_mm(&pv, file, "<kinecal><point> xyz")?;
     let kind = kc.and_then(|k| k.attribute("kind")).unwrap_or("pose");
     let (kind, points) = measurement_block(kind, &pts, "<kinecal>")?;
     let gravity = match kc.and_then(|k| k.attribute("gravity")) {
@@ -412,6 +436,25 @@ mod tests {
             old,
             &format!("<axis xyz=\"0 0 1\"/>{limit}</joint>\n  <joint name=\"wrist_1\""),
         )
+    }
+
+    /// The `<kinecal>` element is in mm: a tool or reflectors written in
+    /// metres (as the joints are) are refused, not read as 0.1 mm.
+    #[test]
+    fn a_kinecal_element_in_metres_is_refused() {
+        let tool = r#"<tool xyz="0 0 109" "#;
+        assert!(UR10.contains(tool));
+        let e = refused(&UR10.replace(tool, r#"<tool xyz="0 0 0.109" "#));
+        assert!(e.contains("<kinecal><tool>") && e.contains("metres"), "{e}");
+        let pts = UR10.replace(
+            r#"kind="pose">"#,
+            r#"kind="points"><point xyz="0 0 0"/><point xyz="0.1 0 0"/><point xyz="0 0.1 0"/>"#,
+        );
+        let e = refused(&pts);
+        assert!(
+            e.contains("<kinecal><point>") && e.contains("metres"),
+            "{e}"
+        );
     }
 
     #[test]
