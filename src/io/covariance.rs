@@ -122,6 +122,29 @@ pub fn parse_covariance(model: &Model, text: &str, file: &str) -> Result<DMatrix
             ));
         }
     }
+    // a covariance has no negative variance in any direction (to the
+    // rounding of the file's digits)
+    let eig = cov.clone().symmetric_eigen();
+    let (k, low) =
+        eig.eigenvalues
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |(k, m), (i, &v)| if v < m { (i, v) } else { (k, m) },
+            );
+    let high = eig.eigenvalues.amax();
+    if low < -1e-9 * high {
+        let v = eig.eigenvectors.column(k);
+        let i = v.iamax();
+        return Err(bad(
+            0,
+            format!(
+                "not positive semi-definite: eigenvalue {low:.3e} (largest {high:.3e}), along '{}' most: not a covariance",
+                model.parameters[i].name
+            ),
+        ));
+    }
     Ok(cov)
 }
 
@@ -147,5 +170,21 @@ mod tests {
         assert!(e.contains("no row"), "{e}");
         let nan = text.replacen("e", "x", 40);
         assert!(parse_covariance(&m, &nan, "c.csv").is_err());
+        // symmetric, positive diagonal, yet a negative variance along a direction
+        let mut indefinite = DMatrix::<f64>::identity(n, n);
+        indefinite[(0, 1)] = 2.0;
+        indefinite[(1, 0)] = 2.0;
+        let text = format_covariance(&m, &indefinite);
+        let e = parse_covariance(&m, &text, "c.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("positive semi-definite") && e.contains(&m.parameters[0].name),
+            "{e}"
+        );
+        // a rank-deficient covariance (a posterior of unidentified directions) is one
+        let b = crate::linalg::random_matrix(n, 5, 6);
+        let low_rank = &b * b.transpose();
+        parse_covariance(&m, &format_covariance(&m, &low_rank), "c.csv").unwrap();
     }
 }
