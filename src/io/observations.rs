@@ -176,6 +176,14 @@ pub fn parse_observations(model: &Model, text: &str, file: &str) -> Result<Vec<O
             ));
         }
         let num = |i: usize| -> Result<f64> {
+            if f[i].is_empty() {
+                return Err(data(
+                    file,
+                    ln,
+                    cols[i],
+                    "empty value (a lost reflector, a missing joint value): every value is needed here; leave the row out",
+                ));
+            }
             crate::io::csv::parse_value(f[i]).map_err(|e| data(file, ln, cols[i], e))
         };
         crate::io::csv::check_id(f[id_col], file, ln, "pose")?;
