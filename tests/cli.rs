@@ -574,6 +574,38 @@ fn flags_of_the_other_identification_path_are_refused_by_name() {
     let e = id(&["--method", "stepwise-pca", "--pca-drop", "1000"]);
     assert!(e.contains("--pca-drop") && e.contains("at most"), "{e}");
     assert!(!d.join("p.toml").exists());
+    // and the serial compensator's flags on the paper robot
+    ok(
+        &d,
+        &["identify", "--measurements", "m.csv", "--out", "p.toml"],
+    );
+    for (extra, flag) in [
+        (&["--in-base"][..], "--in-base"),
+        (&["--seed-commands", "cmd.csv"][..], "--seed-commands"),
+        (&["--accept-mm", "2"][..], "--accept-mm"),
+    ] {
+        let e = fails(
+            &d,
+            &[
+                &[
+                    "compensate",
+                    "--params",
+                    "p.toml",
+                    "--poses",
+                    "poses.csv",
+                    "--out",
+                    "c.csv",
+                ][..],
+                extra,
+            ]
+            .concat(),
+        );
+        assert!(
+            e.contains(flag) && e.contains("not for robot 'paper'"),
+            "{flag}: {e}"
+        );
+    }
+    assert!(!d.join("c.csv").exists());
     // the paper robot's flags on a serial arm
     ok(
         &d,

@@ -385,6 +385,52 @@ fn register_base_recovers_a_moved_tracker_and_keeps_the_robot() {
     }
 }
 
+/// The base's six degrees of freedom need a full pose or three points not
+/// on one line: fewer (two configurations of a one-reflector arm, or one
+/// configuration visited three times) are refused, not fitted metres away;
+/// a hybrid robot, whose limbs each have a base transform, is refused.
+#[test]
+fn an_underdetermined_or_hybrid_base_refit_is_refused() {
+    let mut model = guess_model(kinecal::robot::MeasurementKind::Position);
+    model.points = vec![Vector3::new(0.0, 0.0, 50.0)];
+    let t = truth(&model, 13);
+    let point_obs = |q: &[Vec<f64>]| -> Vec<Observation> {
+        predict_poses(&model, &t, q)
+            .unwrap()
+            .iter()
+            .zip(q)
+            .enumerate()
+            .map(|(k, (p, c))| Observation {
+                id: format!("p{k}"),
+                commands: c.clone(),
+                measured: Measured::Points(vec![(p * Point3::new(0.0, 0.0, 50.0)).coords]),
+                std: None,
+            })
+            .collect()
+    };
+    let opts = CalibrateOptions::default();
+    let q = configs(2, 8);
+    let e = register_base(&model, &t, &point_obs(&q), &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2 measured point(s)") && e.contains("three points"),
+        "{e}"
+    );
+    let one = vec![q[0].clone(); 3];
+    let e = register_base(&model, &t, &point_obs(&one), &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("three points"), "{e}");
+    register_base(&model, &t, &point_obs(&configs(6, 8)), &opts).unwrap();
+    let paper = load_robot("paper").unwrap();
+    let cal = Calibration::nominal(&paper);
+    let e = register_base(&paper, &cal, &[], &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("several limbs"), "{e}");
+}
+
 #[test]
 fn gravity_torques_match_a_direct_sum_over_the_dh_links() {
     let m = load_robot("ur10").unwrap();

@@ -189,11 +189,17 @@ pub fn output_over_input(args: &[std::ffi::OsString]) -> Option<String> {
         if !OUTPUT_FLAGS.contains(&f.as_str()) {
             continue;
         }
-        let written: Vec<PathBuf> = if import && f == "out" {
+        let mut written: Vec<PathBuf> = if import && f == "out" {
             IMPORT_OUTPUTS.iter().map(|n| p.join(n)).collect()
         } else {
             vec![p.clone()]
         };
+        // each written beside first, as OUT.kinecal-partial
+        let partial: Vec<PathBuf> = written
+            .iter()
+            .map(|w| kinecal::io::stream::partial_path(w))
+            .collect();
+        written.extend(partial);
         for w in written {
             // an output not yet written is no file read here; its folder is
             let key = canonical(&w).or_else(|| {
@@ -273,6 +279,15 @@ mod tests {
                 "{line}: {e}"
             );
         }
+        // nor the partial file an output is written to first
+        std::fs::write(d.join("c.csv.kinecal-partial"), "x").unwrap();
+        let e = output_over_input(&args(&format!(
+            "k compensate --poses {} --out {}",
+            p("c.csv.kinecal-partial"),
+            p("c.csv")
+        )))
+        .unwrap();
+        assert!(e.contains("--out") && e.contains("--poses"), "{e}");
         let e = output_over_input(&args(&format!(
             "k identify --measurements {} --out {} --covariance {}",
             p("m.csv"),

@@ -269,7 +269,40 @@ pub struct CompensateArgs {
 /// partial file.
 pub fn compensate(a: &CompensateArgs) -> Result<()> {
     let model = a.robot.load()?;
-    if a.seed_commands.is_some() || a.in_base || model.setup.serial {
+    // each compensator's flags, refused on the other rather than ignored
+    let other = if model.setup.serial {
+        vec![(
+            !matches!(a.method, CompensationArg::Iterated),
+            "--method linear",
+        )]
+    } else {
+        vec![
+            (a.seed_commands.is_some(), "--seed-commands"),
+            (a.in_base, "--in-base"),
+            (
+                a.accept_mm != kinecal::compensation::serial::ACCEPT_MM,
+                "--accept-mm",
+            ),
+            (
+                a.accept_deg != kinecal::compensation::serial::ACCEPT_DEG,
+                "--accept-deg",
+            ),
+        ]
+    };
+    let given: Vec<&str> = other.iter().filter(|(g, _)| *g).map(|(_, f)| *f).collect();
+    if !given.is_empty() {
+        bail!(
+            "{}: not for robot '{}' ({})",
+            given.join(", "),
+            model.name,
+            if model.setup.serial {
+                "a serial arm's commands are solved on the calibrated nonlinear model"
+            } else {
+                "the flags are for serial arms from a D-H table or URDF"
+            }
+        );
+    }
+    if model.setup.serial {
         for (flag, v, unit) in [
             ("--accept-mm", a.accept_mm, "mm"),
             ("--accept-deg", a.accept_deg, "deg"),

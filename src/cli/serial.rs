@@ -391,6 +391,11 @@ fn load_calibration(
 pub fn predict(a: &PredictArgs) -> Result<()> {
     use kinecal::study::predict::{format_predictions, predict, summarise};
     let (model, _, mut cal) = load_calibration(&a.cal.robot, &a.cal.params)?;
+    if !a.register_base
+        && a.register_rot_weight != kinecal::identification::general::REGISTER_ROT_WEIGHT
+    {
+        bail!("--register-rot-weight: only with --register-base (the weight of its orientation residual)");
+    }
     if let Some(o) = &a.out {
         if o.exists() && !a.force {
             return Err(with_force_hint(kinecal::Error::Exists {

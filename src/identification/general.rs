@@ -557,6 +557,27 @@ pub fn registration_options(w: f64) -> CalibrateOptions {
     }
 }
 
+/// Whether points span more than a line: three or more, the second
+/// principal spread above [`crate::measurement::COLLINEAR_TOL`] of the
+/// first and above 1 mm (repeated visits of one configuration are a point
+/// cloud of tracker noise, not a plane).
+fn spans_a_plane(points: &[nalgebra::Vector3<f64>]) -> bool {
+    if points.len() < 3 {
+        return false;
+    }
+    let c = points.iter().sum::<nalgebra::Vector3<f64>>() / points.len() as f64;
+    let spread = points.iter().fold(nalgebra::Matrix3::zeros(), |a, p| {
+        a + (p - c) * (p - c).transpose()
+    });
+    let mut e: Vec<f64> = spread
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.max(0.0).sqrt())
+        .collect();
+    e.sort_by(|a, b| b.total_cmp(a));
+    e[1] > 1.0 && e[1] > crate::measurement::COLLINEAR_TOL * e[0]
+}
+
 /// Refits only the six base parameters (`δζ_01`) for a new tracker station,
 /// from a closed-form start, keeping everything else (weights of `opts`:
 /// [`registration_options`]).
@@ -566,6 +587,33 @@ pub fn register_base(
     obs: &[Observation],
     opts: &CalibrateOptions,
 ) -> Result<Calibration> {
+    if model.platform.is_some() {
+        // one base transform is the main limb's: the other limbs' would stay
+        return Err(Error::Identification {
+            reason: format!(
+                "a base refit moves a serial arm's base; robot '{}' stands on several limbs, each with its own base transform: identify it again at the new station",
+                model.name
+            ),
+        });
+    }
+    // the base (6 dof) needs a full pose, or three points not on one line
+    let points: Vec<nalgebra::Vector3<f64>> = obs
+        .iter()
+        .flat_map(|o| match &o.measured {
+            Measured::Points(p) => p.clone(),
+            Measured::Pose(_) => Vec::new(),
+        })
+        .collect();
+    let any_pose = obs.iter().any(|o| matches!(o.measured, Measured::Pose(_)));
+    if !any_pose && !spans_a_plane(&points) {
+        return Err(Error::Identification {
+            reason: format!(
+                "{} measured point(s) on {} pose(s) do not fix the base's six degrees of freedom: three points not on one line are needed, at distinct configurations",
+                points.len(),
+                obs.len()
+            ),
+        });
+    }
     let mut out = cal.clone();
     // closed form: X from the calibrated flange poses; M = X F' Y'
     let s = model.structural_index(model.main, 0);

@@ -400,7 +400,7 @@ pub fn write_new(path: &Path, content: &str, force: bool) -> Result<()> {
         });
     }
     // written beside and renamed over: an interrupted write never truncates the old file
-    let tmp = std::path::PathBuf::from(format!("{}.kinecal-partial", path.display()));
+    let tmp = crate::io::stream::partial_path(path);
     std::fs::write(&tmp, content)
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| {
