@@ -655,3 +655,59 @@ fn flags_of_the_other_identification_path_are_refused_by_name() {
     }
     assert!(!d.join("u.toml").exists() && !d.join("c.csv").exists());
 }
+
+/// Two reflectors of the paper's mirror-symmetric tool swapped on one pose
+/// register with no residual but half a turn off: refused naming the pose,
+/// not fitted (it gave a calibration worse than none with exit 0).
+#[test]
+fn a_half_turn_from_swapped_reflectors_is_refused_by_pose() {
+    let d = tempdir("swap");
+    ok(&d, &["plan", "--out", "poses.csv"]);
+    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
+    ok(
+        &d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+    let text = std::fs::read_to_string(d.join("m.csv")).unwrap();
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |c: &str| head.iter().position(|h| *h == c).unwrap();
+    let victim = text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .to_string();
+    let swapped: String = text
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            if f[0] == victim {
+                for a in ["x", "y", "z"] {
+                    f.swap(col(&format!("m2{a}_mm")), col(&format!("m3{a}_mm")));
+                }
+            }
+            f.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(d.join("sw.csv"), swapped).unwrap();
+    let e = fails(
+        &d,
+        &["identify", "--measurements", "sw.csv", "--out", "p.toml"],
+    );
+    assert!(
+        e.contains(&format!("pose '{victim}'")) && e.contains("swapped reflectors"),
+        "{e}"
+    );
+    assert!(!d.join("p.toml").exists());
+}

@@ -51,6 +51,35 @@ fn residual_of(poses: &[MeasuredPose], states: &[crate::kinematics::State]) -> D
     dp
 }
 
+/// A measured pose this far from the nominal robot's at its commands (deg,
+/// mm) is not a robot's error: a swap of two reflectors of a symmetric
+/// layout (the paper tool's m2 and m3) registers as a half turn with no
+/// residual, commands of another pose, another robot. Smaller gross errors
+/// are left to the robust fit.
+pub const GROSS_POSE_ERROR: (f64, f64) = (30.0, 200.0);
+
+/// Refuses the first pose whose error against the nominal robot (`dp0`,
+/// six rows per pose) is beyond [`GROSS_POSE_ERROR`], naming it.
+fn check_gross_pose_errors(poses: &[MeasuredPose], dp0: &DVector<f64>) -> Result<()> {
+    for (k, p) in poses.iter().enumerate() {
+        let e = dp0.fixed_rows::<6>(6 * k);
+        let (dr, dth) = (
+            e.fixed_rows::<3>(0).norm(),
+            e.fixed_rows::<3>(3).norm().to_degrees(),
+        );
+        if dth > GROSS_POSE_ERROR.0 || dr > GROSS_POSE_ERROR.1 {
+            return Err(Error::Measurement {
+                pose: p.id.clone(),
+                reason: format!(
+                    "measured {dr:.1} mm and {dth:.1} deg from where the nominal robot is at its commands (more than {} deg or {} mm): swapped reflectors (on a symmetric layout a swap registers as a half turn), the commands of another pose, or another robot?",
+                    GROSS_POSE_ERROR.0, GROSS_POSE_ERROR.1
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// `H` and `δP` about `geom` at the measured poses: `δP_k` is the measured
 /// pose's error against the model's pose at the same commands.
 pub fn jacobian_and_residual(
@@ -820,6 +849,7 @@ pub fn identify_with_nominal(
         ));
     }
     let (h0, dp0, states0, kept_analysis) = nominal::nominal_linearisation(model, poses, nominal)?;
+    check_gross_pose_errors(poses, &dp0)?;
     let analysis = || kept_analysis.unwrap_or_else(|| analyse(model, &h0));
     let warm = WarmLinearisation::from_states(states0);
     let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
