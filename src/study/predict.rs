@@ -157,9 +157,12 @@ pub fn even_subset(n: usize, k: usize) -> Vec<usize> {
         .collect()
 }
 
-/// K-fold cross-validation: fold f holds out the observations with index
-/// ≡ f (mod K), trains on the rest and predicts the held-out ones; returns
-/// the summary of every fold and of all held-out predictions together.
+/// K-fold cross-validation by configuration: fold f holds out the
+/// configurations with index ≡ f (mod K) in order of first appearance (the
+/// visits `id#2`, `id#3` of a pose are its configuration's: a held-out
+/// configuration is never trained on), trains on the rest and predicts the
+/// held-out ones; returns the summary of every fold and of all held-out
+/// predictions together.
 pub fn cross_validate(
     model: &Model,
     obs: &[Observation],
@@ -167,27 +170,44 @@ pub fn cross_validate(
     opts: &CalibrateOptions,
 ) -> Result<(Vec<PredictionSummary>, PredictionSummary)> {
     let k = k.max(2);
+    let config = configuration_index(obs);
+    let n_config = config.iter().max().map_or(0, |c| c + 1);
+    if k > n_config {
+        return Err(crate::Error::Option {
+            option: "cross_validate".into(),
+            reason: format!("{k}: more folds than the {n_config} configurations measured"),
+        });
+    }
     let mut folds = Vec::new();
     let mut all = Vec::new();
     for f in 0..k {
-        let train: Vec<Observation> = obs
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| i % k != f)
-            .map(|(_, o)| o.clone())
-            .collect();
-        let held: Vec<Observation> = obs
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| i % k == f)
-            .map(|(_, o)| o.clone())
-            .collect();
+        let part = |held: bool| -> Vec<Observation> {
+            obs.iter()
+                .zip(&config)
+                .filter(|(_, c)| (*c % k == f) == held)
+                .map(|(o, _)| o.clone())
+                .collect()
+        };
+        let (train, held) = (part(false), part(true));
         let cal = calibrate(model, &train, opts)?.calibration;
         let p = predict(model, &cal, &held)?;
         folds.push(summarise(&p));
         all.extend(p);
     }
     Ok((folds, summarise(&all)))
+}
+
+/// The configuration of each observation (its id before a `#rep` suffix),
+/// numbered in order of first appearance.
+fn configuration_index(obs: &[Observation]) -> Vec<usize> {
+    let mut seen = std::collections::HashMap::new();
+    obs.iter()
+        .map(|o| {
+            let base = o.id.split_once('#').map_or(o.id.as_str(), |(b, _)| b);
+            let next = seen.len();
+            *seen.entry(base.to_string()).or_insert(next)
+        })
+        .collect()
 }
 
 /// The predicted 1σ uncertainty of the compensated pose at each target: the
@@ -219,4 +239,31 @@ pub fn predicted_uncertainty_at(
             ))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measurement::kinds::Measured;
+
+    /// The visits of a configuration (`id#2`, `id#3`) share its index, so
+    /// a fold by configuration never trains on a held-out configuration.
+    #[test]
+    fn visits_of_a_configuration_share_its_fold() {
+        let obs: Vec<Observation> = ["a", "a#2", "b", "c", "b#2", "a#3", "c#2"]
+            .iter()
+            .map(|id| Observation {
+                id: id.to_string(),
+                commands: vec![0.0; 6],
+                measured: Measured::Pose(crate::se3::Pose::identity()),
+                std: None,
+            })
+            .collect();
+        assert_eq!(configuration_index(&obs), vec![0, 0, 1, 2, 1, 0, 2]);
+        let model = crate::load_robot("ur10").unwrap();
+        let e = cross_validate(&model, &obs, 4, &CalibrateOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("4: more folds than the 3 configurations"), "{e}");
+    }
 }
