@@ -202,7 +202,23 @@ const COINCIDENT_MM: f64 = 1e-3;
 const COLLINEAR_RATIO: f64 = 1e-3;
 
 /// No two reflectors of a layout coincide; `field` names the layout.
+/// Lengths of a description are mm: vectors `v` not all zero but all
+/// below 1 mm (a tool offset of 0.107, reflectors 0.1 apart) are metres.
+pub(crate) fn check_lengths_in_mm(v: &[Vector3<f64>], field: &str) -> Result<()> {
+    let largest = v.iter().map(|x| x.amax()).fold(0.0, f64::max);
+    if largest > 0.0 && largest < 1.0 {
+        return Err(Error::description(
+            field,
+            format!(
+                "the largest length is {largest} mm: lengths here are mm, these look like metres"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub(crate) fn check_distinct_reflectors(points: &[Vector3<f64>], field: &str) -> Result<()> {
+    check_lengths_in_mm(points, field)?;
     for (i, a) in points.iter().enumerate() {
         for (j, b) in points.iter().enumerate().skip(i + 1) {
             if (a - b).norm() < COINCIDENT_MM {

@@ -91,6 +91,7 @@ impl RpyFrame {
                 "origin beyond 1e5 mm or an angle beyond 1e4 deg: a unit mistake?",
             ));
         }
+        super::description::check_lengths_in_mm(&[Vector3::from(self.origin)], field)?;
         let [r, p, y] = self.rpy_deg.map(f64::to_radians);
         Ok(pose_from_parts(
             &rpy_matrix(r, p, y),
@@ -498,6 +499,27 @@ mod tests {
         }
         let e = refused(&d);
         assert!(e.contains("joints[].a") && e.contains("metres"), "{e}");
+        // a tool origin or reflectors in metres
+        let tool = RpyFrame {
+            origin: [0.0, 0.0, 0.093],
+            ..RpyFrame::default()
+        };
+        let e = tool.to_pose("tool").unwrap_err().to_string();
+        assert!(e.contains("tool") && e.contains("metres"), "{e}");
+        let pts = [
+            Vector3::new(0.08, 0.0, 0.0),
+            Vector3::new(0.0, -0.06, 0.0),
+            Vector3::new(0.0, 0.06, 0.01),
+        ];
+        let e = description::check_reflector_layout(&pts, "measurement.points")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("measurement.points") && e.contains("metres"),
+            "{e}"
+        );
+        // a reflector at the flange origin is mm
+        description::check_distinct_reflectors(&[Vector3::zeros()], "p").unwrap();
     }
 
     #[test]

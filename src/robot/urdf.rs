@@ -66,16 +66,8 @@ fn parse_vec(s: Option<&str>, file: &str, what: &str) -> Result<Vector3<f64>> {
 /// metres: vectors `v` that are not all zero but all below 1 mm (a tool
 /// offset of 0.107 mm, reflectors 0.1 mm apart) are metres written there.
 fn kinecal_block_in_mm(v: &[Vector3<f64>], file: &str, what: &str) -> Result<()> {
-    let largest = v.iter().map(|x| x.amax()).fold(0.0, f64::max);
-    if largest > 0.0 && largest < 1.0 {
-        return Err(bad(
-            file,
-            format!(
-                "{what}: the largest length is {largest} mm: the <kinecal> element is in mm (the URDF's joints are in metres), so these look like metres"
-            ),
-        ));
-    }
-    Ok(())
+    let field = format!("{what} (the <kinecal> element is in mm, the joints in metres)");
+    super::description::check_lengths_in_mm(v, &field).map_err(|e| bad(file, e.to_string()))
 }
 
 /// `<origin xyz rpy>` of a node as a pose (xyz scaled by `scale`).

@@ -399,6 +399,17 @@ pub fn optimal_plan(
             reason: "no candidate pose".into(),
         });
     }
+    if model.setup.kind == crate::robot::MeasurementKind::Position {
+        // the criterion weighs six rows per pose (a registered full pose)
+        return Err(Error::Option {
+            option: "optimal".into(),
+            reason: format!(
+                "the D-optimal design is of full-pose measurements; robot '{}' measures {} reflector position(s) per pose: use a grid plan",
+                model.name,
+                model.points.len()
+            ),
+        });
+    }
     let rows = candidate_rows(model, candidates, sigma, reps)?;
     let design = d_optimal(&rows, n)?;
     Ok((
@@ -460,6 +471,24 @@ mod tests {
         let d = d_optimal(&rows, 30).unwrap();
         let first: Vec<usize> = (0..30).collect();
         assert!(d.log_det.is_finite() && d.log_det > log_det(&rows, &first) + 1.0);
+    }
+
+    #[test]
+    fn a_design_for_position_measurements_is_refused() {
+        let mut model = crate::robot::builtin::load_robot("ur10").unwrap();
+        model.setup.kind = crate::robot::MeasurementKind::Position;
+        model.points = vec![Vector3::new(0.0, 0.0, 50.0)];
+        let c = vec![TargetPose {
+            id: "a".into(),
+            pose: model.reference_pose(),
+        }];
+        let e = optimal_plan(&model, &c, 1, 0.01, 1)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("full-pose") && e.contains("1 reflector position"),
+            "{e}"
+        );
     }
 
     #[test]
