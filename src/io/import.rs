@@ -337,12 +337,36 @@ columns = ["j1"]
 names = ["a"]
 [measurement]
 position = ["x", "y", "z"]
+orientation = ["qw", "qx", "qy", "qz"]
+angles = "quaternion"
 [goal]
 kind = "points"
 points = [["x", "y", "z"]]
 "#;
         let e = Profile::from_toml(text, "p.toml").unwrap_err().to_string();
         assert!(e.contains("p.toml") && e.contains("goal.kind"), "{e}");
+        // a pose without orientation columns (it was written as the
+        // identity), and standard deviations of position alone (a header of
+        // six std columns over rows of three)
+        let no_orientation = text.replace(
+            "orientation = [\"qw\", \"qx\", \"qy\", \"qz\"]\nangles = \"quaternion\"\n",
+            "",
+        );
+        let e = Profile::from_toml(&no_orientation, "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("measurement.orientation"), "{e}");
+        let half_std = text.replace(
+            "angles = \"quaternion\"\n[goal]",
+            "angles = \"quaternion\"\nstd_position = [\"sx\", \"sy\", \"sz\"]\n[goal]",
+        );
+        let e = Profile::from_toml(&half_std, "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("std_orientation") && e.contains("both, or neither"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -392,7 +416,7 @@ points = [["x", "y", "z"]]
         );
         let p = profile(
             "",
-            "[goal]\nposition = [\"x\", \"y\", \"z\"]\nposition_unit = \"m\"",
+            "[goal]\nposition = [\"x\", \"y\", \"z\"]\nposition_unit = \"m\"\norientation = [\"qw\", \"qx\", \"qy\", \"qz\"]\nangles = \"quaternion\"",
         );
         let e = refused(&p, "a;0;0;3240.873;200;300;1;0;0;0\n");
         assert!(e.contains("goal.position_unit = 'm'"), "{e}");

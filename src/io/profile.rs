@@ -295,6 +295,22 @@ impl PoseMap {
             }
         }
         let position = three(&self.position, file, &format!("{field}.position"))?;
+        // a pose has an orientation (none would be written as the identity),
+        // and a pose's standard deviations are six or none (the reader needs all)
+        if self.orientation.is_empty() {
+            return Err(bad(
+                file,
+                &format!("{field}.orientation"),
+                "a pose needs its orientation columns (with angles = quaternion | rotation_vector | euler); for positions alone use kind = \"points\"",
+            ));
+        }
+        if self.std_position.is_empty() != self.std_orientation.is_empty() {
+            return Err(bad(
+                file,
+                &format!("{field}.std_position, {field}.std_orientation"),
+                "give the standard deviations of position and orientation both, or neither",
+            ));
+        }
         let orientation = if self.orientation.is_empty() {
             None
         } else {
