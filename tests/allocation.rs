@@ -1,10 +1,12 @@
 //! The hot path allocates nothing (issue 11): a counting global allocator
 //! watches `Compensator::compensate_one` along a toolpath and
-//! `forward_kinematics_into` on a warm state. One test per binary thread:
-//! the counter is global, so this file holds a single test.
+//! `forward_kinematics_into` on a warm state, both run on the calling
+//! thread. It counts the allocations of the thread that makes them: the
+//! test harness's own threads allocate at any moment (a global count
+//! failed now and then in a full `cargo test`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use kinecal::compensation::{CompensationMethod, Compensator};
 use kinecal::kinematics::{forward_kinematics, forward_kinematics_into, Geometry};
@@ -13,18 +15,25 @@ use kinecal::study::simulation::{draw_truth, TruthSigmas};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // const-initialised, no destructor: readable from the allocator at any time
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -32,8 +41,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The allocations made so far on this thread.
 fn allocations() -> usize {
-    ALLOCATIONS.load(Ordering::Relaxed)
+    ALLOCATIONS.with(Cell::get)
 }
 
 #[test]

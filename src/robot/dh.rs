@@ -59,6 +59,9 @@ use super::{Joint, JointKind, Limb, LinkMass, MeasurementKind, Model, Setup};
 use crate::error::{Error, Result};
 use crate::se3::{pose_from_parts, rot_x, rot_y, rot_z, Pose};
 
+/// Below this longest link length (mm) a D-H table is in metres.
+const SHORTEST_ARM_MM: f64 = 5.0;
+
 /// A frame in a D-H file: origin (mm) and URDF roll-pitch-yaw (deg).
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -352,7 +355,7 @@ impl DhDescription {
             .iter()
             .map(|j| j.a.abs().max(j.d.abs()))
             .fold(0.0, f64::max);
-        if longest > 0.0 && longest < crate::io::csv::METRES_SUSPECT {
+        if longest > 0.0 && longest < SHORTEST_ARM_MM {
             return Err(Error::description(
                 "joints[].a, joints[].d",
                 format!(
