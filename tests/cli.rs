@@ -5,6 +5,26 @@ mod util;
 
 use util::{fails, ok, tempdir};
 
+/// The paper's grid planned, its commands, a truth of `seed` and the
+/// virtual tracker's measurements in `d`: poses.csv, cmd.csv, truth.toml, m.csv.
+fn simulated_grid(d: &std::path::Path, seed: &str) {
+    ok(d, &["plan", "--out", "poses.csv"]);
+    ok(d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(d, &["truth", "--seed", seed, "--out", "truth.toml"]);
+    ok(
+        d,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+}
+
 #[test]
 fn a_rehearsed_calibration_from_files() {
     let d = tempdir("flow");
@@ -449,21 +469,7 @@ fn a_serial_arm_is_identified_from_a_tilted_plan() {
 #[test]
 fn bad_choice_flags_are_refused_by_name() {
     let d = tempdir("choices");
-    ok(&d, &["plan", "--out", "poses.csv"]);
-    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(&d, &["truth", "--seed", "1", "--out", "truth.toml"]);
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
+    simulated_grid(&d, "1");
     let cases: [(&[&str], &str); 7] = [
         (&["plan", "--tilt", "95", "--out", "p2.csv"], "--tilt"),
         (
@@ -538,21 +544,7 @@ fn bad_choice_flags_are_refused_by_name() {
 #[test]
 fn flags_of_the_other_identification_path_are_refused_by_name() {
     let d = tempdir("pathflags");
-    ok(&d, &["plan", "--out", "poses.csv"]);
-    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
+    simulated_grid(&d, "3");
     let id = |extra: &[&str]| {
         let mut a = vec!["identify", "--measurements", "m.csv", "--out", "p.toml"];
         a.extend_from_slice(extra);
@@ -662,21 +654,7 @@ fn flags_of_the_other_identification_path_are_refused_by_name() {
 #[test]
 fn a_half_turn_from_swapped_reflectors_is_refused_by_pose() {
     let d = tempdir("swap");
-    ok(&d, &["plan", "--out", "poses.csv"]);
-    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(&d, &["truth", "--seed", "3", "--out", "truth.toml"]);
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
+    simulated_grid(&d, "3");
     let text = std::fs::read_to_string(d.join("m.csv")).unwrap();
     let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let col = |c: &str| head.iter().position(|h| *h == c).unwrap();

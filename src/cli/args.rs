@@ -155,6 +155,16 @@ pub fn show_when_slow(
     }
 }
 
+/// Refuses the flags of `other` that were given (`(given, flag)`): they
+/// belong to another kind of robot than `robot`, for the reason `why`.
+pub fn refuse_flags_of_another_path(other: &[(bool, &str)], robot: &str, why: &str) -> Result<()> {
+    let given: Vec<&str> = other.iter().filter(|(g, _)| *g).map(|(_, f)| *f).collect();
+    if given.is_empty() {
+        return Ok(());
+    }
+    anyhow::bail!("{}: not for robot '{robot}' ({why})", given.join(", "))
+}
+
 /// The flags whose value is a file (or folder) the command writes.
 const OUTPUT_FLAGS: [&str; 2] = ["out", "covariance"];
 

@@ -101,14 +101,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
             ],
         )
     };
-    let given: Vec<&str> = other.iter().filter(|(g, _)| *g).map(|(_, f)| *f).collect();
-    if !given.is_empty() {
-        bail!(
-            "{}: not for robot '{}' ({own})",
-            given.join(", "),
-            model.name
-        );
-    }
+    super::args::refuse_flags_of_another_path(&other, &model.name, own)?;
     if model.setup.serial {
         return super::serial::identify_serial(a, s, &model);
     }
@@ -289,19 +282,15 @@ pub fn compensate(a: &CompensateArgs) -> Result<()> {
             ),
         ]
     };
-    let given: Vec<&str> = other.iter().filter(|(g, _)| *g).map(|(_, f)| *f).collect();
-    if !given.is_empty() {
-        bail!(
-            "{}: not for robot '{}' ({})",
-            given.join(", "),
-            model.name,
-            if model.setup.serial {
-                "a serial arm's commands are solved on the calibrated nonlinear model"
-            } else {
-                "the flags are for serial arms from a D-H table or URDF"
-            }
-        );
-    }
+    super::args::refuse_flags_of_another_path(
+        &other,
+        &model.name,
+        if model.setup.serial {
+            "a serial arm's commands are solved on the calibrated nonlinear model"
+        } else {
+            "the flags are for serial arms from a D-H table or URDF"
+        },
+    )?;
     if model.setup.serial {
         for (flag, v, unit) in [
             ("--accept-mm", a.accept_mm, "mm"),
