@@ -824,6 +824,15 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
     );
     assert!(e.contains("6-D poses") && e.contains("points"), "{e}");
     assert!(!d.join("m.csv").exists());
+    // evaluate and diagnose read the built-in robots' reflector files: told what to run
+    for cmd in [&["evaluate", "--poses", "p.csv"][..], &["diagnose"][..]] {
+        let args = [cmd, &["--robot", "ur10", "--measurements", "i.csv"][..]].concat();
+        let e = fails(&d, &args);
+        assert!(
+            e.contains("kinecal predict") && e.contains("'ur10'"),
+            "{cmd:?}: {e}"
+        );
+    }
     let model = kinecal::load_robot("ur10").unwrap();
     let read = |f: &str| kinecal::io::read_commands(&model, &d.join(f)).unwrap();
     let (ik, comp) = (read("i.csv"), read("c.csv"));

@@ -114,14 +114,33 @@ pub struct DiagnoseArgs {
     json: JsonArg,
 }
 
+/// The built-in robots' measurements.csv (reflector points per visit),
+/// warnings shown; a D-H/URDF arm's files (6-D poses or points, read by
+/// identify and predict) are refused with what to run instead.
+fn reflector_measurements(
+    model: &kinecal::Model,
+    path: &std::path::Path,
+    command: &str,
+) -> Result<kinecal::io::Measurements> {
+    if model.setup.serial {
+        bail!(
+            "{command} --measurements reads the built-in robots' reflector files; for the serial arm '{}' (a D-H table or URDF) `kinecal predict --params P --measurements {}` gives each pose's error, and `identify` the calibration",
+            model.name,
+            path.display()
+        );
+    }
+    let data = io::read_measurements(model, path)?;
+    warn_all(&data.warnings);
+    Ok(data)
+}
+
 /// `kinecal diagnose`. Data that identifies fewer parameters than the
 /// robot's reference excitation is a failure (exit 1), after the tables.
 pub fn diagnose(a: &DiagnoseArgs) -> Result<()> {
     let model = a.robot.load()?;
     let commands: Vec<Vec<f64>> = match (&a.measurements, &a.poses) {
         (Some(m), _) => {
-            let data = io::read_measurements(&model, m)?;
-            warn_all(&data.warnings);
+            let data = reflector_measurements(&model, m, "diagnose")?;
             kinecal::measurement::measured_poses(
                 &model,
                 &data.rows,
@@ -216,8 +235,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<()> {
     let targets = io::read_poses(&a.poses, &model.reference_pose())?;
     let eval = match (&a.measurements, &a.truth, &a.commands) {
         (Some(m), None, None) => {
-            let data = io::read_measurements(&model, m)?;
-            warn_all(&data.warnings);
+            let data = reflector_measurements(&model, m, "evaluate")?;
             evaluate_measurements(&model, &data.rows, &targets, a.full_pose)?
         }
         (None, Some(t), Some(c)) => {
