@@ -346,6 +346,22 @@ fn bad_command_line_values_are_refused() {
         ],
     );
     assert!(e.contains("--lost-rate"), "{e}");
+    // seeds that would wrap around when runs add to them, or repeat
+    let e = fails(
+        &d,
+        &[
+            "truth",
+            "--seed",
+            "18446744073709551615",
+            "--out",
+            "t2.toml",
+        ],
+    );
+    assert!(e.contains("--seed") && e.contains("281474976710656"), "{e}");
+    for (seeds, want) in [("1,1", "given twice"), ("3-1", "runs upwards")] {
+        let e = fails(&d, &["compare-methods", "--seeds", seeds]);
+        assert!(e.contains(want), "{seeds}: {e}");
+    }
     let e = fails(
         &d,
         &[

@@ -165,6 +165,11 @@ pub fn refuse_flags_of_another_path(other: &[(bool, &str)], robot: &str, why: &s
     anyhow::bail!("{}: not for robot '{robot}' ({why})", given.join(", "))
 }
 
+/// The largest seed a flag takes: the runs derive further seeds by adding
+/// their loop and run numbers (up to 10^4 runs, 1000 per loop), which must
+/// not wrap around.
+pub const MAX_SEED: u64 = 1 << 48;
+
 /// The flags whose value is a file (or folder) the command writes.
 const OUTPUT_FLAGS: [&str; 2] = ["out", "covariance"];
 

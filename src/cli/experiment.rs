@@ -19,11 +19,11 @@ use super::args::{check_writable, emit, progress_bar, JsonArg, RobotArg};
 pub struct ExperimentArgs {
     #[command(flatten)]
     robot: RobotArg,
-    /// Seed of the virtual robot's source errors.
-    #[arg(long, default_value_t = 5)]
+    /// Seed of the virtual robot's source errors (at most 2^48).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(..=super::args::MAX_SEED))]
     truth_seed: u64,
-    /// Seed of the measurement noise (loop k uses seed + k).
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the measurement noise (loop k uses seed + k; at most 2^48).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(..=super::args::MAX_SEED))]
     seed: u64,
     /// Measure-identify-compensate loops.
     #[arg(long, default_value_t = 3)]
@@ -299,7 +299,7 @@ fn parse_seeds(s: &str) -> Result<Vec<u64>> {
             b.trim().parse().map_err(|_| bad())?,
         );
         if a > b {
-            return Err(bad());
+            bail!("--seeds '{s}': a range 'A-B' runs upwards (A <= B)");
         }
         if b - a >= 10_000 {
             bail!("--seeds '{s}': at most 10000 seeds");
@@ -312,6 +312,16 @@ fn parse_seeds(s: &str) -> Result<Vec<u64>> {
     };
     if seeds.len() > 10_000 {
         bail!("--seeds '{s}': at most 10000 seeds");
+    }
+    if let Some(x) = seeds.iter().find(|&&x| x > super::args::MAX_SEED) {
+        bail!("--seeds '{s}': seed {x} beyond 2^48");
+    }
+    if let Some((i, x)) = seeds
+        .iter()
+        .enumerate()
+        .find(|(i, x)| seeds[..*i].contains(x))
+    {
+        bail!("--seeds '{s}': seed {x} given twice (item {})", i + 1);
     }
     Ok(seeds)
 }

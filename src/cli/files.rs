@@ -136,8 +136,8 @@ pub fn ik(a: &IkArgs) -> Result<()> {
 pub struct TruthArgs {
     #[command(flatten)]
     robot: RobotArg,
-    /// Seed of the draw.
-    #[arg(long)]
+    /// Seed of the draw (at most 2^48).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=super::args::MAX_SEED))]
     seed: u64,
     /// Factor on the default sigmas (legs 0.5 mm, wrist 2 mrad, 0.15 mm, 1.8 mrad).
     #[arg(long, default_value_t = 1.0)]
@@ -175,8 +175,8 @@ pub struct SimulateArgs {
     /// Visits per pose.
     #[arg(long, default_value_t = 3)]
     reps: u32,
-    /// Seed of the noise.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the noise (at most 2^48).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(..=super::args::MAX_SEED))]
     seed: u64,
     /// Tracker noise per point and axis (mm, 1 sigma).
     #[arg(long, default_value_t = 0.010)]
