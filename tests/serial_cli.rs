@@ -875,6 +875,26 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
     );
     assert!(e.contains("--robot") && e.contains("[goal]"), "{e}");
     assert!(!d.join("D").exists(), "nothing written: {e}");
+    // nor with a robot that is not the one measured
+    let e = fails(
+        &d,
+        &[
+            "import",
+            "--profile",
+            &profile,
+            "--input",
+            &input,
+            "--out",
+            "D",
+            "--robot",
+            "paper",
+        ],
+    );
+    assert!(
+        e.contains("--robot paper") && e.contains("shoulder_pan"),
+        "{e}"
+    );
+    assert!(!d.join("D").exists(), "nothing written: {e}");
     // above the stretched home the arm does not reach: said so, not a joint limit
     ok(
         &d,

@@ -498,13 +498,40 @@ pub fn import(a: &ImportArgs) -> Result<()> {
         .with_context(|| format!("reading {}", a.input.display()))?;
     let imp = import_text(&profile, &input, &a.input.display().to_string())?;
     // poses.csv gives orientations from the robot's reference orientation
-    let reference = match (&a.robot, imp.goals.is_empty()) {
+    // the robot named must be the one the export measured: its actuated
+    // joints, in order, of the profile's kind
+    let robot =
+        match &a.robot {
+            None => None,
+            Some(r) => {
+                let m = kinecal::load_robot(r).with_context(|| format!("loading robot '{r}'"))?;
+                let names: Vec<&str> = m.actuated_joints().map(|j| j.name.as_str()).collect();
+                let revolute = m
+                    .actuated_joints()
+                    .all(|j| j.kind == kinecal::robot::JointKind::Revolute);
+                if names
+                    != imp
+                        .joint_names
+                        .iter()
+                        .map(String::as_str)
+                        .collect::<Vec<_>>()
+                    || revolute != imp.revolute
+                {
+                    bail!(
+                    "--robot {r}: its actuated joints are {} ({}); the profile {} gives {} ({})",
+                    names.join(", "),
+                    if revolute { "revolute" } else { "not all revolute" },
+                    a.profile.display(),
+                    imp.joint_names.join(", "),
+                    if imp.revolute { "deg" } else { "mm" }
+                );
+                }
+                Some(m)
+            }
+        };
+    let reference = match (&robot, imp.goals.is_empty()) {
         (_, true) => None,
-        (Some(r), false) => Some(
-            kinecal::load_robot(r)
-                .with_context(|| format!("loading robot '{r}'"))?
-                .reference_pose(),
-        ),
+        (Some(m), false) => Some(m.reference_pose()),
         (None, false) => bail!(
             "{}: the profile's [goal] block gives goal poses: poses.csv writes their orientations from the robot's reference orientation, so name the robot with --robot (built-in name or description file)",
             a.profile.display()
