@@ -441,6 +441,30 @@ fn q_home(model: &Model, l: usize, j: usize) -> f64 {
     model.limbs[l].joints[j].home
 }
 
+/// A serial arm's reach (mm): the measurement frame is never farther from
+/// the base than its fixed transforms' and tool's lengths together, plus
+/// its prismatic joints' largest extension; None for a hybrid robot or a
+/// prismatic joint without limits.
+fn serial_reach(model: &Model) -> Option<f64> {
+    if model.platform.is_some() || model.limbs.len() != 1 {
+        return None;
+    }
+    let limb = &model.limbs[0];
+    let mut reach: f64 = limb
+        .transforms
+        .iter()
+        .map(|t| t.translation.vector.norm())
+        .sum::<f64>()
+        + model.tool_in_measurement.translation.vector.norm();
+    for j in &limb.joints {
+        if j.kind == JointKind::Prismatic {
+            let (lo, hi) = j.limits?;
+            reach += lo.abs().max(hi.abs());
+        }
+    }
+    Some(reach)
+}
+
 /// The nominal inverse kinematics of a model: the closed form where the
 /// structure has one, else Newton on the nominal robot (from home, or for a
 /// UR-type arm where that fails, from its closed-form branch nearest home).
@@ -559,6 +583,19 @@ impl NominalIk {
                 let nominal = Geometry::nominal(model);
                 crate::ik::inverse_kinematics(&nominal, target, None, pose)
                     .or_else(|from_home| {
+                        if let Some(reach) = serial_reach(model) {
+                            let d = (target.translation.vector
+                                - model.base_in_world.translation.vector)
+                                .norm();
+                            if d > reach {
+                                return Err(Error::Unreachable {
+                                    pose: pose.to_string(),
+                                    reason: format!(
+                                        "out of the arm's reach: {d:.1} mm from its base, which no configuration of its {reach:.1} mm of links and tool reaches"
+                                    ),
+                                });
+                            }
+                        }
                         // Newton from home fails where home is singular (a UR
                         // arm stretched, as a URDF's zero joints put it):
                         // from the closed form's branch nearest home instead
@@ -582,5 +619,45 @@ impl NominalIk {
                     .map(|(c, _)| c)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reach bounds every configuration's distance from the base (its
+    /// definition, checked by forward kinematics at seeded configurations),
+    /// and a target beyond it is refused as out of reach, not as a joint limit.
+    #[test]
+    fn a_target_beyond_the_reach_of_a_serial_arm_is_said_to_be() {
+        let model = crate::robot::builtin::load_robot("ur10").unwrap();
+        let reach = serial_reach(&model).unwrap();
+        let nominal = Geometry::nominal(&model);
+        let mut rng = crate::linalg::rng::Rng::new(3);
+        let mut farthest = 0.0f64;
+        for _ in 0..500 {
+            let q: Vec<f64> = (0..6)
+                .map(|_| (2.0 * rng.normal()).clamp(-6.0, 6.0))
+                .collect();
+            let s = crate::kinematics::forward_kinematics(&nominal, &q, None).unwrap();
+            let d =
+                (s.measurement.translation.vector - model.base_in_world.translation.vector).norm();
+            farthest = farthest.max(d);
+        }
+        assert!(
+            farthest <= reach && farthest > 0.8 * reach,
+            "{farthest} of {reach}"
+        );
+        let far = Pose::translation(reach + 1.0, 0.0, 0.0);
+        let e = NominalIk::for_model(&model)
+            .solve(&model, &far, "far")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("'far'") && e.contains("out of the arm's reach"),
+            "{e}"
+        );
+        assert!(serial_reach(&crate::robot::builtin::load_robot("paper").unwrap()).is_none());
     }
 }
