@@ -824,6 +824,29 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
     );
     assert!(e.contains("6-D poses") && e.contains("points"), "{e}");
     assert!(!d.join("m.csv").exists());
+    // the virtual experiment measures full poses: a one-reflector arm is told so
+    let dh =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
+            .unwrap();
+    let point = write(
+        &d,
+        "point.toml",
+        &dh.replace(
+            "kind = \"pose\"",
+            "kind = \"position\"\npoints = [[0.0, 0.0, 50.0]]",
+        ),
+    );
+    for cmd in [
+        &["experiment", "--out", "x"][..],
+        &["compare-methods", "--seeds", "1"][..],
+    ] {
+        let e = fails(&d, &[cmd, &["--robot", &point][..]].concat());
+        assert!(
+            e.contains("full poses") && e.contains("1 reflector position"),
+            "{cmd:?}: {e}"
+        );
+    }
+    assert!(!d.join("x").exists());
     // evaluate and diagnose read the built-in robots' reflector files: told what to run
     for cmd in [&["evaluate", "--poses", "p.csv"][..], &["diagnose"][..]] {
         let args = [cmd, &["--robot", "ur10", "--measurements", "i.csv"][..]].concat();

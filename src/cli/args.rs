@@ -11,7 +11,7 @@ use kinecal::Model;
 /// `--robot`.
 #[derive(clap::Args)]
 pub struct RobotArg {
-    /// Built-in robot (paper, 6r) or a description FILE.toml.
+    /// Built-in robot (paper, 6r, ur10) or a description file (.toml: built-in format or D-H table; .urdf).
     #[arg(long, default_value = "paper")]
     pub robot: String,
 }

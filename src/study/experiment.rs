@@ -434,6 +434,17 @@ fn experiment_plans(
     settings: &ExperimentSettings,
     tilt_deg: f64,
 ) -> Result<(PlanCommands, PlanCommands)> {
+    if model.setup.kind == crate::robot::MeasurementKind::Position {
+        // the virtual experiment registers a full pose per visit
+        return Err(crate::Error::Option {
+            option: "robot".into(),
+            reason: format!(
+                "the experiment measures full poses (three reflectors or more); robot '{}' is measured by {} reflector position(s): rehearse it with plan, simulate, identify and predict",
+                model.name,
+                model.points.len()
+            ),
+        });
+    }
     let grid = match tilt_deg {
         0.0 => GRID_TEXT.to_string(),
         t => format!("{GRID_TEXT}, tilted {t}°"),
