@@ -174,7 +174,7 @@ pub const MAX_SEED: u64 = 1 << 48;
 const OUTPUT_FLAGS: [&str; 2] = ["out", "covariance"];
 
 /// The files `import` writes into its `--out` folder.
-const IMPORT_OUTPUTS: [&str; 2] = ["measurements.csv", "poses.csv"];
+pub const IMPORT_OUTPUTS: [&str; 2] = ["measurements.csv", "poses.csv"];
 
 /// Why these command-line arguments would write over a file they also
 /// read (or one output over another), if they would: every flag value
@@ -182,20 +182,18 @@ const IMPORT_OUTPUTS: [&str; 2] = ["measurements.csv", "poses.csv"];
 /// [`OUTPUT_FLAGS`]; `import --out DIR` writes [`IMPORT_OUTPUTS`] in DIR.
 /// `--force` allows replacing an earlier output, never an input.
 pub fn output_over_input(args: &[std::ffi::OsString]) -> Option<String> {
+    // `--flag value` and `--flag=value`
     let mut pairs: Vec<(String, PathBuf)> = Vec::new();
-    let mut i = 0;
-    while i < args.len() {
-        let a = args[i].to_string_lossy();
-        if let Some(flag) = a.strip_prefix("--") {
-            match flag.split_once('=') {
-                Some((f, v)) => pairs.push((f.to_string(), PathBuf::from(v))),
-                None if i + 1 < args.len() => {
-                    pairs.push((flag.to_string(), PathBuf::from(&args[i + 1])));
-                }
-                None => {}
-            }
+    for (i, a) in args.iter().enumerate() {
+        let a = a.to_string_lossy();
+        let Some(flag) = a.strip_prefix("--") else {
+            continue;
+        };
+        match (flag.split_once('='), args.get(i + 1)) {
+            (Some((f, v)), _) => pairs.push((f.to_string(), PathBuf::from(v))),
+            (None, Some(v)) => pairs.push((flag.to_string(), PathBuf::from(v))),
+            (None, None) => {}
         }
-        i += 1;
     }
     let import = args.get(1).is_some_and(|c| c == "import");
     let canonical = |p: &Path| std::fs::canonicalize(p).ok();

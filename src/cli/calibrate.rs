@@ -71,16 +71,17 @@ pub fn identify(a: &IdentifyArgs) -> Result<()> {
     let s = &a.serial;
     // each path's flags, refused on the other rather than ignored
     let (own, other) = if model.setup.serial {
+        let d = Options::default();
         (
             "a serial arm from a D-H table or URDF, identified by lm from its nominal description",
             vec![
                 (a.initial.is_some(), "--initial"),
                 (a.robust, "--robust"),
                 (a.covariance.is_some(), "--covariance"),
-                (a.iterations != 1, "--iterations"),
-                (a.tracker_sigma != 0.010, "--tracker-sigma"),
+                (a.iterations != d.iterations, "--iterations"),
+                (a.tracker_sigma != d.tracker_sigma, "--tracker-sigma"),
                 (a.full_pose != FullPose::Registration, "--full-pose"),
-                (a.pca_scaling != Scaling::Unit, "--pca-scaling"),
+                (a.pca_scaling != d.pca_scaling, "--pca-scaling"),
                 (a.pca_drop.is_some(), "--pca-drop"),
             ],
         )

@@ -485,6 +485,34 @@ fn register_opts(w: f64, opt: &str) -> Result<kinecal::identification::general::
     Ok(kinecal::identification::general::registration_options(w))
 }
 
+/// The robot `r` an import names, refused unless it is the one the export
+/// measured: its actuated joints by name and order, of the profile's unit.
+fn import_robot(r: &str, imp: &kinecal::io::import::Imported, profile: &Path) -> Result<Model> {
+    let m = super::args::RobotArg {
+        robot: r.to_string(),
+    }
+    .load()?;
+    let names: Vec<&str> = m.actuated_joints().map(|j| j.name.as_str()).collect();
+    let revolute = m
+        .actuated_joints()
+        .all(|j| j.kind == kinecal::robot::JointKind::Revolute);
+    if names.iter().ne(imp.joint_names.iter()) || revolute != imp.revolute {
+        bail!(
+            "--robot {r}: its actuated joints are {} ({}); the profile {} gives {} ({})",
+            names.join(", "),
+            if revolute {
+                "revolute"
+            } else {
+                "not all revolute"
+            },
+            profile.display(),
+            imp.joint_names.join(", "),
+            if imp.revolute { "deg" } else { "mm" }
+        );
+    }
+    Ok(m)
+}
+
 pub fn import(a: &ImportArgs) -> Result<()> {
     use kinecal::io::import::import_text;
     use kinecal::io::profile::Profile;
@@ -498,37 +526,10 @@ pub fn import(a: &ImportArgs) -> Result<()> {
         .with_context(|| format!("reading {}", a.input.display()))?;
     let imp = import_text(&profile, &input, &a.input.display().to_string())?;
     // poses.csv gives orientations from the robot's reference orientation
-    // the robot named must be the one the export measured: its actuated
-    // joints, in order, of the profile's kind
-    let robot =
-        match &a.robot {
-            None => None,
-            Some(r) => {
-                let m = kinecal::load_robot(r).with_context(|| format!("loading robot '{r}'"))?;
-                let names: Vec<&str> = m.actuated_joints().map(|j| j.name.as_str()).collect();
-                let revolute = m
-                    .actuated_joints()
-                    .all(|j| j.kind == kinecal::robot::JointKind::Revolute);
-                if names
-                    != imp
-                        .joint_names
-                        .iter()
-                        .map(String::as_str)
-                        .collect::<Vec<_>>()
-                    || revolute != imp.revolute
-                {
-                    bail!(
-                    "--robot {r}: its actuated joints are {} ({}); the profile {} gives {} ({})",
-                    names.join(", "),
-                    if revolute { "revolute" } else { "not all revolute" },
-                    a.profile.display(),
-                    imp.joint_names.join(", "),
-                    if imp.revolute { "deg" } else { "mm" }
-                );
-                }
-                Some(m)
-            }
-        };
+    let robot = match &a.robot {
+        None => None,
+        Some(r) => Some(import_robot(r, &imp, &a.profile)?),
+    };
     let reference = match (&robot, imp.goals.is_empty()) {
         (_, true) => None,
         (Some(m), false) => Some(m.reference_pose()),
@@ -537,8 +538,7 @@ pub fn import(a: &ImportArgs) -> Result<()> {
             a.profile.display()
         ),
     };
-    let meas = a.out.join("measurements.csv");
-    let poses = a.out.join("poses.csv");
+    let [meas, poses] = super::args::IMPORT_OUTPUTS.map(|f| a.out.join(f));
     for f in [&meas, &poses] {
         if f.exists() && !a.force {
             return Err(with_force_hint(kinecal::Error::Exists {

@@ -565,16 +565,7 @@ fn spans_a_plane(points: &[nalgebra::Vector3<f64>]) -> bool {
     if points.len() < 3 {
         return false;
     }
-    let c = points.iter().sum::<nalgebra::Vector3<f64>>() / points.len() as f64;
-    let spread = points.iter().fold(nalgebra::Matrix3::zeros(), |a, p| {
-        a + (p - c) * (p - c).transpose()
-    });
-    let mut e: Vec<f64> = spread
-        .symmetric_eigenvalues()
-        .iter()
-        .map(|v| v.max(0.0).sqrt())
-        .collect();
-    e.sort_by(|a, b| b.total_cmp(a));
+    let e = crate::linalg::principal_spreads(points);
     e[1] > 1.0 && e[1] > crate::measurement::COLLINEAR_TOL * e[0]
 }
 

@@ -15,7 +15,7 @@ pub mod spd;
 pub use qr::qr_r;
 pub use spd::{cholesky_inverse, gram, Cholesky};
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// LU factorisation with partial pivoting of the n x n column-major matrix
 /// `a`, in place (`P A = L U`, L unit lower, both in `a`); `piv[k]` is the
@@ -275,6 +275,17 @@ pub fn median(v: &[f64]) -> f64 {
 }
 
 /// An `m x n` matrix of seeded standard-normal entries (for tests).
+/// The principal spreads of a point set, largest first: the square roots
+/// of the eigenvalues of `Σ (p − c)(p − c)ᵀ` about the centroid `c` (the
+/// first alone is nonzero for points on one line). At least one point.
+pub fn principal_spreads(points: &[Vector3<f64>]) -> [f64; 3] {
+    let c = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter: Matrix3<f64> = points.iter().map(|p| (p - c) * (p - c).transpose()).sum();
+    let mut e = scatter.symmetric_eigenvalues().map(|v| v.max(0.0).sqrt());
+    e.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+    [e[0], e[1], e[2]]
+}
+
 #[cfg(test)]
 pub(crate) fn random_matrix(m: usize, n: usize, seed: u64) -> DMatrix<f64> {
     let mut r = crate::linalg::rng::Rng::new(seed);

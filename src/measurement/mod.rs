@@ -59,15 +59,10 @@ pub fn register(
     let cm = model.iter().sum::<Vector3<f64>>() / n;
     let cq = measured.iter().sum::<Vector3<f64>>() / n;
     let mut h = Matrix3::zeros();
-    let mut spread = Matrix3::zeros();
     for (p, q) in model.iter().zip(measured) {
-        let (dp, dq) = (p - cm, q - cq);
-        h += dp * dq.transpose();
-        spread += dq * dq.transpose();
+        h += (p - cm) * (q - cq).transpose();
     }
-    let ev = spread.symmetric_eigenvalues();
-    let mut e: Vec<f64> = ev.iter().map(|v| v.max(0.0).sqrt()).collect();
-    e.sort_by(|a, b| b.total_cmp(a));
+    let e = crate::linalg::principal_spreads(measured);
     if e[0] == 0.0 || e[1] < COLLINEAR_TOL * e[0] {
         return Err(bad(format!(
             "measured points are (nearly) collinear (spread ratio {:.1e})",

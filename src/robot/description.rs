@@ -245,15 +245,7 @@ pub(crate) fn check_reflector_layout(points: &[Vector3<f64>], field: &str) -> Re
         ));
     }
     check_distinct_reflectors(points, field)?;
-    let c = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
-    let scatter: nalgebra::Matrix3<f64> =
-        points.iter().map(|p| (p - c) * (p - c).transpose()).sum();
-    let mut e: Vec<f64> = scatter
-        .symmetric_eigenvalues()
-        .iter()
-        .map(|v| v.max(0.0).sqrt())
-        .collect();
-    e.sort_by(|a, b| b.total_cmp(a));
+    let e = crate::linalg::principal_spreads(points);
     if e[1] < COLLINEAR_RATIO * e[0] {
         return Err(Error::description(
             field,
