@@ -884,9 +884,8 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
         .display()
         .to_string();
     let profile = example().join("profile.toml").display().to_string();
-    let e = fails(
-        &d,
-        &[
+    let import = |extra: &[&str]| {
+        let base = [
             "import",
             "--profile",
             &profile,
@@ -894,25 +893,14 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
             &input,
             "--out",
             "D",
-        ],
-    );
+        ];
+        fails(&d, &[&base[..], extra].concat())
+    };
+    let e = import(&[]);
     assert!(e.contains("--robot") && e.contains("[goal]"), "{e}");
     assert!(!d.join("D").exists(), "nothing written: {e}");
     // nor with a robot that is not the one measured
-    let e = fails(
-        &d,
-        &[
-            "import",
-            "--profile",
-            &profile,
-            "--input",
-            &input,
-            "--out",
-            "D",
-            "--robot",
-            "paper",
-        ],
-    );
+    let e = import(&["--robot", "paper"]);
     assert!(
         e.contains("--robot paper") && e.contains("shoulder_pan"),
         "{e}"
