@@ -808,6 +808,22 @@ pub fn identify_with_nominal(
     opts: &Options,
     nominal: Option<&NominalLinearisation>,
 ) -> Result<Identification> {
+    // the whole identification runs on the thread pool: its parallel parts
+    // (closures, H, the analysis beside the fit) then hand work between the
+    // pool's threads, not back and forth to a caller's thread that is not
+    // one of them (each such hand-over wakes a sleeping thread)
+    rayon::scope(|_| identify_in_pool(model, reference, poses, initial, opts, nominal))
+}
+
+/// [`identify_with_nominal`], on a thread of the pool.
+fn identify_in_pool(
+    model: &Model,
+    reference: &Reference,
+    poses: &[MeasuredPose],
+    initial: &[f64],
+    opts: &Options,
+    nominal: Option<&NominalLinearisation>,
+) -> Result<Identification> {
     opts.validate()?;
     // the initial estimate: one finite value per source error, within bounds
     Geometry::new(model, initial)?;
@@ -865,9 +881,12 @@ pub fn identify_with_nominal(
     // name the flat directions: computed beside the fit
     let (data_id, map_fit) = if opts.method == Method::Map {
         let mean = vec![0.0; model.n_parameters()];
-        let (a, f) = rayon::join(analysis, || {
-            map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise)
-        });
+        // the longer task first: the joining thread runs it and finds the
+        // other's result ready, instead of waiting (and sleeping) for it
+        let (f, a) = rayon::join(
+            || map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise),
+            analysis,
+        );
         (a, Some(f))
     } else {
         (analysis(), None)
@@ -928,14 +947,14 @@ pub fn identify_with_nominal(
         // the posterior (an inverse) and the flat directions' SVD, side by
         // side; a lean report reads neither
         let full = opts.report == Report::Full;
-        let (posterior, spectrum) = rayon::join(
-            || full.then(|| map::map_posterior(&est)).transpose(),
+        let (spectrum, posterior) = rayon::join(
             || {
                 full.then(|| {
                     practical::flat_spectrum(&est.whitened_h, &id.irreducible, &model.prior_sigmas)
                 })
                 .flatten()
             },
+            || full.then(|| map::map_posterior(&est)).transpose(),
         );
         let posterior = posterior?;
         let flat = match (&spectrum, &posterior) {

@@ -135,8 +135,11 @@ pub fn col_piv_qr(a: &DMatrix<f64>, first: &[usize], max_steps: Option<usize>) -
         r_diag.push(alpha.abs());
         if vn > 0.0 {
             let mut block = r.view_mut((k, k), (m - k, n - k));
-            let w = block.tr_mul(&v) * (2.0 / vn); // (n-k) x 1
-            block -= &v * w.transpose();
+            // w = (2 / |v|²) blockᵀ v, (n-k) x 1; then block -= v wᵀ in
+            // place: the same products and differences, without an
+            // (m-k) x (n-k) temporary per step
+            let w = block.tr_mul(&v) * (2.0 / vn);
+            block.ger(-1.0, &v.column(0), &w.column(0), 1.0);
         }
         // the remaining norms, recomputed (not downdated: a downdate of a
         // column that has become dependent keeps rounding noise of its
