@@ -1,4 +1,4 @@
-//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`, and the
+//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`, the Cholesky column update and the
 //! thin product `six_rows_times_thin`), compiled twice: for the baseline x86-64 (SSE2, two doubles per instruction) and
 //! with AVX2 (four), the second chosen at run time when the processor has
 //! it. Both versions do the same operations in the same order (the loops
@@ -108,6 +108,83 @@ fn axpy_loop(f: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// Rows of a column that [`cholesky_column_update`] keeps in registers
+/// while it runs over the earlier columns.
+const COLUMN_CHUNK: usize = 32;
+
+/// The left-looking Cholesky update of column `j` of a column-major n x n
+/// matrix: `col[i - j] += (−L[j, k]) L[i, k]` for every `k < j` in order
+/// (a `k` with `L[j, k] = 0` skipped) and every row `i >= j`, where
+/// `done` holds the columns `0..j` (`L[i, k] = done[k n + i]`) and `col`
+/// the rows `j..n` of column j.
+///
+/// Each entry goes through exactly the additions of an [`axpy`] per `k`
+/// (the same products, the same order, no fused multiply-add), so the
+/// bits are those of that loop; the rows are taken 32 at a time and held
+/// in registers over all `k`, instead of loading and storing the column
+/// once per `k`. AVX-512 where the processor has it, else AVX2, else the
+/// portable loop.
+pub fn cholesky_column_update(done: &[f64], n: usize, j: usize, col: &mut [f64]) {
+    assert!(
+        done.len() >= j * n && col.len() == n - j,
+        "cholesky_column_update: shapes"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F (checked just above).
+            return unsafe { column_update_avx512(done, n, j, col) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { column_update_avx2(done, n, j, col) };
+        }
+    }
+    column_update_loop(done, n, j, col)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn column_update_avx512(done: &[f64], n: usize, j: usize, col: &mut [f64]) {
+    column_update_loop(done, n, j, col)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn column_update_avx2(done: &[f64], n: usize, j: usize, col: &mut [f64]) {
+    column_update_loop(done, n, j, col)
+}
+
+#[inline(always)]
+fn column_update_loop(done: &[f64], n: usize, j: usize, col: &mut [f64]) {
+    let mut chunks = col.chunks_exact_mut(COLUMN_CHUNK);
+    let mut r = j;
+    for chunk in &mut chunks {
+        let mut acc = [0.0f64; COLUMN_CHUNK];
+        acc.copy_from_slice(chunk);
+        for k in 0..j {
+            let ljk = done[k * n + j];
+            if ljk != 0.0 {
+                let f = -ljk;
+                let x = &done[k * n + r..k * n + r + COLUMN_CHUNK];
+                for (a, xi) in acc.iter_mut().zip(x) {
+                    *a += f * xi;
+                }
+            }
+        }
+        chunk.copy_from_slice(&acc);
+        r += COLUMN_CHUNK;
+    }
+    let tail = chunks.into_remainder();
+    let len = tail.len();
+    for k in 0..j {
+        let ljk = done[k * n + j];
+        if ljk != 0.0 {
+            axpy_loop(-ljk, &done[k * n + r..k * n + r + len], tail);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -127,6 +204,36 @@ mod tests {
             assert_eq!(y1, y2);
             for k in 0..n {
                 assert_eq!(y1[k], b[k] + (-0.37 * a[k]));
+            }
+        }
+    }
+
+    /// The chunked column update is the axpy loop over the earlier
+    /// columns, to the bit (with zero entries skipped as there).
+    #[test]
+    fn the_cholesky_column_update_is_the_axpy_loop_to_the_bit() {
+        let mut r = crate::linalg::rng::Rng::new(21);
+        for n in [1usize, 5, 31, 32, 33, 70, 174] {
+            let mut m: Vec<f64> = (0..n * n).map(|_| r.normal()).collect();
+            // a zero multiplier is skipped
+            if n > 3 {
+                m[n + 2] = 0.0;
+            }
+            for j in [0, n / 3, n / 2, n - 1] {
+                let (done, rest) = m.split_at(j * n);
+                let mut want = rest[j..n].to_vec();
+                for k in 0..j {
+                    let ljk = done[k * n + j];
+                    if ljk != 0.0 {
+                        axpy_loop(-ljk, &done[k * n + j..(k + 1) * n], &mut want);
+                    }
+                }
+                let mut got = rest[j..n].to_vec();
+                cholesky_column_update(done, n, j, &mut got);
+                let mut portable = rest[j..n].to_vec();
+                column_update_loop(done, n, j, &mut portable);
+                assert_eq!(got, want, "n = {n}, j = {j}");
+                assert_eq!(portable, want, "n = {n}, j = {j}");
             }
         }
     }

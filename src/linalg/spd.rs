@@ -6,13 +6,15 @@
 //! The Gram matrices go through nalgebra's GEMM (matrixmultiply underneath,
 //! which picks its SIMD kernel at run time) on strided views, so no
 //! transposed copy is made and only the blocks on and below the diagonal are
-//! multiplied. The factor and the substitutions are `axpy` loops over
-//! contiguous column tails ([`crate::linalg::kernels`], AVX2 where the
-//! processor has it).
+//! multiplied. The factor's column updates hold 32 rows in registers over
+//! the earlier columns ([`crate::linalg::kernels::cholesky_column_update`],
+//! the same additions as an `axpy` per column), the substitutions are
+//! `axpy` loops over contiguous column tails ([`crate::linalg::kernels`],
+//! AVX-512 or AVX2 where the processor has it).
 
 use nalgebra::{DMatrix, DMatrixView, DVector};
 
-use crate::linalg::kernels::axpy;
+use crate::linalg::kernels::{axpy, cholesky_column_update};
 
 /// Columns per block of [`gram`]: the blocks above the diagonal (about a
 /// third of the work for 174 columns) are mirrored, not multiplied.
@@ -95,13 +97,7 @@ impl Cholesky {
         for j in 0..n {
             let (done, rest) = data.split_at_mut(j * n);
             let col = &mut rest[j..n];
-            for k in 0..j {
-                let lk = &done[k * n..(k + 1) * n];
-                let ljk = lk[j];
-                if ljk != 0.0 {
-                    axpy(-ljk, &lk[j..], col);
-                }
-            }
+            cholesky_column_update(done, n, j, col);
             let d = col[0];
             if !(d > 0.0 && d.is_finite()) {
                 return None;
