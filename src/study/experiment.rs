@@ -599,6 +599,14 @@ fn calibration_loops(
 /// after each loop, then on the check sets (and, with `ver_plan`, as check
 /// set `own`).
 pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
+    // on the thread pool, as an identification (its many parallel parts
+    // then hand work between the pool's threads, not to and from a caller
+    // outside it)
+    rayon::scope(|_| experiment_in_pool(model, settings))
+}
+
+/// [`run_experiment`], on a thread of the pool.
+fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
     settings.validate()?;
     let setup = Setup::new(model, settings)?;
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
