@@ -107,6 +107,20 @@ pub fn jacobian_and_residual_from(
     Ok((h, dp, states))
 }
 
+/// [`jacobian_and_residual_from`] from home, the states taken from `pool`
+/// (the same numbers, to the bit).
+pub(crate) fn jacobian_and_residual_pooled(
+    geom: &Geometry,
+    poses: &[MeasuredPose],
+    pool: &crate::kinematics::StatePool,
+) -> Result<(DMatrix<f64>, DVector<f64>, Vec<crate::kinematics::State>)> {
+    let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
+    let states = crate::kinematics::forward_kinematics_many_pooled(geom, &commands, pool)
+        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+    let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states, &[])?;
+    Ok((h, dp, states))
+}
+
 /// `H` (each pose's `B` about its own predicted pose, Eq. (27)) and `δP` of
 /// solved states, one per measured pose, each pose's six rows whitened by
 /// `weights[k]` (none when `weights` is empty; [`whiten`] on the stacked
@@ -148,8 +162,13 @@ fn jacobian_and_residual_of_states(
 /// set, starting from copies of the current states, and the two swap when
 /// it succeeds — a failed one (a rejected trial) leaves the warm starts as
 /// they were, and after the first call nothing is allocated for the states.
+/// Started from a [`crate::kinematics::StatePool`]'s states, it gives all
+/// of them back to it when dropped.
 #[derive(Default)]
-pub(crate) struct WarmLinearisation(std::sync::Mutex<Option<WarmStates>>);
+pub(crate) struct WarmLinearisation<'p> {
+    states: std::sync::Mutex<Option<WarmStates>>,
+    pool: Option<&'p crate::kinematics::StatePool>,
+}
 
 /// The current warm starts and the spare states a linearisation solves into.
 struct WarmStates {
@@ -157,13 +176,39 @@ struct WarmStates {
     spare: Vec<crate::kinematics::State>,
 }
 
-impl WarmLinearisation {
-    /// Starting from the states of a first linearisation.
-    pub(crate) fn from_states(states: Vec<crate::kinematics::State>) -> Self {
-        WarmLinearisation(std::sync::Mutex::new(Some(WarmStates {
-            current: states,
-            spare: Vec::new(),
-        })))
+impl Drop for WarmLinearisation<'_> {
+    fn drop(&mut self) {
+        let (Some(pool), Some(w)) = (
+            self.pool,
+            self.states
+                .get_mut()
+                .unwrap_or_else(|e| e.into_inner())
+                .take(),
+        ) else {
+            return;
+        };
+        let mut all = w.current;
+        all.extend(w.spare);
+        pool.give(all);
+    }
+}
+
+impl<'p> WarmLinearisation<'p> {
+    /// Starting from the states of a first linearisation, solving into
+    /// spare states of `pool` (their storage reused), to which every state
+    /// goes back when this is dropped.
+    pub(crate) fn from_states(
+        states: Vec<crate::kinematics::State>,
+        pool: &'p crate::kinematics::StatePool,
+    ) -> Self {
+        let spare = pool.take(states.len());
+        WarmLinearisation {
+            states: std::sync::Mutex::new(Some(WarmStates {
+                current: states,
+                spare,
+            })),
+            pool: Some(pool),
+        }
     }
 
     /// The states solved at `geom` (warm-started where there are states),
@@ -206,7 +251,7 @@ impl WarmLinearisation {
         weights: &[Matrix6<f64>],
         need: Need,
     ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-        let mut warm = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let mut warm = self.states.lock().unwrap_or_else(|e| e.into_inner());
         let states = Self::solve(&mut warm, geom, poses)?;
         match need {
             Need::JacobianAndResidual => {
@@ -762,6 +807,9 @@ pub fn identify(
 pub struct Reference {
     identifiability: Identifiability,
     poses: usize,
+    /// The identifications' spare closure states (their storage recycled
+    /// from one identification against this reference to the next).
+    states: crate::kinematics::StatePool,
 }
 
 impl Reference {
@@ -772,6 +820,7 @@ impl Reference {
         Ok(Reference {
             identifiability: analyse(model, &h),
             poses: exc.len(),
+            states: crate::kinematics::StatePool::default(),
         })
     }
 
@@ -864,10 +913,12 @@ fn identify_in_pool(
             Vec::new(),
         ));
     }
-    let (h0, dp0, states0, kept_analysis) = nominal::nominal_linearisation(model, poses, nominal)?;
+    let pool = &reference.states;
+    let (h0, dp0, states0, kept_analysis) =
+        nominal::nominal_linearisation(model, poses, nominal, pool)?;
     check_gross_pose_errors(poses, &dp0)?;
     let analysis = || kept_analysis.unwrap_or_else(|| analyse(model, &h0));
-    let warm = WarmLinearisation::from_states(states0);
+    let warm = WarmLinearisation::from_states(states0, pool);
     let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         if values.iter().all(|v| *v == 0.0) {
             let (mut h, mut dp) = (h0.clone(), dp0.clone());

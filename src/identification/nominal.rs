@@ -108,6 +108,7 @@ pub(crate) fn nominal_linearisation(
     model: &Model,
     poses: &[MeasuredPose],
     cache: Option<&NominalLinearisation>,
+    pool: &crate::kinematics::StatePool,
 ) -> Result<NominalAtPoses> {
     if let Some(c) = cache.filter(|c| c.robot != robot_fingerprint(model)) {
         return Err(Error::Parameters {
@@ -123,16 +124,21 @@ pub(crate) fn nominal_linearisation(
         .filter(|&(_, p)| p > 0)
     else {
         let (h, dp, states) =
-            super::jacobian_and_residual_from(&Geometry::nominal(model), poses, None)?;
+            super::jacobian_and_residual_pooled(&Geometry::nominal(model), poses, pool)?;
         return Ok((h, dp, states, None));
     };
     let n = model.n_parameters();
     let mut h = DMatrix::zeros(6 * poses.len(), n);
     h.rows_mut(0, 6 * p).copy_from(&c.h.rows(0, 6 * p));
-    let mut states = c.states[..p].to_vec();
+    let mut states = pool.take(p);
+    for (s, kept) in states.iter_mut().zip(&c.states) {
+        s.clone_from(kept);
+    }
+    let taken = states.len();
+    states.extend(c.states[taken..p].iter().cloned());
     if p < poses.len() {
         let (rest, _, rest_states) =
-            super::jacobian_and_residual_from(&Geometry::nominal(model), &poses[p..], None)?;
+            super::jacobian_and_residual_pooled(&Geometry::nominal(model), &poses[p..], pool)?;
         h.rows_mut(6 * p, rest.nrows()).copy_from(&rest);
         states.extend(rest_states);
     }
@@ -191,7 +197,8 @@ mod tests {
 
     /// With the linearisation of the commands, of a longer plan whose prefix
     /// they are, or of other commands, the identification is the one
-    /// computed afresh, to the bit.
+    /// computed afresh, to the bit (and so with the reference's recycled
+    /// closure states or without).
     #[test]
     fn a_kept_linearisation_changes_no_bit_of_the_identification() {
         let model = crate::robot::builtin::load_robot("paper").unwrap();
@@ -219,6 +226,15 @@ mod tests {
             let kept = identify_with_nominal(&model, &reference, &data, &zero, &opts, Some(cache))
                 .unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            // the reference's recycled states (of the earlier data sets)
+            // change no bit either: against a new reference's empty pool
+            let new_pool = Reference::new(&model).unwrap();
+            let unpooled = identify_with(&model, &new_pool, &data, &zero, &opts).unwrap();
+            assert_eq!(bits(&fresh.values), bits(&unpooled.values));
+            assert_eq!(
+                fresh.covariance.as_ref().map(|c| bits(c.as_slice())),
+                unpooled.covariance.as_ref().map(|c| bits(c.as_slice()))
+            );
             assert_eq!(
                 bits(&fresh.values),
                 bits(&kept.values),
@@ -260,8 +276,9 @@ mod tests {
         other.tool_in_measurement.translation.vector.z += 1.0;
         let truth = Geometry::nominal(&model);
         let measured = simulate_measured(&truth, &cmds, &TrackerSettings::default(), 1).unwrap();
-        assert!(nominal_linearisation(&model, &measured, Some(&kept)).is_ok());
-        let e = nominal_linearisation(&other, &measured, Some(&kept)).unwrap_err();
+        assert!(nominal_linearisation(&model, &measured, Some(&kept), &Default::default()).is_ok());
+        let e =
+            nominal_linearisation(&other, &measured, Some(&kept), &Default::default()).unwrap_err();
         assert!(e.to_string().contains("of another robot"), "{e}");
     }
 

@@ -739,6 +739,89 @@ pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<V
     Ok(states)
 }
 
+/// Spare [`State`]s of a robot, kept between evaluations that solve many
+/// closures (an identification solves two or three sets of one state per
+/// pose): a state taken from here is overwritten by a copy (`clone_from`,
+/// which reuses its vectors), so the twenty-odd vectors of each state are
+/// allocated once, not at every identification. The numbers are those of
+/// fresh states, to the bit. An identification `Reference` keeps one.
+#[derive(Debug, Default)]
+pub struct StatePool(std::sync::Mutex<Vec<State>>);
+
+/// The most states a [`StatePool`] keeps (about ten identifications of the
+/// paper robot's 108 poses).
+const POOL_MAX: usize = 2048;
+
+impl StatePool {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<State>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Up to `n` kept states, in no particular condition (the caller
+    /// overwrites them).
+    pub fn take(&self, n: usize) -> Vec<State> {
+        let mut kept = self.lock();
+        let from = kept.len().saturating_sub(n);
+        kept.split_off(from)
+    }
+
+    /// Keeps `states` for later (beyond [`POOL_MAX`] they are dropped).
+    pub fn give(&self, states: Vec<State>) {
+        let mut kept = self.lock();
+        let room = POOL_MAX.saturating_sub(kept.len());
+        kept.extend(states.into_iter().take(room));
+    }
+}
+
+/// A new pool is empty: a copy of a pool keeps nothing.
+impl Clone for StatePool {
+    fn clone(&self) -> Self {
+        StatePool::default()
+    }
+}
+
+/// [`forward_kinematics_many`] into states taken from `pool` (as many as it
+/// has; the rest are new): the same closures, solved from home in the same
+/// chunks, to the same bits.
+///
+/// # Errors
+/// As [`forward_kinematics_many`] (the first failing pose in order).
+pub fn forward_kinematics_many_pooled(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    pool: &StatePool,
+) -> Result<Vec<State>> {
+    use rayon::prelude::*;
+    let home = home_state(geom);
+    let mut states = pool.take(commands.len());
+    while states.len() < commands.len() {
+        states.push(home.clone());
+    }
+    let results: Vec<Result<()>> = states
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            for i in 0..chunk.len() {
+                let k = c * CHUNK + i;
+                // the first pose of a chunk from home, the others from the one before
+                let (before, rest) = chunk.split_at_mut(i);
+                rest[0].clone_from(before.last().unwrap_or(&home));
+                forward_kinematics_into(geom, commands[k], &mut rest[0]).map_err(|e| {
+                    Error::UnreachableInSet {
+                        index: k,
+                        reason: e.to_string(),
+                    }
+                })?;
+            }
+            Ok(())
+        })
+        .collect();
+    for r in results {
+        r?;
+    }
+    Ok(states)
+}
+
 /// Forward kinematics at many commands, each warm-started from its own
 /// state in `warm` (the same poses under a slightly different geometry, as
 /// in the iterations of an identification), in parallel. An error names the
@@ -841,5 +924,46 @@ mod tests {
             }
             assert!(ratio > 50.0, "second order: {ratio}");
         }
+    }
+
+    /// Closures solved into recycled states (of other poses, of another
+    /// geometry, of another robot, or too few) are those solved into fresh
+    /// ones, to the bit; a failing pose is named as without the pool.
+    #[test]
+    fn pooled_states_give_the_fresh_closures_to_the_bit() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let plan = crate::plan::identification_plan(&model);
+        let cmds = crate::study::experiment::plan_commands(&model, &plan).unwrap();
+        let refs: Vec<&[f64]> = cmds.iter().map(|(_, c)| c.as_slice()).collect();
+        let nominal = Geometry::nominal(&model);
+        let fresh = forward_kinematics_many(&nominal, &refs).unwrap();
+        let pool = StatePool::default();
+        // states of a perturbed geometry at other poses, and of another robot
+        let other = Geometry::new(&model, &vec![0.01; model.n_parameters()]).unwrap();
+        pool.give(forward_kinematics_many(&other, &refs[5..40]).unwrap());
+        let six_r = crate::robot::builtin::load_robot("6r").unwrap();
+        pool.give(vec![home_state(&Geometry::nominal(&six_r)); 3]);
+        let pooled = forward_kinematics_many_pooled(&nominal, &refs, &pool).unwrap();
+        assert_eq!(pooled.len(), fresh.len());
+        for (a, b) in pooled.iter().zip(&fresh) {
+            assert_eq!(a.q, b.q);
+            assert_eq!(a.frames, b.frames);
+            assert_eq!(a.twists, b.twists);
+            assert_eq!(a.measurement, b.measurement);
+            assert_eq!(a.closure_iterations, b.closure_iterations);
+        }
+        // a pose out of reach: the same error either way
+        let mut bad: Vec<Vec<f64>> = cmds.iter().map(|(_, c)| c.clone()).collect();
+        bad[17][0] += 5000.0;
+        let bad_refs: Vec<&[f64]> = bad.iter().map(Vec::as_slice).collect();
+        pool.give(pooled);
+        assert_eq!(
+            forward_kinematics_many_pooled(&nominal, &bad_refs, &pool)
+                .unwrap_err()
+                .to_string(),
+            forward_kinematics_many(&nominal, &bad_refs)
+                .unwrap_err()
+                .to_string()
+        );
     }
 }

@@ -21,7 +21,7 @@ use crate::kinematics::{closing_block, State};
 use crate::robot::Model;
 
 /// The block factors of one closure Jacobian, and their layout.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct BlockFactors {
     /// Per closing block: the indices (into `model.passive`) of its own
     /// columns; those of the shared ones.
@@ -40,6 +40,38 @@ pub(crate) struct BlockFactors {
     piv: [usize; 6],
     /// Scratch: the right-hand side by blocks.
     rhs: Vec<f64>,
+}
+
+// Clone by fields, so that `clone_from` (a state's warm start copied into
+// a state of the same robot) reuses the vectors instead of allocating.
+impl Clone for BlockFactors {
+    fn clone(&self) -> Self {
+        BlockFactors {
+            own: self.own.clone(),
+            shared: self.shared,
+            k: self.k.clone(),
+            q: self.q.clone(),
+            r: self.r.clone(),
+            c: self.c,
+            m: self.m,
+            s: self.s,
+            piv: self.piv,
+            rhs: self.rhs.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, src: &Self) {
+        self.own.clone_from(&src.own);
+        self.shared = src.shared;
+        self.k.clone_from(&src.k);
+        self.q.clone_from(&src.q);
+        self.r.clone_from(&src.r);
+        self.c = src.c;
+        self.m = src.m;
+        self.s = src.s;
+        self.piv = src.piv;
+        self.rhs.clone_from(&src.rhs);
+    }
 }
 
 impl BlockFactors {
