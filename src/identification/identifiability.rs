@@ -96,6 +96,24 @@ pub fn rank_by_gap(s: &[f64], rows: usize) -> (usize, f64) {
 
 /// Analyses an identification Jacobian.
 pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
+    analyse_start(model, h).finish(model)
+}
+
+/// The first half of [`analyse`]: the structurally zero columns and the
+/// triangular factor of the unit-scaled live ones (the tall
+/// factorisation, most of the work). [`Factored::finish`] is the rest.
+pub struct Factored {
+    live: Vec<usize>,
+    zero: Vec<usize>,
+    /// Rows of `H`.
+    rows: usize,
+    /// `R` of the scaled live columns (or those columns themselves, when
+    /// they are not tall or not finite).
+    small: DMatrix<f64>,
+}
+
+/// [`analyse`] up to the triangular factor ([`Factored`]).
+pub fn analyse_start(model: &Model, h: &DMatrix<f64>) -> Factored {
     let zero_mask = zero_columns(model, h);
     let live: Vec<usize> = (0..h.ncols()).filter(|&j| !zero_mask[j]).collect();
     let zero: Vec<usize> = (0..h.ncols()).filter(|&j| zero_mask[j]).collect();
@@ -110,25 +128,44 @@ pub fn analyse(model: &Model, h: &DMatrix<f64>) -> Identifiability {
     let small = if scaled.nrows() > scaled.ncols() && scaled.iter().all(|x| x.is_finite()) {
         crate::linalg::qr_r(&scaled)
     } else {
-        scaled.clone()
+        scaled
     };
-    let sv = singular_values(&small);
-    let (rank, gap) = rank_by_gap(&sv, h.nrows());
-    let offsets: Vec<usize> = (0..live.len())
-        .filter(|&c| model.parameters[live[c]].is_offset())
-        .collect();
-    let qr = col_piv_qr(&small, &offsets, Some(rank));
-    let irreducible: Vec<usize> = qr.perm[..rank].iter().map(|&c| live[c]).collect();
-    let r0 = qr.r_diag.first().copied().unwrap_or(1.0);
-    let pivot_strength = qr.r_diag.iter().map(|r| r / r0).collect();
-    Identifiability {
+    Factored {
         live,
         zero,
-        singular_values: sv,
-        rank,
-        gap,
-        irreducible,
-        pivot_strength,
+        rows: h.nrows(),
+        small,
+    }
+}
+
+impl Factored {
+    /// The rest of [`analyse`]: the singular values and the rank, the
+    /// pivoted QR that names the irreducible set.
+    pub fn finish(self, model: &Model) -> Identifiability {
+        let Factored {
+            live,
+            zero,
+            rows,
+            small,
+        } = self;
+        let sv = singular_values(&small);
+        let (rank, gap) = rank_by_gap(&sv, rows);
+        let offsets: Vec<usize> = (0..live.len())
+            .filter(|&c| model.parameters[live[c]].is_offset())
+            .collect();
+        let qr = col_piv_qr(&small, &offsets, Some(rank));
+        let irreducible: Vec<usize> = qr.perm[..rank].iter().map(|&c| live[c]).collect();
+        let r0 = qr.r_diag.first().copied().unwrap_or(1.0);
+        let pivot_strength = qr.r_diag.iter().map(|r| r / r0).collect();
+        Identifiability {
+            live,
+            zero,
+            singular_values: sv,
+            rank,
+            gap,
+            irreducible,
+            pivot_strength,
+        }
     }
 }
 

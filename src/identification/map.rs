@@ -135,6 +135,25 @@ pub fn map_estimate(
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
 ) -> Result<MapEstimate> {
+    map_estimate_hooked(initial, mean, sigmas, linearise, None)
+}
+
+/// [`map_estimate`], calling `relinearised` (when given) each time a fresh
+/// linearisation after the first is taken: the fit's second core is then
+/// free of its closures for a while (it factors `JᵀJ` alone), which is when
+/// work beside it is best started.
+pub fn map_estimate_hooked(
+    initial: &[f64],
+    mean: &[f64],
+    sigmas: &[f64],
+    linearise: &WhitenedLinearise,
+    relinearised: Option<&(dyn Fn() + Sync)>,
+) -> Result<MapEstimate> {
+    let tell = || {
+        if let Some(f) = relinearised {
+            f();
+        }
+    };
     let n = initial.len();
     if mean.len() != n || sigmas.len() != n || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(Error::Identification {
@@ -201,6 +220,7 @@ pub fn map_estimate(
             if stale {
                 // J is of an earlier point: Gauss-Newton from a fresh one here
                 (h, r) = linearise(&x, Need::JacobianAndResidual)?;
+                tell();
                 j = scale_columns(&h, sigmas);
                 cost = r.norm_squared() + z_of(&x).norm_squared();
                 (factor, stale) = (None, false);
@@ -226,6 +246,7 @@ pub fn map_estimate(
             Err(_) => false,
         };
         if accepted {
+            tell();
             j = scale_columns(&h, sigmas);
             (factor, stale) = (None, false);
             mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };

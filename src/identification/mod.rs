@@ -917,7 +917,6 @@ fn identify_in_pool(
     let (h0, dp0, states0, kept_analysis) =
         nominal::nominal_linearisation(model, poses, nominal, pool)?;
     check_gross_pose_errors(poses, &dp0)?;
-    let analysis = || kept_analysis.unwrap_or_else(|| analyse(model, &h0));
     let warm = WarmLinearisation::from_states(states0, pool);
     let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         if values.iter().all(|v| *v == 0.0) {
@@ -932,15 +931,21 @@ fn identify_in_pool(
     // name the flat directions: computed beside the fit
     let (data_id, map_fit) = if opts.method == Method::Map {
         let mean = vec![0.0; model.n_parameters()];
-        // the longer task first: the joining thread runs it and finds the
-        // other's result ready, instead of waiting (and sleeping) for it
-        let (f, a) = rayon::join(
-            || map::map_estimate(initial, &mean, &model.prior_sigmas, &linearise),
-            analysis,
-        );
-        (a, Some(f))
+        let sigmas = model.prior_sigmas.as_slice();
+        match kept_analysis {
+            Some(a) => (
+                a,
+                Some(map::map_estimate(initial, &mean, sigmas, &linearise)),
+            ),
+            None => {
+                let (a, f) = map_beside_analysis(model, &h0, |hook| {
+                    map::map_estimate_hooked(initial, &mean, sigmas, &linearise, Some(hook))
+                });
+                (a, Some(f))
+            }
+        }
     } else {
-        (analysis(), None)
+        (kept_analysis.unwrap_or_else(|| analyse(model, &h0)), None)
     };
     if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
         // the data identify more directions than the excitation plan: say so
@@ -1113,6 +1118,65 @@ fn identify_in_pool(
         covariance: None,
         flat,
     })
+}
+
+/// The data's identifiability analysis of `h0` beside a MAP fit (`fit`,
+/// given the hook to call when it relinearises): the analysis's tall
+/// factorisation on the other thread from the start, its rest (singular
+/// values, pivoted QR) once the fit has taken its second linearisation
+/// (the other thread then helps with that linearisation's closures first,
+/// and finishes the analysis while the fit factors `JᵀJ` alone). Whatever
+/// the order the two meet in, the analysis is [`analyse`]'s, to the bit.
+fn map_beside_analysis<F>(
+    model: &Model,
+    h0: &DMatrix<f64>,
+    fit: impl FnOnce(&(dyn Fn() + Sync)) -> F + Send,
+) -> (Identifiability, F)
+where
+    F: Send,
+{
+    use crate::identification::identifiability::{analyse_start, Factored};
+    #[derive(Default)]
+    struct Split {
+        factored: Option<Factored>,
+        relinearised: bool,
+        done: Option<Identifiability>,
+    }
+    let split = std::sync::Mutex::new(Split::default());
+    let lock = || split.lock().unwrap_or_else(|e| e.into_inner());
+    let f = rayon::scope(|s| {
+        s.spawn(|_| {
+            let factored = analyse_start(model, h0);
+            let mut st = lock();
+            if st.relinearised {
+                drop(st);
+                let id = factored.finish(model);
+                lock().done = Some(id);
+            } else {
+                st.factored = Some(factored);
+            }
+        });
+        let hook = || {
+            let mut st = lock();
+            if std::mem::replace(&mut st.relinearised, true) {
+                return;
+            }
+            if let Some(factored) = st.factored.take() {
+                s.spawn(move |_| {
+                    let id = factored.finish(model);
+                    lock().done = Some(id);
+                });
+            }
+        };
+        fit(&hook)
+    });
+    let st = split.into_inner().unwrap_or_else(|e| e.into_inner());
+    let id = match (st.done, st.factored) {
+        (Some(id), _) => id,
+        (None, Some(factored)) => factored.finish(model),
+        (None, None) => analyse(model, h0),
+    };
+    (id, f)
 }
 
 /// The [`Identification`] of a MAP fit: residual report from the last

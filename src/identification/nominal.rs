@@ -263,6 +263,47 @@ mod tests {
         assert_eq!(other.usable_prefix(&measured), 0);
     }
 
+    /// The analysis computed beside the fit, in two halves around its
+    /// relinearisation, is `analyse` of the nominal `H` to the bit: for
+    /// data of an erring robot (the fit relinearises) and of the nominal
+    /// robot without noise (it stops on its first linearisation).
+    #[test]
+    fn the_analysis_beside_the_fit_is_the_analysis() {
+        use crate::identification::identifiability::analyse;
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let plan = crate::plan::tilted_grid_plan(&model, &[50.0, -50.0], 5, 400.0, 0.17);
+        let cmds = plan_commands(&model, &plan).unwrap();
+        let reference = Reference::new(&model).unwrap();
+        let zero = vec![0.0; model.n_parameters()];
+        let erring =
+            Geometry::new(&model, &draw_truth(&model, &TruthSigmas::default(), 4)).unwrap();
+        let quiet = TrackerSettings {
+            tracker_sigma: 0.0,
+            prismatic_noise: 0.0,
+            revolute_noise: 0.0,
+            ..TrackerSettings::default()
+        };
+        for (truth, tracker) in [
+            (erring, TrackerSettings::default()),
+            (Geometry::nominal(&model), quiet),
+        ] {
+            let measured = simulate_measured(&truth, &cmds, &tracker, 5).unwrap();
+            let id = identify_with(&model, &reference, &measured, &zero, &Options::default())
+                .unwrap()
+                .identifiability;
+            let (h0, _) =
+                crate::identification::jacobian_and_residual(&Geometry::nominal(&model), &measured)
+                    .unwrap();
+            let want = analyse(&model, &h0);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(id.irreducible, want.irreducible);
+            assert_eq!((id.rank, id.gap.to_bits()), (want.rank, want.gap.to_bits()));
+            assert_eq!(bits(&id.singular_values), bits(&want.singular_values));
+            assert_eq!(bits(&id.pivot_strength), bits(&want.pivot_strength));
+            assert_eq!((id.live, id.zero), (want.live, want.zero));
+        }
+    }
+
     /// A linearisation of one robot is refused for another (here the same
     /// robot with another tool), not used.
     #[test]
