@@ -1,10 +1,15 @@
-//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`, the Cholesky column update and the
-//! thin product `six_rows_times_thin`), compiled twice: for the baseline x86-64 (SSE2, two doubles per instruction) and
-//! with AVX2 (four), the second chosen at run time when the processor has
-//! it. Both versions do the same operations in the same order (the loops
-//! have no fused multiply-add, the four running sums of `dot` stay four
-//! lanes and the 36 sums of the thin product are each one running sum), so the results are the same to the bit; only the vector width
-//! differs. Other architectures take the portable loop.
+//! The vector loops of kinecal's own dense kernels (`dot`, `axpy`, the
+//! Cholesky column update and the thin product `six_rows_times_thin`),
+//! compiled for the baseline x86-64 (SSE2, two doubles per instruction) and
+//! with AVX2 (four), the column update also with AVX-512 (eight), the
+//! widest chosen at run time from what the processor has. Every version
+//! does the same operations in the same order (the loops have no fused
+//! multiply-add, the four running sums of `dot` stay four lanes, each entry
+//! of the column update and each of the 36 sums of the thin product is one
+//! running sum), so the results are the same to the bit; only the vector
+//! width differs. Other architectures take the portable loop. (AVX-512
+//! versions of `axpy` and the thin product were measured slower here, on
+//! their short vectors, and are not used.)
 
 /// `aᵀb` over the common length, with four running sums (a single sum is one
 /// add per 4 cycles of latency; four let the compiler vectorise). The
