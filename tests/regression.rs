@@ -385,6 +385,36 @@ fn layers_are_listed_in_numeric_order() {
         pos("-5") < pos("28.8") && pos("28.8") < pos("128.8"),
         "{text}"
     );
+    // one visit per pose: no repeatability to show (it printed 0.0000)
+    let all = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("all "))
+        .unwrap();
+    assert!(all.ends_with("n/a      n/a      n/a      n/a"), "{all}");
+}
+
+/// Repeatability is shown where poses were visited twice or more, per
+/// layer, and `n/a` in a layer visited once.
+#[test]
+fn repeatability_is_shown_only_where_poses_were_repeated() {
+    use kinecal::study::evaluation::{pose_result, summarise};
+    let at = |x: f64, z: f64| kinecal::se3::Pose::translation(x, 0.0, z);
+    let e = summarise(vec![
+        pose_result("a", &at(0.0, 10.0), &[at(0.01, 10.0), at(-0.01, 10.0)]),
+        pose_result("b", &at(0.0, 20.0), &[at(0.0, 20.0)]),
+    ]);
+    let text = kinecal::report::text::evaluation_text(&e);
+    let row = |k: &str| {
+        text.lines()
+            .find(|l| l.trim_start().starts_with(&format!("{k} ")))
+            .unwrap()
+            .to_string()
+    };
+    assert!(!row("10").contains("n/a"), "{text}");
+    assert!(row("20").ends_with("n/a"), "{text}");
+    // the whole set has a repeated pose
+    assert!(!row("all").contains("n/a"), "{text}");
+    assert!(e.all.rp_mm > 0.0);
 }
 
 /// A toolpath of `n` poses on a small grid about the reference pose.

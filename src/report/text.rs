@@ -108,7 +108,10 @@ fn layers_in_order(eval: &Evaluation) -> Vec<(&String, &Stats)> {
 }
 
 /// `kinecal evaluate`: accuracy and repeatability per layer and over all
-/// poses (Table 6, ISO 9283), layers in numeric order of z.
+/// poses (Table 6, ISO 9283), layers in numeric order of z. A layer (or
+/// the whole set) where no pose was visited twice has no repeatability:
+/// its four repeatability columns read `n/a` (the figures, 0 there, stay
+/// in `--json`).
 pub fn evaluation_text(eval: &Evaluation) -> String {
     let mut s = String::new();
     let _ = writeln!(
@@ -132,18 +135,38 @@ pub fn evaluation_text(eval: &Evaluation) -> String {
         "{:>8} {:>5} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} |",
         "z mm", "", "mm", "mm", "mm", "deg", "deg", "deg"
     );
-    let mut line = |name: &str, st: &Stats| {
+    // whether any pose of a layer (None: of the whole set) was measured twice
+    let repeated = |layer: Option<&str>| {
+        eval.poses.iter().any(|r| {
+            r.spread.len() > 1
+                && layer.is_none_or(|k| crate::study::evaluation::layer_key(&r.target) == k)
+        })
+    };
+    let mut line = |name: &str, st: &Stats, repeats: bool| {
+        let rp = if repeats {
+            format!(
+                "{:>8.4} {:>8.4} {:>8.4} {:>8.4}",
+                st.rp_mm, st.rp_deg, st.lbar_mm, st.lbar_deg
+            )
+        } else {
+            format!("{:>8} {:>8} {:>8} {:>8}", "n/a", "n/a", "n/a", "n/a")
+        };
         let _ = writeln!(
             s,
-            "{name:>8} {:>5} | {:>9.4} {:>9.4} {:>9.4} | {:>9.4} {:>9.4} {:>9.4} | {:>8.4} {:>8.4} {:>8.4} {:>8.4}",
-            st.poses, st.pos_max_mm, st.pos_mean_mm, st.pos_rms_mm, st.ori_max_deg, st.ori_mean_deg,
-            st.ori_rms_deg, st.rp_mm, st.rp_deg, st.lbar_mm, st.lbar_deg
+            "{name:>8} {:>5} | {:>9.4} {:>9.4} {:>9.4} | {:>9.4} {:>9.4} {:>9.4} | {rp}",
+            st.poses,
+            st.pos_max_mm,
+            st.pos_mean_mm,
+            st.pos_rms_mm,
+            st.ori_max_deg,
+            st.ori_mean_deg,
+            st.ori_rms_deg
         );
     };
     for (k, st) in layers_in_order(eval) {
-        line(k, st);
+        line(k, st, repeated(Some(k)));
     }
-    line("all", &eval.all);
+    line("all", &eval.all, repeated(None));
     s
 }
 
