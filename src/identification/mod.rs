@@ -861,262 +861,258 @@ pub fn identify_with_nominal(
     // (closures, H, the analysis beside the fit) then hand work between the
     // pool's threads, not back and forth to a caller's thread that is not
     // one of them (each such hand-over wakes a sleeping thread)
-    rayon::scope(|_| identify_in_pool(model, reference, poses, initial, opts, nominal))
-}
-
-/// [`identify_with_nominal`], on a thread of the pool.
-fn identify_in_pool(
-    model: &Model,
-    reference: &Reference,
-    poses: &[MeasuredPose],
-    initial: &[f64],
-    opts: &Options,
-    nominal: Option<&NominalLinearisation>,
-) -> Result<Identification> {
-    opts.validate()?;
-    // the initial estimate: one finite value per source error, within bounds
-    Geometry::new(model, initial)?;
-    if poses.is_empty() {
-        return Err(Error::Identification {
-            reason: "no measured poses".into(),
-        });
-    }
-    let (reference_rank, n_excitation) = (&reference.identifiability, reference.poses);
-    // The irreducible set is a property of the structure and the poses: decided
-    // on the nominal robot at these commands (about an actual robot the
-    // structurally zero columns are only nearly zero), then kept for every step.
-    // The robot's reference set (of its excitation plan) is preferred when this
-    // data supports it: the set, and so the meaning of the estimate, then stays
-    // the same from loop to loop.
-    let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
-        pose_whitening(model, poses, opts.tracker_sigma)
-    } else {
-        Vec::new()
-    };
-    if opts.report == Report::EstimateOfIdentifiedData {
-        if opts.method != Method::Map {
-            return Err(Error::Option {
-                option: "report".into(),
-                reason: format!("the estimate alone is for map, not {}", opts.method.name()),
+    rayon::scope(|_| {
+        opts.validate()?;
+        // the initial estimate: one finite value per source error, within bounds
+        Geometry::new(model, initial)?;
+        if poses.is_empty() {
+            return Err(Error::Identification {
+                reason: "no measured poses".into(),
             });
         }
-        // nothing here reads the nominal H (no analysis): the closures are
-        // solved first at the initial estimate, the linearisations warm-started from there
-        let est = map::map_estimate_whitened(model, poses, initial, &weights)?;
-        return Ok(map_identification(
-            model,
-            poses,
-            &weights,
-            (est, None),
-            reference_rank.clone(),
-            Vec::new(),
-            Vec::new(),
-        ));
-    }
-    let pool = &reference.states;
-    let (h0, dp0, states0, kept_analysis) =
-        nominal::nominal_linearisation(model, poses, nominal, pool)?;
-    check_gross_pose_errors(poses, &dp0)?;
-    let warm = WarmLinearisation::from_states(states0, pool);
-    let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
-        if values.iter().all(|v| *v == 0.0) {
-            let (mut h, mut dp) = (h0.clone(), dp0.clone());
-            whiten(&mut h, &mut dp, &weights);
-            return Ok((h, dp));
-        }
-        warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
-    };
-    let mut notes = Vec::new();
-    // map needs the data's identifiability only to refuse poor data and to
-    // name the flat directions: computed beside the fit
-    let (data_id, map_fit) = if opts.method == Method::Map {
-        let mean = vec![0.0; model.n_parameters()];
-        let sigmas = model.prior_sigmas.as_slice();
-        match kept_analysis {
-            Some(a) => (
-                a,
-                Some(map::map_estimate(initial, &mean, sigmas, &linearise)),
-            ),
-            None => {
-                let (a, f) = map_beside_analysis(model, &h0, |hook| {
-                    map::map_estimate_hooked(initial, &mean, sigmas, &linearise, Some(hook))
+        let (reference_rank, n_excitation) = (&reference.identifiability, reference.poses);
+        // The irreducible set is a property of the structure and the poses: decided
+        // on the nominal robot at these commands (about an actual robot the
+        // structurally zero columns are only nearly zero), then kept for every step.
+        // The robot's reference set (of its excitation plan) is preferred when this
+        // data supports it: the set, and so the meaning of the estimate, then stays
+        // the same from loop to loop.
+        let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
+            pose_whitening(model, poses, opts.tracker_sigma)
+        } else {
+            Vec::new()
+        };
+        if opts.report == Report::EstimateOfIdentifiedData {
+            if opts.method != Method::Map {
+                return Err(Error::Option {
+                    option: "report".into(),
+                    reason: format!("the estimate alone is for map, not {}", opts.method.name()),
                 });
-                (a, Some(f))
             }
+            // nothing here reads the nominal H (no analysis): the closures are
+            // solved first at the initial estimate, the linearisations warm-started from there
+            let est = map::map_estimate_whitened(model, poses, initial, &weights)?;
+            return Ok(map_identification(
+                model,
+                poses,
+                &weights,
+                (est, None),
+                reference_rank.clone(),
+                Vec::new(),
+                Vec::new(),
+            ));
         }
-    } else {
-        (kept_analysis.unwrap_or_else(|| analyse(model, &h0)), None)
-    };
-    if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
-        // the data identify more directions than the excitation plan: say so
-        let extra: Vec<&str> = data_id
-            .irreducible
-            .iter()
-            .filter(|i| !reference_rank.irreducible.contains(i))
-            .map(|&i| model.parameters[i].name.as_str())
-            .collect();
-        notes.push(format!(
-            "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); {} (its irreducible set has these outside the reference set: {})",
-            poses.len(),
-            data_id.rank,
-            reference_rank.rank,
-            n_excitation,
-            if opts.method == Method::Map {
-                "map estimates every source error, the data deciding all of these".to_string()
-            } else {
-                format!("all {} are estimated", data_id.rank)
-            },
-            extra.join(", ")
-        ));
-    }
-    let id = if opts.method == Method::Map
-        && data_id.rank >= reference_rank.rank
-        && poses.len() * 6 >= reference_rank.rank
-    {
-        // MAP needs no irreducible set (this one only names the flat
-        // directions), but data poorer than the excitation plan is refused as
-        // for every method: the prior would hide it behind a nominal-looking estimate
-        data_id
-    } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
-        // the data identify more directions than the excitation plan: use them all
-        data_id
-    } else {
-        let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
-        let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
-        if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
-            reference_rank.clone()
-        } else {
-            if data_id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
-                return Err(refusal(
-                    model,
-                    &h0,
-                    (reference_rank, n_excitation),
-                    &data_id,
-                    poses.len(),
-                ));
+        let pool = &reference.states;
+        let (h0, dp0, states0, kept_analysis) =
+            nominal::nominal_linearisation(model, poses, nominal, pool)?;
+        check_gross_pose_errors(poses, &dp0)?;
+        let warm = WarmLinearisation::from_states(states0, pool);
+        let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            if values.iter().all(|v| *v == 0.0) {
+                let (mut h, mut dp) = (h0.clone(), dp0.clone());
+                whiten(&mut h, &mut dp, &weights);
+                return Ok((h, dp));
             }
+            warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
+        };
+        let mut notes = Vec::new();
+        // map needs the data's identifiability only to refuse poor data and to
+        // name the flat directions: computed beside the fit
+        let (data_id, map_fit) = if opts.method == Method::Map {
+            let mean = vec![0.0; model.n_parameters()];
+            let sigmas = model.prior_sigmas.as_slice();
+            match kept_analysis {
+                Some(a) => (
+                    a,
+                    Some(map::map_estimate(initial, &mean, sigmas, &linearise)),
+                ),
+                None => {
+                    let (a, f) = map_beside_analysis(model, &h0, |hook| {
+                        map::map_estimate_hooked(initial, &mean, sigmas, &linearise, Some(hook))
+                    });
+                    (a, Some(f))
+                }
+            }
+        } else {
+            (kept_analysis.unwrap_or_else(|| analyse(model, &h0)), None)
+        };
+        if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+            // the data identify more directions than the excitation plan: say so
+            let extra: Vec<&str> = data_id
+                .irreducible
+                .iter()
+                .filter(|i| !reference_rank.irreducible.contains(i))
+                .map(|&i| model.parameters[i].name.as_str())
+                .collect();
+            notes.push(format!(
+                "these {} poses identify {} source errors, more than the {} of the robot's reference set ({}-pose excitation plan); {} (its irreducible set has these outside the reference set: {})",
+                poses.len(),
+                data_id.rank,
+                reference_rank.rank,
+                n_excitation,
+                if opts.method == Method::Map {
+                    "map estimates every source error, the data deciding all of these".to_string()
+                } else {
+                    format!("all {} are estimated", data_id.rank)
+                },
+                extra.join(", ")
+            ));
+        }
+        let id = if opts.method == Method::Map
+            && data_id.rank >= reference_rank.rank
+            && poses.len() * 6 >= reference_rank.rank
+        {
+            // MAP needs no irreducible set (this one only names the flat
+            // directions), but data poorer than the excitation plan is refused as
+            // for every method: the prior would hide it behind a nominal-looking estimate
             data_id
-        }
-    };
-    if let Some(est) = map_fit {
-        let est = est?;
-        // the posterior (an inverse) and the flat directions' SVD, side by
-        // side; a lean report reads neither
-        let full = opts.report == Report::Full;
-        let (spectrum, posterior) = rayon::join(
-            || {
-                full.then(|| {
-                    practical::flat_spectrum(&est.whitened_h, &id.irreducible, &model.prior_sigmas)
-                })
-                .flatten()
-            },
-            || full.then(|| map::map_posterior(&est)).transpose(),
-        );
-        let posterior = posterior?;
-        let flat = match (&spectrum, &posterior) {
-            (Some(s), Some((_, noise_factor))) => practical::flat_directions_of(s, *noise_factor),
-            _ => Vec::new(),
-        };
-        let covariance = posterior.map(|(c, _)| c);
-        return Ok(map_identification(
-            model,
-            poses,
-            &weights,
-            (est, covariance),
-            id,
-            notes,
-            flat,
-        ));
-    }
-    let mut values = initial.to_vec();
-    let mut estimated = Vec::new();
-    // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
-    let (irr_svd, convergence) = if opts.method == Method::Lm {
-        estimated = id.irreducible.clone();
-        let (h, convergence) = lm(&mut values, &id.irreducible, &linearise)?;
-        (ScaledSvd::new(&h, &id.irreducible), convergence)
-    } else {
-        let mut last = None;
-        let mut final_step = 0.0f64;
-        for _ in 0..opts.iterations {
-            let (h, dp) = linearise(&values, Need::JacobianAndResidual)?;
-            let sv = ScaledSvd::new(&h, &id.irreducible);
-            let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv)?;
-            for (c, &i) in cols.iter().enumerate() {
-                values[i] += x[c];
-            }
-            final_step = x.amax();
-            estimated = cols;
-            last = Some(sv);
-        }
-        let convergence = Convergence {
-            iterations: opts.iterations,
-            final_step,
-            stop: Stop::Steps,
-        };
-        // `opts.validate` guarantees at least one step
-        (
-            last.ok_or_else(|| Error::Option {
-                option: "iterations".into(),
-                reason: "0: at least one step".into(),
-            })?,
-            convergence,
-        )
-    };
-    // the nonlinear residual at the final estimate (forward kinematics only)
-    let dp = pose_residuals(&Geometry::new(model, &values)?, poses)?;
-    let mut dpw = dp.clone();
-    for (k, w) in weights.iter().enumerate() {
-        let d = w * dpw.fixed_rows::<6>(6 * k);
-        dpw.fixed_rows_mut::<6>(6 * k).copy_from(&d);
-    }
-    let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
-    // the part of the residual no LS step could remove: dpw - U Uᵀ dpw
-    let resid_w = &dpw - &svd.u * (svd.u.transpose() * &dpw);
-    let dof = (resid_w.len() - id.rank).max(1) as f64;
-    let sigma2 = if weights.is_empty() {
-        resid_w.norm_squared() / dof
-    } else {
-        (resid_w.norm_squared() / dof).max(1.0)
-    };
-    let mut standard_errors = vec![None; model.n_parameters()];
-    for (c, &i) in id.irreducible.iter().enumerate() {
-        let var: f64 = (0..id.rank)
-            .map(|k| (svd.v[(c, k)] / svd.s[k]).powi(2))
-            .sum::<f64>()
-            * sigma2;
-        standard_errors[i] = Some(var.sqrt() / scales[c]);
-    }
-    let (residual_rms, warnings) = residual_report(poses, &dp);
-    // the flat directions at the measured noise, from the nominal linearisation
-    let flat = if opts.report != Report::Full {
-        Vec::new()
-    } else {
-        let mut hw = h0.clone();
-        let mut d0 = dp0.clone();
-        if weights.is_empty() {
-            whiten(
-                &mut hw,
-                &mut d0,
-                &pose_whitening(model, poses, opts.tracker_sigma),
-            );
+        } else if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
+            // the data identify more directions than the excitation plan: use them all
+            data_id
         } else {
-            whiten(&mut hw, &mut d0, &weights);
+            let (scaled, _) = unit_columns(&columns(&h0, &reference_rank.irreducible));
+            let (rank, _) = rank_by_gap(&singular_values(&scaled), h0.nrows());
+            if rank == reference_rank.rank && poses.len() * 6 >= reference_rank.rank {
+                reference_rank.clone()
+            } else {
+                if data_id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
+                    return Err(refusal(
+                        model,
+                        &h0,
+                        (reference_rank, n_excitation),
+                        &data_id,
+                        poses.len(),
+                    ));
+                }
+                data_id
+            }
+        };
+        if let Some(est) = map_fit {
+            let est = est?;
+            // the posterior (an inverse) and the flat directions' SVD, side by
+            // side; a lean report reads neither
+            let full = opts.report == Report::Full;
+            let (spectrum, posterior) = rayon::join(
+                || {
+                    full.then(|| {
+                        practical::flat_spectrum(
+                            &est.whitened_h,
+                            &id.irreducible,
+                            &model.prior_sigmas,
+                        )
+                    })
+                    .flatten()
+                },
+                || full.then(|| map::map_posterior(&est)).transpose(),
+            );
+            let posterior = posterior?;
+            let flat = match (&spectrum, &posterior) {
+                (Some(s), Some((_, noise_factor))) => {
+                    practical::flat_directions_of(s, *noise_factor)
+                }
+                _ => Vec::new(),
+            };
+            let covariance = posterior.map(|(c, _)| c);
+            return Ok(map_identification(
+                model,
+                poses,
+                &weights,
+                (est, covariance),
+                id,
+                notes,
+                flat,
+            ));
         }
-        let nf = if weights.is_empty() { 1.0 } else { sigma2 };
-        practical::flat_directions(&hw, &id.irreducible, &model.prior_sigmas, nf)
-    };
-    Ok(Identification {
-        values,
-        standard_errors,
-        identifiability: id,
-        estimated,
-        residual_rms,
-        warnings,
-        convergence,
-        notes,
-        covariance: None,
-        flat,
+        let mut values = initial.to_vec();
+        let mut estimated = Vec::new();
+        // the SVD of the last linearisation's (weighted) irreducible columns, for the standard errors
+        let (irr_svd, convergence) = if opts.method == Method::Lm {
+            estimated = id.irreducible.clone();
+            let (h, convergence) = lm(&mut values, &id.irreducible, &linearise)?;
+            (ScaledSvd::new(&h, &id.irreducible), convergence)
+        } else {
+            let mut last = None;
+            let mut final_step = 0.0f64;
+            for _ in 0..opts.iterations {
+                let (h, dp) = linearise(&values, Need::JacobianAndResidual)?;
+                let sv = ScaledSvd::new(&h, &id.irreducible);
+                let (cols, x) = linear_step(model, &h, &dp, &id, opts, &sv)?;
+                for (c, &i) in cols.iter().enumerate() {
+                    values[i] += x[c];
+                }
+                final_step = x.amax();
+                estimated = cols;
+                last = Some(sv);
+            }
+            let convergence = Convergence {
+                iterations: opts.iterations,
+                final_step,
+                stop: Stop::Steps,
+            };
+            // `opts.validate` guarantees at least one step
+            (
+                last.ok_or_else(|| Error::Option {
+                    option: "iterations".into(),
+                    reason: "0: at least one step".into(),
+                })?,
+                convergence,
+            )
+        };
+        // the nonlinear residual at the final estimate (forward kinematics only)
+        let dp = pose_residuals(&Geometry::new(model, &values)?, poses)?;
+        let mut dpw = dp.clone();
+        for (k, w) in weights.iter().enumerate() {
+            let d = w * dpw.fixed_rows::<6>(6 * k);
+            dpw.fixed_rows_mut::<6>(6 * k).copy_from(&d);
+        }
+        let (svd, scales) = (&irr_svd.svd, &irr_svd.scales);
+        // the part of the residual no LS step could remove: dpw - U Uᵀ dpw
+        let resid_w = &dpw - &svd.u * (svd.u.transpose() * &dpw);
+        let dof = (resid_w.len() - id.rank).max(1) as f64;
+        let sigma2 = if weights.is_empty() {
+            resid_w.norm_squared() / dof
+        } else {
+            (resid_w.norm_squared() / dof).max(1.0)
+        };
+        let mut standard_errors = vec![None; model.n_parameters()];
+        for (c, &i) in id.irreducible.iter().enumerate() {
+            let var: f64 = (0..id.rank)
+                .map(|k| (svd.v[(c, k)] / svd.s[k]).powi(2))
+                .sum::<f64>()
+                * sigma2;
+            standard_errors[i] = Some(var.sqrt() / scales[c]);
+        }
+        let (residual_rms, warnings) = residual_report(poses, &dp);
+        // the flat directions at the measured noise, from the nominal linearisation
+        let flat = if opts.report != Report::Full {
+            Vec::new()
+        } else {
+            let mut hw = h0.clone();
+            let mut d0 = dp0.clone();
+            if weights.is_empty() {
+                whiten(
+                    &mut hw,
+                    &mut d0,
+                    &pose_whitening(model, poses, opts.tracker_sigma),
+                );
+            } else {
+                whiten(&mut hw, &mut d0, &weights);
+            }
+            let nf = if weights.is_empty() { 1.0 } else { sigma2 };
+            practical::flat_directions(&hw, &id.irreducible, &model.prior_sigmas, nf)
+        };
+        Ok(Identification {
+            values,
+            standard_errors,
+            identifiability: id,
+            estimated,
+            residual_rms,
+            warnings,
+            convergence,
+            notes,
+            covariance: None,
+            flat,
+        })
     })
 }
 
