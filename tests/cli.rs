@@ -3,27 +3,7 @@
 
 mod util;
 
-use util::{fails, ok, tempdir};
-
-/// The paper's grid planned, its commands, a truth of `seed` and the
-/// virtual tracker's measurements in `d`: poses.csv, cmd.csv, truth.toml, m.csv.
-fn simulated_grid(d: &std::path::Path, seed: &str) {
-    ok(d, &["plan", "--out", "poses.csv"]);
-    ok(d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(d, &["truth", "--seed", seed, "--out", "truth.toml"]);
-    ok(
-        d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
-}
+use util::{fails, ok, simulate_plan, simulated_grid, tempdir};
 
 #[test]
 fn a_rehearsed_calibration_from_files() {
@@ -296,20 +276,7 @@ fn identification_on_poor_data_refuses_and_writes_nothing() {
             "poses.csv",
         ],
     );
-    ok(&d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(&d, &["truth", "--seed", "1", "--out", "truth.toml"]);
-    ok(
-        &d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
+    simulate_plan(&d, "1");
     let e = fails(
         &d,
         &[
@@ -621,19 +588,7 @@ fn flags_of_the_other_identification_path_are_refused_by_name() {
             "truth", "--robot", "ur10", "--seed", "1", "--out", "ut.toml",
         ],
     );
-    ok(
-        &d,
-        &[
-            "plan", "--robot", "ur10", "--tilt", "10", "--layers", "0", "--grid", "2", "--size",
-            "100", "--out", "up.csv",
-        ],
-    );
-    ok(
-        &d,
-        &[
-            "ik", "--robot", "ur10", "--poses", "up.csv", "--out", "uc.csv",
-        ],
-    );
+    util::small_ur10_plan(&d, "up.csv", "uc.csv");
     for extra in [
         &["--robust"][..],
         &["--covariance", "c.csv"][..],

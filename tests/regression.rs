@@ -10,30 +10,11 @@ use kinecal::robot::Description;
 use kinecal::{forward_kinematics, load_robot, Geometry};
 use util::{exits, fails, ok, tempdir};
 
-/// The paper robot's files for a small calibration in `d`.
-fn rehearsal(d: &std::path::Path) {
-    ok(d, &["plan", "--out", "poses.csv"]);
-    ok(d, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
-    ok(d, &["truth", "--seed", "1", "--out", "truth.toml"]);
-    ok(
-        d,
-        &[
-            "simulate",
-            "--truth",
-            "truth.toml",
-            "--commands",
-            "cmd.csv",
-            "--out",
-            "m.csv",
-        ],
-    );
-}
-
 #[test]
 fn huge_initial_values_and_tracker_sigma_are_refused_not_hung() {
     // used to spin forever in the SVD of a non-finite H
     let d = tempdir("reg-huge");
-    rehearsal(&d);
+    util::simulated_grid(&d, "1");
     let truth = std::fs::read_to_string(d.join("truth.toml")).unwrap();
     let line = truth
         .lines()
@@ -162,7 +143,7 @@ fn a_plan_too_large_is_refused_before_allocating() {
 fn simulate_refuses_noise_that_would_write_nan() {
     // used to write all-NaN measurements at exit 0
     let d = tempdir("reg-sim");
-    rehearsal(&d);
+    util::simulated_grid(&d, "1");
     for args in [
         ["--joint-noise", "1e300,0"],
         ["--tracker-sigma", "inf"],
@@ -307,7 +288,7 @@ fn joint_limits_are_reported_in_their_units() {
 fn identification_names_an_unreachable_pose_by_id() {
     // used to say "#3 of the set"
     let d = tempdir("reg-id");
-    rehearsal(&d);
+    util::simulated_grid(&d, "1");
     let text = std::fs::read_to_string(d.join("m.csv")).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let header: Vec<&str> = lines[0].split(',').collect();

@@ -417,6 +417,22 @@ fn bad_cyclic_and_screen_flags_and_term_names_are_refused_writing_nothing() {
     );
 }
 
+/// The built-in UR10's D-H table measured by one reflector 50 mm along
+/// its tool axis instead of as 6-D poses, written to `d/point.toml`.
+fn one_reflector_ur10(d: &Path) -> String {
+    let dh =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
+            .unwrap();
+    write(
+        d,
+        "point.toml",
+        &dh.replace(
+            "kind = \"pose\"",
+            "kind = \"position\"\npoints = [[0.0, 0.0, 50.0]]",
+        ),
+    )
+}
+
 fn write(d: &Path, name: &str, text: &str) -> String {
     std::fs::write(d.join(name), text).unwrap();
     name.to_string()
@@ -550,17 +566,7 @@ fn bad_profiles_and_mismatched_kinds_are_refused() {
             &ex.join("robot.urdf").display().to_string(),
         ],
     );
-    let dh =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
-            .unwrap();
-    let f = write(
-        &d,
-        "point.toml",
-        &dh.replace(
-            "kind = \"pose\"",
-            "kind = \"position\"\npoints = [[0.0, 0.0, 50.0]]",
-        ),
-    );
+    let f = one_reflector_ur10(&d);
     let e = fails(
         &d,
         &[
@@ -780,19 +786,7 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
             "zero.toml",
         ],
     );
-    ok(
-        &d,
-        &[
-            "plan", "--robot", "ur10", "--tilt", "10", "--layers", "0", "--grid", "2", "--size",
-            "100", "--out", "p.csv",
-        ],
-    );
-    ok(
-        &d,
-        &[
-            "ik", "--robot", "ur10", "--poses", "p.csv", "--out", "i.csv",
-        ],
-    );
+    util::small_ur10_plan(&d, "p.csv", "i.csv");
     ok(
         &d,
         &[
@@ -825,17 +819,7 @@ fn poses_files_mean_one_orientation_to_plan_ik_compensate_and_evaluate() {
     assert!(e.contains("6-D poses") && e.contains("points"), "{e}");
     assert!(!d.join("m.csv").exists());
     // the virtual experiment measures full poses: a one-reflector arm is told so
-    let dh =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/ur10.toml"))
-            .unwrap();
-    let point = write(
-        &d,
-        "point.toml",
-        &dh.replace(
-            "kind = \"pose\"",
-            "kind = \"position\"\npoints = [[0.0, 0.0, 50.0]]",
-        ),
-    );
+    let point = one_reflector_ur10(&d);
     for cmd in [
         &["experiment", "--out", "x"][..],
         &["compare-methods", "--seeds", "1"][..],

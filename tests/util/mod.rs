@@ -78,3 +78,44 @@ impl Gen {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 }
+
+/// The commands of the plan `poses.csv` in `dir`, a truth of `seed` and the
+/// virtual tracker's measurements: cmd.csv, truth.toml, m.csv.
+pub fn simulate_plan(dir: &Path, seed: &str) {
+    ok(dir, &["ik", "--poses", "poses.csv", "--out", "cmd.csv"]);
+    ok(dir, &["truth", "--seed", seed, "--out", "truth.toml"]);
+    ok(
+        dir,
+        &[
+            "simulate",
+            "--truth",
+            "truth.toml",
+            "--commands",
+            "cmd.csv",
+            "--out",
+            "m.csv",
+        ],
+    );
+}
+
+/// The paper's grid planned (poses.csv), then [`simulate_plan`].
+pub fn simulated_grid(dir: &Path, seed: &str) {
+    ok(dir, &["plan", "--out", "poses.csv"]);
+    simulate_plan(dir, seed);
+}
+
+/// A small tilted plan of the built-in UR10 (one layer, a 2 x 2 grid of
+/// 100 mm, tilted 10°) written to `poses`, and its commands to `commands`.
+pub fn small_ur10_plan(dir: &Path, poses: &str, commands: &str) {
+    ok(
+        dir,
+        &[
+            "plan", "--robot", "ur10", "--tilt", "10", "--layers", "0", "--grid", "2", "--size",
+            "100", "--out", poses,
+        ],
+    );
+    ok(
+        dir,
+        &["ik", "--robot", "ur10", "--poses", poses, "--out", commands],
+    );
+}
