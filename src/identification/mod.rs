@@ -101,8 +101,18 @@ pub fn jacobian_and_residual_from(
     let states = match warm {
         Some(w) => crate::kinematics::forward_kinematics_from_states(geom, &commands, w),
         None => forward_kinematics_many(geom, &commands),
-    }
-    .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
+    };
+    jacobian_and_residual_at(geom, poses, states)
+}
+
+/// `H` and `δP` of the solved `states` of `poses` (an unreachable pose
+/// named by its id), with the states.
+fn jacobian_and_residual_at(
+    geom: &Geometry,
+    poses: &[MeasuredPose],
+    states: Result<Vec<crate::kinematics::State>>,
+) -> Result<(DMatrix<f64>, DVector<f64>, Vec<crate::kinematics::State>)> {
+    let states = states.map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
     let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states, &[])?;
     Ok((h, dp, states))
 }
@@ -115,10 +125,8 @@ pub(crate) fn jacobian_and_residual_pooled(
     pool: &crate::kinematics::StatePool,
 ) -> Result<(DMatrix<f64>, DVector<f64>, Vec<crate::kinematics::State>)> {
     let commands: Vec<&[f64]> = poses.iter().map(|p| p.commands.as_slice()).collect();
-    let states = crate::kinematics::forward_kinematics_many_pooled(geom, &commands, pool)
-        .map_err(|e| e.name_pose(|k| poses[k].id.clone()))?;
-    let (h, dp) = jacobian_and_residual_of_states(geom, poses, &states, &[])?;
-    Ok((h, dp, states))
+    let states = crate::kinematics::forward_kinematics_many_pooled(geom, &commands, pool);
+    jacobian_and_residual_at(geom, poses, states)
 }
 
 /// `H` (each pose's `B` about its own predicted pose, Eq. (27)) and `δP` of

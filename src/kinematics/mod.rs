@@ -714,29 +714,7 @@ pub(crate) const CHUNK: usize = 12;
 /// Forward kinematics at many commands, in parallel over deterministic
 /// chunks. An error names the pose by its position in the set.
 pub fn forward_kinematics_many(geom: &Geometry, commands: &[&[f64]]) -> Result<Vec<State>> {
-    use rayon::prelude::*;
-    let idx: Vec<usize> = (0..commands.len()).collect();
-    let chunks: Vec<Result<Vec<State>>> = idx
-        .par_chunks(CHUNK)
-        .map(|chunk| {
-            let mut out: Vec<State> = Vec::with_capacity(chunk.len());
-            for &k in chunk {
-                let s = forward_kinematics(geom, commands[k], out.last()).map_err(|e| {
-                    Error::UnreachableInSet {
-                        index: k,
-                        reason: e.to_string(),
-                    }
-                })?;
-                out.push(s);
-            }
-            Ok(out)
-        })
-        .collect();
-    let mut states = Vec::with_capacity(commands.len());
-    for c in chunks {
-        states.extend(c?);
-    }
-    Ok(states)
+    forward_kinematics_many_pooled(geom, commands, &StatePool::default())
 }
 
 /// Spare [`State`]s of a robot, kept between evaluations that solve many
@@ -781,8 +759,9 @@ impl Clone for StatePool {
 }
 
 /// [`forward_kinematics_many`] into states taken from `pool` (as many as it
-/// has; the rest are new): the same closures, solved from home in the same
-/// chunks, to the same bits.
+/// has; the rest are new copies of home): each chunk's first pose solved
+/// from home, the others from the pose before, the same bits whatever the
+/// pool held.
 ///
 /// # Errors
 /// As [`forward_kinematics_many`] (the first failing pose in order).
