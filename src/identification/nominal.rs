@@ -9,7 +9,7 @@
 //!
 //! Taken from here or computed afresh, the numbers are the same to the bit:
 //! the closures are solved exactly as an identification solves them (from
-//! home, in the same chunks of poses,
+//! the closed-form start or home, in the same chunks of poses,
 //! [`crate::kinematics::forward_kinematics_many`]), and a
 //! prefix of the commands is used only where its chunks are whole (or it is
 //! the whole data set).

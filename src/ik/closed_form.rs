@@ -19,8 +19,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
-use crate::ik::passive::LegPassive;
 use crate::ik::ur_closed_form::UrIk;
+use crate::kinematics::tricept::{joint_axis, joint_origin, ParallelPart, LEG_PASSIVE};
 use crate::kinematics::{compute_state, Geometry};
 use crate::robot::{home_values, JointKind, Model};
 use crate::se3::{exp_so3, rotation_matrix, Pose};
@@ -30,18 +30,10 @@ const TOL: f64 = 1e-9;
 /// The dimensions the closed form needs, read from a model.
 #[derive(Debug, Clone)]
 pub struct TriceptWristIk {
-    /// U centre of the main limb, in `{R_0}`.
-    o: Vector3<f64>,
-    /// First and second U axes and the slider axis at home (an orthonormal triad).
-    triad: Matrix3<f64>,
-    /// Platform orientation at home.
-    rp_home: Matrix3<f64>,
+    /// The parallel part (U centre and triad of the main limb, the legs).
+    part: ParallelPart,
     /// Distance from the platform origin C to the wrist centre W along the slider.
     d_cw: f64,
-    /// Offset of the platform origin from O along the slider at q4 = 0 (zero for the paper).
-    c0: f64,
-    /// U centres `a_i` and platform attachment points `b_i` of the closing limbs.
-    legs: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// Wrist axes at home in the wrist basis F = [e5, e4 × e5, e4]: e6 there, and F.
     u6: Vector3<f64>,
     f: Matrix3<f64>,
@@ -61,85 +53,32 @@ pub struct TriceptWristIk {
     /// Names of those nine joints, for errors.
     names: [String; 9],
     base_in_world: Pose,
-    /// The closing legs' passive joints in closed form (None when a leg's
-    /// structure has none: its joints then come from the loop closure).
-    legs_passive: Option<Vec<LegPassive>>,
-}
-
-fn axis(s: &crate::kinematics::State, l: usize, j: usize) -> Vector3<f64> {
-    s.twists[l][j].fixed_rows::<3>(3).into_owned()
 }
 
 impl TriceptWristIk {
     /// Recognises the structure in `model`; None when it is another robot.
     pub fn from_model(model: &Model) -> Option<Self> {
-        let p = model.platform?;
-        let main = &model.limbs[model.main];
-        let kinds = |l: &crate::robot::Limb| {
-            l.joints
+        let part = ParallelPart::from_model(model)?;
+        let m = model.main;
+        let main = &model.limbs[m];
+        if main.joints.len() != 6
+            || main.joints[3..]
                 .iter()
-                .map(|j| (j.kind, j.actuated))
-                .collect::<Vec<_>>()
-        };
-        use JointKind::{Prismatic as P, Revolute as R};
-        let main_ok = p.joint == 3
-            && kinds(main)
-                == vec![
-                    (R, false),
-                    (R, false),
-                    (P, false),
-                    (R, true),
-                    (R, true),
-                    (R, true),
-                ];
-        let closing: Vec<usize> = (0..model.limbs.len())
-            .filter(|&l| model.limbs[l].closes_on_platform)
-            .collect();
-        let ups = vec![
-            (R, false),
-            (R, false),
-            (P, true),
-            (R, false),
-            (R, false),
-            (R, false),
-        ];
-        if !main_ok || closing.len() != 3 || closing.iter().any(|&l| kinds(&model.limbs[l]) != ups)
+                .any(|j| j.kind != JointKind::Revolute)
         {
             return None;
         }
         let geom = Geometry::nominal(model);
         let q: Vec<Vec<f64>> = model.limbs.iter().map(home_values).collect();
         let s = compute_state(&geom, q);
-        let m = model.main;
-        let origin =
-            |l: usize, j: usize| (s.frames[l][j] * geom.transforms[l][j]).translation.vector;
-        // U joint of the main limb: two axes through one point O, slider through O
-        let o = origin(m, 0);
-        let (a1, a2, a3) = (
-            axis(&s, m, 0),
-            axis(&s, m, 1),
-            s.twists[m][2].fixed_rows::<3>(0).into_owned(),
-        );
-        let triad = Matrix3::from_columns(&[a1, a2, a3]);
-        if (origin(m, 1) - o).norm() > TOL
-            || (triad.transpose() * triad - Matrix3::identity()).amax() > TOL
-            || triad.determinant() < 0.0
-        {
-            return None;
-        }
+        let origin = |l: usize, j: usize| joint_origin(&geom, &s, l, j);
         let platform = s.frames[m][3];
-        let rp_home = rotation_matrix(&platform);
         let c_home = platform.translation.vector;
-        // slider passes through O, along a3
-        let rel = c_home - o;
-        if (rel - a3 * rel.dot(&a3)).norm() > TOL {
-            return None;
-        }
-        let c0 = rel.dot(&a3) - q_home(model, m, 2);
+        let (rp_home, a3) = (part.rp_home, part.triad.column(2).into_owned());
         // wrist: the three axes meet at W, on the slider axis
         let w = origin(m, 4);
         for j in [3, 4, 5] {
-            let (pt, ax) = (origin(m, j), axis(&s, m, j));
+            let (pt, ax) = (origin(m, j), joint_axis(&s, m, j));
             let d = (w - pt) - ax * (w - pt).dot(&ax);
             if d.norm() > TOL {
                 return None;
@@ -151,40 +90,15 @@ impl TriceptWristIk {
         }
         let to_p = |v: Vector3<f64>| rp_home.transpose() * v;
         let (e4, e5, e6) = (
-            to_p(axis(&s, m, 3)),
-            to_p(axis(&s, m, 4)),
-            to_p(axis(&s, m, 5)),
+            to_p(joint_axis(&s, m, 3)),
+            to_p(joint_axis(&s, m, 4)),
+            to_p(joint_axis(&s, m, 5)),
         );
         if e4.dot(&e5).abs() > TOL || e6.dot(&e5).abs() > TOL {
             return None;
         }
         let f = Matrix3::from_columns(&[e5, e4.cross(&e5), e4]);
         let u6 = f.transpose() * e6;
-        // legs: U centre at joint 1 (both U axes and the slider start there)
-        let mut legs = Vec::new();
-        for &l in &closing {
-            let a = origin(l, 0);
-            if (origin(l, 1) - a).norm() > TOL || (origin(l, 2) - a).norm() > TOL {
-                return None;
-            }
-            let b = model.limbs[l].attach.translation.vector;
-            // the S centre (joint 4 origin) is the attachment point
-            if (origin(l, 3) - (platform * nalgebra::Point3::from(b)).coords).norm() > TOL {
-                return None;
-            }
-            legs.push((a, b));
-        }
-        let origins: Vec<Vec<Vector3<f64>>> = (0..model.limbs.len())
-            .map(|l| {
-                (0..model.limbs[l].joints.len())
-                    .map(|j| origin(l, j))
-                    .collect()
-            })
-            .collect();
-        let legs_passive = closing
-            .iter()
-            .map(|&l| LegPassive::from_home(model, &s, &origins, l))
-            .collect::<Option<Vec<_>>>();
         let tool = s.ends[m];
         let rt_ref = rp_home.transpose() * rotation_matrix(&tool);
         let meas_in_base = tool * model.tool_in_measurement.inverse();
@@ -192,12 +106,11 @@ impl TriceptWristIk {
         // command order
         let pos = |l: usize, j: usize| model.actuated.iter().position(|&x| x == (l, j));
         let mut order = [0; 6];
-        for (k, &l) in closing.iter().enumerate() {
-            order[k] = pos(l, 2)?;
-        }
+        order[..3].copy_from_slice(&part.leg_commands);
         for (k, j) in [3, 4, 5].iter().enumerate() {
             order[3 + k] = pos(m, *j)?;
         }
+        let closing = &part.leg_limbs;
         let joint = |l: usize, j: usize| &model.limbs[l].joints[j];
         let nine: [(usize, usize); 9] = [
             (m, 0),
@@ -223,12 +136,7 @@ impl TriceptWristIk {
             homes,
             limits,
             names,
-            o,
-            triad,
-            rp_home,
             d_cw,
-            c0,
-            legs,
             u6,
             f,
             rt_ref,
@@ -236,7 +144,7 @@ impl TriceptWristIk {
             r_tm: rotation_matrix(&model.tool_in_measurement),
             order,
             base_in_world: model.base_in_world,
-            legs_passive,
+            part,
         })
     }
 
@@ -271,24 +179,22 @@ impl TriceptWristIk {
         let m_base = self.base_in_world.inverse() * target;
         let r_m = rotation_matrix(&m_base);
         let w = m_base.translation.vector + r_m * self.w_in_m;
-        let d = w - self.o;
+        let d = w - self.part.o;
         let dist = d.norm();
-        let q4 = dist - self.d_cw - self.c0;
-        let wt = self.triad.transpose() * (d / dist);
+        let q4 = dist - self.d_cw - self.part.c0;
+        let wt = self.part.triad.transpose() * (d / dist);
         if wt.x.is_nan() || wt.x.abs() > 1.0 || wt.z <= 0.0 || q4 <= 0.0 {
             return Err(bad("the platform cannot point there"));
         }
-        let (th1, th2) = crate::ik::passive::u_joint_angles(&wt, 1.0);
+        let (th1, th2) = crate::kinematics::passive::u_joint_angles(&wt, 1.0);
         let (a1, a2) = (
-            self.triad.column(0).into_owned(),
-            self.triad.column(1).into_owned(),
+            self.part.triad.column(0).into_owned(),
+            self.part.triad.column(1).into_owned(),
         );
-        let rp = exp_so3(&(a1 * th1)) * exp_so3(&(a2 * th2)) * self.rp_home;
-        let c = self.o + d / dist * (q4 + self.c0);
+        let rp = exp_so3(&(a1 * th1)) * exp_so3(&(a2 * th2)) * self.part.rp_home;
+        let c = self.part.o + d / dist * (q4 + self.part.c0);
         let mut cmd = [0.0; 6];
-        for (k, (a, b)) in self.legs.iter().enumerate() {
-            cmd[k] = (c + rp * b - a).norm();
-        }
+        cmd[..3].copy_from_slice(&self.part.leg_lengths(&rp, &c));
         // wrist: A = Rz(θ4) Rx(θ5) Rot(u6, θ6) in the basis F
         let a = self.f.transpose()
             * rp.transpose()
@@ -378,7 +284,7 @@ impl TriceptWristIk {
         pose: &str,
     ) -> Result<([f64; 6], Option<Vec<(usize, [f64; 5])>>)> {
         let p = self.solve_parts(target, pose)?;
-        let legs = self.legs_passive.as_ref().and_then(|legs| {
+        let legs = self.part.legs_passive.as_ref().and_then(|legs| {
             legs.iter()
                 .map(|leg| leg.joints(&p.rp, &p.c).map(|q| (leg.limb, q)))
                 .collect::<Option<Vec<_>>>()
@@ -391,7 +297,10 @@ impl TriceptWristIk {
     /// for the loop closure of an actual robot near it. False (and `q` left
     /// as it was) when the target is out of reach or a leg has no closed form.
     pub fn joints_into(&self, model: &Model, target: &Pose, q: &mut [Vec<f64>]) -> bool {
-        let (Ok(p), Some(legs)) = (self.solve_parts(target, ""), self.legs_passive.as_ref()) else {
+        let (Ok(p), Some(legs)) = (
+            self.solve_parts(target, ""),
+            self.part.legs_passive.as_ref(),
+        ) else {
             return false;
         };
         let mut leg_q = [[0.0; 5]; 8];
@@ -425,9 +334,6 @@ struct Parts {
     main: [f64; 6],
 }
 
-/// The joints 0, 1, 3, 4, 5 of a U-P-S leg: its passive ones.
-const LEG_PASSIVE: [usize; 5] = [0, 1, 3, 4, 5];
-
 /// Whether a passive joint of a limb that closes on the platform has limits.
 fn closing_limbs_have_limits(model: &Model) -> bool {
     model
@@ -435,10 +341,6 @@ fn closing_limbs_have_limits(model: &Model) -> bool {
         .iter()
         .filter(|l| l.closes_on_platform)
         .any(|l| l.joints.iter().any(|j| !j.actuated && j.limits.is_some()))
-}
-
-fn q_home(model: &Model, l: usize, j: usize) -> f64 {
-    model.limbs[l].joints[j].home
 }
 
 /// A serial arm's reach (mm): the measurement frame is never farther from

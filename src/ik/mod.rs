@@ -6,7 +6,6 @@
 pub mod closed_form;
 pub mod damped;
 pub mod newton;
-pub mod passive;
 pub mod ur_closed_form;
 
 pub use closed_form::NominalIk;

@@ -7,7 +7,9 @@
 //! every joint frame and the spatial unit twist of every joint, all in `{R_0}`.
 
 pub mod nongeometric;
+pub mod passive;
 mod schur;
+pub mod tricept;
 
 use nalgebra::{DMatrix, DVector, Matrix6};
 
@@ -33,6 +35,9 @@ pub struct Geometry<'m> {
     pub left_jacobians: Vec<Vec<Matrix6<f64>>>,
     /// Newton options of the loop closure (defaults: 50 iterations, 1e-9).
     pub closure: ClosureOptions,
+    /// The model's parallel part in closed form ([`tricept`]), read on first
+    /// use by [`start_closure`].
+    parallel: std::sync::OnceLock<Option<tricept::ParallelPart>>,
 }
 
 impl<'m> Geometry<'m> {
@@ -49,6 +54,7 @@ impl<'m> Geometry<'m> {
                 .map(|l| vec![Matrix6::identity(); l.transforms.len()])
                 .collect(),
             closure: ClosureOptions::default(),
+            parallel: std::sync::OnceLock::new(),
         }
     }
 
@@ -103,6 +109,7 @@ impl<'m> Geometry<'m> {
             transforms,
             left_jacobians,
             closure: ClosureOptions::default(),
+            parallel: std::sync::OnceLock::new(),
         })
     }
 
@@ -405,7 +412,11 @@ pub fn forward_kinematics(
     check_commands(geom.model, commands)?;
     let mut state = match warm {
         Some(w) => w.clone(),
-        None => home_state(geom),
+        None => {
+            let mut s = home_state(geom);
+            start_closure(geom, commands, &mut s);
+            s
+        }
     };
     forward_kinematics_into(geom, commands, &mut state)?;
     Ok(state)
@@ -444,6 +455,37 @@ pub fn forward_kinematics_into(geom: &Geometry, commands: &[f64], state: &mut St
         });
     }
     Ok(())
+}
+
+/// Writes into `state.q` the start of a cold loop closure at `commands`:
+/// the nominal robot's configuration there, in closed form, where the
+/// robot's parallel part has the paper's structure ([`tricept`]); each
+/// closing leg's slider at its command plus its offset. For the nominal
+/// robot that is the closure's root; for an actual one it is millimetres
+/// from it, where home or a neighbouring pose of a plan is a hundred. The
+/// factors `state` keeps are marked stale (they are of another
+/// configuration). False, and `state` untouched, for any other structure,
+/// commands of another count, or where the closed form has no answer (the
+/// closure then starts from `state` as it is).
+pub fn start_closure(geom: &Geometry, commands: &[f64], state: &mut State) -> bool {
+    let model = geom.model;
+    let Some(part) = geom
+        .parallel
+        .get_or_init(|| tricept::ParallelPart::from_model(model))
+    else {
+        return false;
+    };
+    if commands.len() != model.actuated.len() {
+        return false;
+    }
+    let mut q = [0.0; 16];
+    let Some(q) = q.get_mut(..commands.len()) else {
+        return false;
+    };
+    for ((v, c), &(l, j)) in q.iter_mut().zip(commands).zip(&model.actuated) {
+        *v = c + geom.offset(l, j);
+    }
+    part.joints_into(model, q, &mut state.q)
 }
 
 /// The commands' count and finiteness.
@@ -760,8 +802,10 @@ impl Clone for StatePool {
 
 /// [`forward_kinematics_many`] into states taken from `pool` (as many as it
 /// has; the rest are new copies of home): each chunk's first pose solved
-/// from home, the others from the pose before, the same bits whatever the
-/// pool held.
+/// from home, the others from the pose before, each from its closed-form
+/// start where the robot has one ([`start_closure`]: the joints then come
+/// from there, the closure factors still from the pose before), the same
+/// bits whatever the pool held.
 ///
 /// # Errors
 /// As [`forward_kinematics_many`] (the first failing pose in order).
@@ -782,9 +826,11 @@ pub fn forward_kinematics_many_pooled(
         .map(|(c, chunk)| {
             for i in 0..chunk.len() {
                 let k = c * CHUNK + i;
-                // the first pose of a chunk from home, the others from the one before
+                // the first pose of a chunk from home, the others from the one
+                // before, and the joints from the closed form where there is one
                 let (before, rest) = chunk.split_at_mut(i);
                 rest[0].clone_from(before.last().unwrap_or(&home));
+                start_closure(geom, commands[k], &mut rest[0]);
                 forward_kinematics_into(geom, commands[k], &mut rest[0]).map_err(|e| {
                     Error::UnreachableInSet {
                         index: k,

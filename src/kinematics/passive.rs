@@ -1,6 +1,6 @@
 //! The passive joints of the nominal robot's U-P-S legs in closed form, from
 //! the platform pose the nominal inverse kinematics gives
-//! ([`crate::ik::closed_form`]): with them every joint of the nominal robot
+//! (`ik::closed_form`): with them every joint of the nominal robot
 //! at a target is known without solving the loop closure.
 //!
 //! # Equations
