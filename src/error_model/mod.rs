@@ -337,11 +337,25 @@ pub fn pose_commands(
 
 /// Stacks the rows of [`pose_rows`] into `H` (6N x n, Eq. (27)).
 pub fn stack(rows: &[PoseRow], n: usize) -> DMatrix<f64> {
-    let mut h = DMatrix::zeros(6 * rows.len(), n);
-    for (k, r) in rows.iter().enumerate() {
-        h.view_mut((6 * k, 0), (6, n)).copy_from(&r.b);
+    stack_blocks(rows.iter().map(|r| &r.b), rows.len(), n)
+}
+
+/// `count` blocks `B` (6 x n each) stacked into one 6·count x n matrix, in
+/// one pass down its columns (each block's column is six contiguous
+/// numbers there as in the block): no zero-filled matrix written twice.
+pub fn stack_blocks<'b>(
+    blocks: impl Iterator<Item = &'b PoseJacobian> + Clone,
+    count: usize,
+    n: usize,
+) -> DMatrix<f64> {
+    let mut data = Vec::with_capacity(6 * count * n);
+    for c in 0..n {
+        for b in blocks.clone() {
+            data.extend_from_slice(b.column(c).as_slice());
+        }
     }
-    h
+    assert_eq!(data.len(), 6 * count * n, "blocks of 6 x {n}");
+    DMatrix::from_vec(6 * count, n, data)
 }
 
 /// The identification Jacobian `H` (6N x n, Eq. (27)) about `geom`, with the

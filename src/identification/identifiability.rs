@@ -17,7 +17,7 @@ use nalgebra::DMatrix;
 use crate::error::Result;
 use crate::error_model::{identification_jacobian, PoseCommand};
 use crate::kinematics::Geometry;
-use crate::linalg::{col_piv_qr, singular_values, unit_columns};
+use crate::linalg::{col_piv_qr, singular_values, unit_columns_in_place};
 use crate::robot::{Model, Unit};
 
 /// A column below this fraction of the largest column of its unit is structurally zero.
@@ -117,8 +117,8 @@ pub fn analyse_start(model: &Model, h: &DMatrix<f64>) -> Factored {
     let zero_mask = zero_columns(model, h);
     let live: Vec<usize> = (0..h.ncols()).filter(|&j| !zero_mask[j]).collect();
     let zero: Vec<usize> = (0..h.ncols()).filter(|&j| zero_mask[j]).collect();
-    let hl = DMatrix::from_fn(h.nrows(), live.len(), |i, c| h[(i, live[c])]);
-    let (scaled, _) = unit_columns(&hl);
+    let mut scaled = DMatrix::from_fn(h.nrows(), live.len(), |i, c| h[(i, live[c])]);
+    unit_columns_in_place(&mut scaled);
     // Everything below depends on the scaled columns only through their
     // inner products, which the triangular factor R of `scaled = Q R` keeps:
     // the singular values and the pivoted QR are taken of R (live x live),
@@ -126,7 +126,7 @@ pub fn analyse_start(model: &Model, h: &DMatrix<f64>) -> Factored {
     // same set on R as on the tall matrix because its ties, of unit-norm
     // columns, go to canonical order, not to rounding.)
     let small = if scaled.nrows() > scaled.ncols() && scaled.iter().all(|x| x.is_finite()) {
-        crate::linalg::qr_r(&scaled)
+        crate::linalg::qr_r_of(scaled)
     } else {
         scaled
     };

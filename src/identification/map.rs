@@ -166,7 +166,6 @@ pub fn map_estimate_hooked(
     let mut x = initial.to_vec();
     let z_of = |x: &[f64]| DVector::from_fn(n, |i, _| (x[i] - mean[i]) / sigmas[i]);
     let (mut h, mut r) = linearise(&x, Need::JacobianAndResidual)?;
-    let mut j = scale_columns(&h, sigmas);
     let mut cost = r.norm_squared() + z_of(&x).norm_squared();
     let mut mu = 0.0;
     let mut iterations = 0;
@@ -178,7 +177,7 @@ pub fn map_estimate_hooked(
     while iterations < MAX_ITERATIONS {
         iterations += 1;
         if factor.as_ref().is_none_or(|(m, _)| *m != mu) {
-            let mut a = gram(&j);
+            let mut a = scaled_gram(&h, sigmas);
             for i in 0..n {
                 a[(i, i)] += 1.0 + mu;
             }
@@ -194,7 +193,7 @@ pub fn map_estimate_hooked(
         let Some((_, chol)) = factor.as_ref() else {
             continue;
         };
-        let g = j.tr_mul(&r) - z_of(&x);
+        let g = scale_rows(h.tr_mul(&r), sigmas) - z_of(&x);
         let dz = chol.solve(&g);
         // the decrease the linear model predicts (cost units: χ²); below 1e-3
         // nothing of statistical meaning is left to gain (the step moves the
@@ -221,7 +220,6 @@ pub fn map_estimate_hooked(
                 // J is of an earlier point: Gauss-Newton from a fresh one here
                 (h, r) = linearise(&x, Need::JacobianAndResidual)?;
                 tell();
-                j = scale_columns(&h, sigmas);
                 cost = r.norm_squared() + z_of(&x).norm_squared();
                 (factor, stale) = (None, false);
             } else {
@@ -247,7 +245,6 @@ pub fn map_estimate_hooked(
         };
         if accepted {
             tell();
-            j = scale_columns(&h, sigmas);
             (factor, stale) = (None, false);
             mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
         } else {
@@ -280,7 +277,7 @@ pub fn map_posterior(est: &MapEstimate) -> Result<(DMatrix<f64>, f64)> {
     let inv = match &est.factor {
         Some((mu, chol)) if *mu == 0.0 => chol.inverse(),
         _ => {
-            let mut a = gram(&scale_columns(&est.whitened_h, sigmas));
+            let mut a = scaled_gram(&est.whitened_h, sigmas);
             for i in 0..n {
                 a[(i, i)] += 1.0;
             }
@@ -304,13 +301,24 @@ pub fn map_posterior(est: &MapEstimate) -> Result<(DMatrix<f64>, f64)> {
     Ok((covariance, noise_factor))
 }
 
-/// `h diag(s)`.
-pub(crate) fn scale_columns(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
-    let mut j = h.clone();
+/// `(H S)ᵀ (H S) = S HᵀH S` for `S = diag(s)` (the Gram matrix of the
+/// prior-scaled `J = H S`), without the scaled copy of `H`. Exactly symmetric.
+pub(crate) fn scaled_gram(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
+    let mut a = gram(h);
     for (c, sc) in s.iter().enumerate() {
-        j.column_mut(c).scale_mut(*sc);
+        for (v, sr) in a.column_mut(c).iter_mut().zip(s) {
+            *v *= sr * sc;
+        }
     }
-    j
+    a
+}
+
+/// `diag(s) v`.
+fn scale_rows(mut v: DVector<f64>, s: &[f64]) -> DVector<f64> {
+    for (x, sc) in v.iter_mut().zip(s) {
+        *x *= sc;
+    }
+    v
 }
 
 /// The MAP fit of `model` to measured poses from `initial`, rows whitened by

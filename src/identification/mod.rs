@@ -146,17 +146,14 @@ fn jacobian_and_residual_of_states(
         .par_iter()
         .enumerate()
         .map(|(k, s)| {
-            let b = crate::error_model::pose_error_jacobian(geom, s, &s.measurement)?;
-            Ok(match weights.get(k) {
-                Some(w) => w * b,
-                None => b,
-            })
+            let mut b = crate::error_model::pose_error_jacobian(geom, s, &s.measurement)?;
+            if let Some(w) = weights.get(k) {
+                whiten_sixes(w, b.as_mut_slice(), 6);
+            }
+            Ok(b)
         })
         .collect::<Result<_>>()?;
-    let mut h = DMatrix::zeros(6 * states.len(), n);
-    for (k, b) in blocks.iter().enumerate() {
-        h.view_mut((6 * k, 0), (6, n)).copy_from(b);
-    }
+    let h = crate::error_model::stack_blocks(blocks.iter(), blocks.len(), n);
     let mut dp = residual_of(poses, states);
     whiten_residual(&mut dp, weights);
     Ok((h, dp))
@@ -614,13 +611,28 @@ pub fn whitening_matrix(cov: &Matrix6<f64>) -> Matrix6<f64> {
 /// Multiplies each pose's six rows of `h` and `dp` by its whitening matrix.
 /// An empty `h` (a residual alone) stays empty.
 pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f64>]) {
-    if h.nrows() > 0 {
-        for (k, wk) in w.iter().enumerate() {
-            let hk = wk * h.rows(6 * k, 6);
-            h.rows_mut(6 * k, 6).copy_from(&hk);
+    let m = h.nrows();
+    if m > 0 && !w.is_empty() {
+        assert_eq!(m, 6 * w.len(), "six rows per whitening matrix");
+        // down each column: pose k's six rows are contiguous there
+        for col in h.as_mut_slice().chunks_exact_mut(m) {
+            for (six, wk) in col.chunks_exact_mut(6).zip(w) {
+                whiten_sixes(wk, six, 6);
+            }
         }
     }
     whiten_residual(dp, w);
+}
+
+/// `v ← W v` for each six-vector `v` of `data` starting every `stride`
+/// numbers (a 6 x n block's columns: stride 6): the one product every
+/// whitening of `B` rows takes, so that a block whitened where it is
+/// computed and the same rows whitened in a stacked `H` are the same bits.
+fn whiten_sixes(w: &Matrix6<f64>, data: &mut [f64], stride: usize) {
+    for six in data.chunks_mut(stride) {
+        let v = nalgebra::Vector6::from_column_slice(&six[..6]);
+        six[..6].copy_from_slice((w * v).as_slice());
+    }
 }
 
 /// The residual part of [`whiten`]: each pose's six rows of `dp` times its matrix.

@@ -485,7 +485,11 @@ pub fn start_closure(geom: &Geometry, commands: &[f64], state: &mut State) -> bo
     for ((v, c), &(l, j)) in q.iter_mut().zip(commands).zip(&model.actuated) {
         *v = c + geom.offset(l, j);
     }
-    part.joints_into(model, q, &mut state.q)
+    let started = part.joints_into(model, q, &mut state.q);
+    if started {
+        state.closure_work.valid = false;
+    }
+    started
 }
 
 /// The commands' count and finiteness.

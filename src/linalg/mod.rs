@@ -12,7 +12,7 @@ pub mod qr;
 pub(crate) mod rng;
 pub mod spd;
 
-pub use qr::qr_r;
+pub use qr::{qr_r, qr_r_of};
 pub use spd::{cholesky_inverse, gram, Cholesky};
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -251,15 +251,21 @@ pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
 
 /// The columns of `a` scaled to unit norm, with the scales (zero columns keep scale 1).
 pub fn unit_columns(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
-    let scales: Vec<f64> = (0..a.ncols())
-        .map(|j| a.column(j).norm())
+    let mut b = a.clone();
+    let scales = unit_columns_in_place(&mut b);
+    (b, scales)
+}
+
+/// [`unit_columns`] in place: the scales.
+pub fn unit_columns_in_place(b: &mut DMatrix<f64>) -> Vec<f64> {
+    let scales: Vec<f64> = (0..b.ncols())
+        .map(|j| b.column(j).norm())
         .map(|s| if s > 0.0 { s } else { 1.0 })
         .collect();
-    let mut b = a.clone();
     for (j, s) in scales.iter().enumerate() {
         b.column_mut(j).unscale_mut(*s);
     }
-    (b, scales)
+    scales
 }
 
 /// The median of a slice (NaN-free).

@@ -46,9 +46,13 @@ fn reflect(x: &mut [f64]) -> (f64, f64) {
 
 /// `R` (min(m, n) × n, upper triangular) of `a = Q R`.
 pub fn qr_r(a: &DMatrix<f64>) -> DMatrix<f64> {
-    let (m, n) = a.shape();
+    qr_r_of(a.clone())
+}
+
+/// [`qr_r`] of a matrix given away: factored in its own storage.
+pub fn qr_r_of(mut w: DMatrix<f64>) -> DMatrix<f64> {
+    let (m, n) = w.shape();
     let k = m.min(n);
-    let mut w = a.clone();
     let mut taus = [0.0; PANEL];
     let mut j0 = 0;
     while j0 < k {
