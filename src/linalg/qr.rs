@@ -10,15 +10,21 @@
 //! unblocked `QR`, and its signs (`R_kk ≥ 0`), in another order of
 //! operations: the factors agree to rounding (tested). On a 648 × 174
 //! Jacobian it takes 25 M instructions against nalgebra's 62 M (callgrind);
-//! panels of 16 and 8 columns cost the same, 32 a quarter more (the panel
-//! itself is matrix-vector work).
+//! panels of 16 and 8 columns cost the same instructions, 32 a quarter more
+//! (the panel itself is matrix-vector work). In time, 8 is the fastest
+//! here: on the paper robot's identification Jacobians (648 rows, the 90
+//! live columns of the analysis and the 52 of the flat directions) the
+//! panel of 8 took 595 and 256 µs, of 16 773 and 349 µs, of 6 620 and
+//! 260 µs, of 32 886 and 369 µs (`RAYON_NUM_THREADS=1`, medians of 300):
+//! the trailing update's products have the panel width as their inner
+//! dimension, and a wider one did not pay for its longer panel.
 
 use nalgebra::{DMatrix, DMatrixView};
 
 use crate::linalg::kernels::{axpy, dot};
 
 /// Columns reduced per panel.
-pub const PANEL: usize = 16;
+pub const PANEL: usize = 8;
 
 /// Below this size a matrix product is done by loops (nalgebra's small
 /// generic GEMM must not see a strided operand: see `linalg::spd`).
