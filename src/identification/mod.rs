@@ -614,11 +614,10 @@ pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f
     let m = h.nrows();
     if m > 0 && !w.is_empty() {
         assert_eq!(m, 6 * w.len(), "six rows per whitening matrix");
-        // down each column: pose k's six rows are contiguous there
-        for col in h.as_mut_slice().chunks_exact_mut(m) {
-            for (six, wk) in col.chunks_exact_mut(6).zip(w) {
-                whiten_sixes(wk, six, 6);
-            }
+        // pose k's six rows are contiguous in every column, m apart
+        let data = h.as_mut_slice();
+        for (k, wk) in w.iter().enumerate() {
+            whiten_sixes(wk, &mut data[6 * k..], m);
         }
     }
     whiten_residual(dp, w);
@@ -629,10 +628,8 @@ pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f
 /// whitening of `B` rows takes, so that a block whitened where it is
 /// computed and the same rows whitened in a stacked `H` are the same bits.
 fn whiten_sixes(w: &Matrix6<f64>, data: &mut [f64], stride: usize) {
-    for six in data.chunks_mut(stride) {
-        let v = nalgebra::Vector6::from_column_slice(&six[..6]);
-        six[..6].copy_from_slice((w * v).as_slice());
-    }
+    let w: &[f64; 36] = w.as_slice().try_into().expect("a 6 x 6 matrix");
+    crate::linalg::kernels::six_by_six_times(w, data, stride);
 }
 
 /// The residual part of [`whiten`]: each pose's six rows of `dp` times its matrix.

@@ -190,9 +190,79 @@ fn column_update_loop(done: &[f64], n: usize, j: usize, col: &mut [f64]) {
     }
 }
 
+/// `v ← W v` for each six-vector `v` of `data` that starts every `stride`
+/// numbers (`stride ≥ 6`; a 6 x n column-major block: 6), `w` the 6 x 6
+/// matrix column-major: the whitening of a pose's rows. `W v` is the sum
+/// of `W`'s columns times `v`'s entries, in order (no fused multiply-add),
+/// the same bits on every processor; AVX2 where the processor has it.
+pub fn six_by_six_times(w: &[f64; 36], data: &mut [f64], stride: usize) {
+    assert!(stride >= 6, "six_by_six_times: stride below 6");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { six_by_six_avx2(w, data, stride) };
+        }
+    }
+    six_by_six_loop(w, data, stride)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn six_by_six_avx2(w: &[f64; 36], data: &mut [f64], stride: usize) {
+    six_by_six_loop(w, data, stride)
+}
+
+#[inline(always)]
+fn six_by_six_loop(w: &[f64; 36], data: &mut [f64], stride: usize) {
+    for six in data.chunks_mut(stride) {
+        let Some(six) = six.get_mut(..6) else {
+            break;
+        };
+        let x: [f64; 6] = [six[0], six[1], six[2], six[3], six[4], six[5]];
+        let mut o = [0.0f64; 6];
+        for (k, xk) in x.iter().enumerate() {
+            let col = &w[6 * k..6 * k + 6];
+            for i in 0..6 {
+                o[i] += col[i] * xk;
+            }
+        }
+        six.copy_from_slice(&o);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The whitening kernel is the 6 x 6 matrix product, the dispatched
+    /// version the portable loop to the bit, and a stride leaves the
+    /// numbers between the six-vectors alone.
+    #[test]
+    fn six_by_six_times_is_the_matrix_product() {
+        let mut r = crate::linalg::rng::Rng::new(17);
+        let w = nalgebra::Matrix6::from_fn(|_, _| r.normal());
+        let wa: [f64; 36] = w.as_slice().try_into().unwrap();
+        for (n, stride) in [(0usize, 6usize), (1, 6), (5, 6), (174, 6), (7, 10)] {
+            let data: Vec<f64> = (0..n * stride).map(|_| r.normal() * 5.0).collect();
+            let mut got = data.clone();
+            six_by_six_times(&wa, &mut got, stride);
+            let mut portable = data.clone();
+            six_by_six_loop(&wa, &mut portable, stride);
+            assert_eq!(got, portable);
+            for c in 0..n {
+                let v = nalgebra::Vector6::from_column_slice(&data[c * stride..c * stride + 6]);
+                let want = w * v;
+                for i in 0..6 {
+                    assert!((got[c * stride + i] - want[i]).abs() <= 1e-12 * (1.0 + want[i].abs()));
+                }
+                assert_eq!(
+                    got[c * stride + 6..(c + 1) * stride],
+                    data[c * stride + 6..(c + 1) * stride]
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_dispatched_loops_equal_the_portable_ones_to_the_bit() {
