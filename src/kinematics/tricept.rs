@@ -233,7 +233,7 @@ impl ParallelPart {
             if f.amax() < 1e-13 * scale {
                 return Some([self.u_homes[0] + x[0], self.u_homes[1] + x[1], x[2]]);
             }
-            let step = jac.lu().solve(&(-f))?;
+            let step = jac.try_inverse()? * (-f);
             if !step.iter().all(|v| v.is_finite()) {
                 return None;
             }
