@@ -535,7 +535,7 @@ fn closure_jacobian(model: &Model, s: &State, n_eq: usize, out: &mut [f64]) {
 }
 
 /// The contraction per step below which the closure keeps reusing its
-/// factors (chord Newton); a slower fall refactors. 0.01: a chord step from
+/// factors (chord Newton); a slower fall refactors. 1e-3: a chord step from
 /// factors of a configuration a toolpath step away falls by 1e-3 or more,
 /// while from a grid neighbour 100 mm away it would crawl.
 const CHORD_CONTRACTION: f64 = 1e-3;
@@ -550,7 +550,7 @@ const CHORD_START: f64 = 1.0;
 ///
 /// Chord Newton: the LU of the closure Jacobian (kept in
 /// `state.closure_work`, so also across warm starts) is reused while the
-/// residual keeps falling a hundredfold per step, refactored otherwise. It stops
+/// residual keeps falling a thousandfold per step, refactored otherwise. It stops
 /// below the tolerance once the residual no longer halves per step (or is
 /// below 1e-13), or after one more step when that step's residual is
 /// predicted below 1e-12: the root is reached to rounding level whatever the path.
