@@ -297,29 +297,15 @@ impl TriceptWristIk {
     /// for the loop closure of an actual robot near it. False (and `q` left
     /// as it was) when the target is out of reach or a leg has no closed form.
     pub fn joints_into(&self, model: &Model, target: &Pose, q: &mut [Vec<f64>]) -> bool {
-        let (Ok(p), Some(legs)) = (
-            self.solve_parts(target, ""),
-            self.part.legs_passive.as_ref(),
-        ) else {
+        let Ok(p) = self.solve_parts(target, "") else {
             return false;
         };
-        let mut leg_q = [[0.0; 5]; 8];
-        if legs.len() > leg_q.len() {
+        if !self.part.legs_into(&p.rp, &p.c, q) {
             return false;
         }
-        for (leg, out) in legs.iter().zip(leg_q.iter_mut()) {
-            match leg.joints(&p.rp, &p.c) {
-                Some(v) => *out = v,
-                None => return false,
-            }
-        }
         q[model.main].copy_from_slice(&p.main);
-        for (k, (leg, v)) in legs.iter().zip(&leg_q).enumerate() {
-            let ql = &mut q[leg.limb];
-            for (j, x) in LEG_PASSIVE.iter().zip(v) {
-                ql[*j] = *x;
-            }
-            ql[2] = p.commands[self.order[k]];
+        for (&l, &k) in self.part.leg_limbs.iter().zip(&self.order[..3]) {
+            q[l][2] = p.commands[k];
         }
         true
     }

@@ -458,9 +458,10 @@ pub fn forward_kinematics_into(geom: &Geometry, commands: &[f64], state: &mut St
 }
 
 /// Writes into `state.q` the start of a cold loop closure at `commands`:
-/// the nominal robot's configuration there, in closed form, where the
-/// robot's parallel part has the paper's structure ([`tricept`]); each
-/// closing leg's slider at its command plus its offset. For the nominal
+/// the nominal robot's passive joints there, in closed form, where the
+/// robot's parallel part has the paper's structure ([`tricept`]), with each
+/// closing leg as long as its command plus its offset (the actuated joints
+/// themselves are the closure's to set). For the nominal
 /// robot that is the closure's root; for an actual one it is millimetres
 /// from it, where home or a neighbouring pose of a plan is a hundred. The
 /// factors `state` keeps are marked stale (they are of another
@@ -478,14 +479,12 @@ pub fn start_closure(geom: &Geometry, commands: &[f64], state: &mut State) -> bo
     if commands.len() != model.actuated.len() {
         return false;
     }
-    let mut q = [0.0; 16];
-    let Some(q) = q.get_mut(..commands.len()) else {
-        return false;
-    };
-    for ((v, c), &(l, j)) in q.iter_mut().zip(commands).zip(&model.actuated) {
-        *v = c + geom.offset(l, j);
-    }
-    let started = part.joints_into(model, q, &mut state.q);
+    let lengths = std::array::from_fn(|i| {
+        let k = part.leg_commands[i];
+        let (l, j) = model.actuated[k];
+        commands[k] + geom.offset(l, j)
+    });
+    let started = part.passive_into(lengths, &mut state.q);
     if started {
         state.closure_work.valid = false;
     }

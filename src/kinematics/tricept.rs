@@ -246,33 +246,58 @@ impl ParallelPart {
 
     /// Every joint of the nominal robot at `commands` (command order of
     /// [`Model::actuated`]), written into `q` (per limb, as [`State::q`]):
-    /// the main limb's U angles and slider from [`ParallelPart::platform_at`],
-    /// the legs' passive joints in closed form, the actuated joints the
-    /// commands. False (and `q` untouched) where the legs have no closed
-    /// form, the platform cannot be found, or at an S joint's singularity.
+    /// the actuated joints the commands, the rest as [`ParallelPart::passive_into`]
+    /// at the legs' commanded lengths. False (and `q` untouched) for commands
+    /// of another count, or where [`ParallelPart::passive_into`] has no answer.
     pub fn joints_into(&self, model: &Model, commands: &[f64], q: &mut [Vec<f64>]) -> bool {
-        let Some(legs) = self.legs_passive.as_ref() else {
+        if commands.len() != model.actuated.len()
+            || !self.passive_into(self.leg_commands.map(|k| commands[k]), q)
+        {
             return false;
-        };
-        if commands.len() != model.actuated.len() {
-            return false;
-        }
-        let lengths = self.leg_commands.map(|k| commands[k]);
-        let Some([t1, t2, q4]) = self.platform_at(lengths) else {
-            return false;
-        };
-        let p = self.platform(t1 - self.u_homes[0], t2 - self.u_homes[1], q4);
-        let mut leg_q = [[0.0; 5]; 3];
-        for (leg, out) in legs.iter().zip(leg_q.iter_mut()) {
-            match leg.joints(&p.rp, &p.c) {
-                Some(v) => *out = v,
-                None => return false,
-            }
         }
         for (c, &(l, j)) in commands.iter().zip(&model.actuated) {
             q[l][j] = *c;
         }
+        true
+    }
+
+    /// The nominal robot's passive joints with its legs `lengths` long (the
+    /// closing legs' order), written into `q`: the main limb's U angles and
+    /// slider from [`ParallelPart::platform_at`], the legs' U and S angles in
+    /// closed form ([`ParallelPart::legs_into`]). False (and `q` untouched)
+    /// where the platform cannot be found or a leg has no closed form.
+    pub(crate) fn passive_into(&self, lengths: [f64; 3], q: &mut [Vec<f64>]) -> bool {
+        let Some([t1, t2, q4]) = self.platform_at(lengths) else {
+            return false;
+        };
+        let p = self.platform(t1 - self.u_homes[0], t2 - self.u_homes[1], q4);
+        if !self.legs_into(&p.rp, &p.c, q) {
+            return false;
+        }
         q[self.main][..3].copy_from_slice(&[t1, t2, q4]);
+        true
+    }
+
+    /// The closing legs' passive joints (U then S: joints 0, 1, 3, 4, 5)
+    /// with the platform at rotation `rp` and origin `c` (`{R_0}`), written
+    /// into `q`. False (and `q` untouched) when a leg's structure has no
+    /// closed form, or at an S joint's singularity.
+    pub(crate) fn legs_into(
+        &self,
+        rp: &Matrix3<f64>,
+        c: &Vector3<f64>,
+        q: &mut [Vec<f64>],
+    ) -> bool {
+        let Some(legs) = self.legs_passive.as_ref() else {
+            return false;
+        };
+        let mut leg_q = [[0.0; 5]; 3];
+        for (leg, out) in legs.iter().zip(leg_q.iter_mut()) {
+            match leg.joints(rp, c) {
+                Some(v) => *out = v,
+                None => return false,
+            }
+        }
         for (leg, v) in legs.iter().zip(&leg_q) {
             for (j, x) in LEG_PASSIVE.iter().zip(v) {
                 q[leg.limb][*j] = *x;
