@@ -16,14 +16,16 @@
 //! Fedorov exchange passes (swap a selected pose for a candidate while that
 //! gains more than 1e-9) until none improves.
 
+use std::collections::BinaryHeap;
+
 use nalgebra::{DMatrix, Matrix6, Vector3};
 
 use crate::error::{Error, Result};
-use crate::error_model::{identification_jacobian, PoseCommand};
+use crate::error_model::pose_rows;
 use crate::identification::{registration_covariance, whitening_matrix};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{Geometry, TargetPose};
-use crate::linalg::kernels::{axpy, six_rows_times_thin};
+use crate::linalg::kernels::{axpy, six_by_six_times, six_rows_times_thin};
 use crate::linalg::rng::Rng;
 use crate::robot::Model;
 use crate::se3::{exp_so3, pose_from_parts, rotation_matrix};
@@ -88,27 +90,24 @@ pub fn candidate_rows(
     sigma: f64,
     reps: usize,
 ) -> Result<Vec<DMatrix<f64>>> {
-    let poses: Vec<PoseCommand> = NominalIk::for_model(model)
+    let commands: Vec<Vec<f64>> = NominalIk::for_model(model)
         .solve_all(model, candidates)?
         .into_iter()
-        .zip(candidates)
-        .map(|(r, c)| PoseCommand {
-            commands: r.commands,
-            reference: c.pose,
-        })
+        .map(|r| r.commands)
         .collect();
-    let (h, _) = identification_jacobian(&Geometry::nominal(model), &poses)?;
-    let n = model.n_parameters();
-    Ok(candidates
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            let w: Matrix6<f64> =
-                whitening_matrix(&registration_covariance(model, &c.pose, sigma, reps));
-            let j6 = w * h.rows(6 * k, 6);
-            let mut j = DMatrix::from_fn(6, n, |a, b| j6[(a, b)]);
-            for col in 0..n {
-                j.column_mut(col).scale_mut(model.prior_sigmas[col]);
+    let refs: Vec<&[f64]> = commands.iter().map(|c| c.as_slice()).collect();
+    let references: Vec<_> = candidates.iter().map(|c| c.pose).collect();
+    let poses = pose_rows(&Geometry::nominal(model), &refs, Some(&references))?;
+    Ok(poses
+        .into_iter()
+        .zip(candidates)
+        .map(|(row, c)| {
+            let w = whitening_matrix(&registration_covariance(model, &c.pose, sigma, reps));
+            let w: &[f64; 36] = w.as_slice().try_into().expect("a 6 x 6 matrix");
+            let mut j = DMatrix::from_vec(6, row.b.ncols(), row.b.data.into());
+            six_by_six_times(w, j.as_mut_slice(), 6);
+            for (mut col, s) in j.column_iter_mut().zip(&model.prior_sigmas) {
+                col.scale_mut(*s);
             }
             j
         })
@@ -135,6 +134,67 @@ fn log_det6(m: &Matrix6<f64>) -> f64 {
     })
 }
 
+/// A column of the stacked candidate rows whose squared norm, summed over
+/// every candidate, is at most this carries no information: dropping it
+/// changes `log det M` of any selection by at most that much (`M ⪰ I`, so
+/// the column's Schur complement lies between 1 and `1 + c²`), far under
+/// the rounding of any gain compared ([`NEAR_TIE`]). On the paper robot 84
+/// of its 174 columns (the passive joints' errors) sum to at most 3e-21,
+/// the next to 65.
+const NEGLIGIBLE_COLUMN: f64 = 1e-18;
+
+/// The candidates' rows restricted to the columns that carry information
+/// (above [`NEGLIGIBLE_COLUMN`]), each candidate's 6 x p block
+/// column-major and contiguous: the design's working rows.
+struct Informative {
+    /// Columns kept.
+    p: usize,
+    /// Candidates.
+    n: usize,
+    /// Candidate k's block: its p columns from `p k`.
+    columns: Vec<[f64; 6]>,
+}
+
+impl Informative {
+    fn new(rows: &[DMatrix<f64>]) -> Self {
+        Self::above(rows, NEGLIGIBLE_COLUMN)
+    }
+
+    /// The columns whose squared norm over all candidates exceeds `floor`.
+    fn above(rows: &[DMatrix<f64>], floor: f64) -> Self {
+        let n = rows.first().map_or(0, |r| r.ncols());
+        let mut norms = vec![0.0; n];
+        for r in rows {
+            for (s, c) in norms.iter_mut().zip(r.as_slice().chunks_exact(6)) {
+                *s += c.iter().map(|x| x * x).sum::<f64>();
+            }
+        }
+        let kept: Vec<usize> = (0..n).filter(|&j| norms[j] > floor).collect();
+        let mut columns = Vec::with_capacity(kept.len() * rows.len());
+        for r in rows {
+            let all = r.as_slice();
+            columns.extend(kept.iter().map(|&j| {
+                let c: [f64; 6] = std::array::from_fn(|i| all[6 * j + i]);
+                c
+            }));
+        }
+        Informative {
+            p: kept.len(),
+            n: rows.len(),
+            columns,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Candidate k's 6 x p block, by columns.
+    fn rows(&self, k: usize) -> &[[f64; 6]] {
+        &self.columns[self.p * k..self.p * (k + 1)]
+    }
+}
+
 /// The greedy/exchange working set: `M⁻¹` and, for every candidate, the
 /// 6 x 6 block `G_k = J_k M⁻¹ J_kᵀ`, so that the gain of adding (s = 1) or
 /// removing (s = −1) candidate k is `log det(I + s G_k)` at 6 x 6 cost.
@@ -142,10 +202,11 @@ fn log_det6(m: &Matrix6<f64>) -> f64 {
 /// Adding or removing candidate a updates both by Woodbury's identity with
 /// `U = J_a M⁻¹` and `S = I + s G_a`: `M⁻¹ ← M⁻¹ − s Uᵀ S⁻¹ U` and
 /// `G_k ← G_k − s V_k S⁻¹ V_kᵀ`, `V_k = J_k Uᵀ`: one 6 x n x 6 product
-/// per candidate and step instead of a 6 x n x n one.
+/// per candidate and step instead of a 6 x n x n one. Everything is over
+/// the informative columns alone ([`Informative`]).
 #[derive(Clone)]
 struct DesignState<'r> {
-    rows: &'r [DMatrix<f64>],
+    rows: &'r Informative,
     minv: DMatrix<f64>,
     blocks: Vec<Matrix6<f64>>,
 }
@@ -159,18 +220,16 @@ struct Step {
 
 impl<'r> DesignState<'r> {
     /// The empty selection: `M = I`.
-    fn new(rows: &'r [DMatrix<f64>]) -> Self {
-        let p = rows.first().map_or(0, |r| r.ncols());
-        let blocks = rows
-            .iter()
-            .map(|j| {
-                let g = j * j.transpose();
-                Matrix6::from_fn(|a, b| g[(a, b)])
+    fn new(rows: &'r Informative) -> Self {
+        let blocks = (0..rows.len())
+            .map(|k| {
+                let j = rows.rows(k);
+                Matrix6::from_column_slice(&six_rows_times_thin(j.as_flattened(), j))
             })
             .collect();
         DesignState {
             rows,
-            minv: DMatrix::identity(p, p),
+            minv: DMatrix::identity(rows.p, rows.p),
             blocks,
         }
     }
@@ -202,13 +261,12 @@ impl<'r> DesignState<'r> {
     fn step(&mut self, a: usize, s: f64) -> Step {
         let small = Matrix6::identity() + self.blocks[a] * s;
         let inv_s = small.try_inverse().unwrap_or_else(Matrix6::zeros) * s;
-        let (ja, n) = (&self.rows[a], self.minv.nrows());
+        let (ja, n) = (self.rows.rows(a), self.minv.nrows());
         // Uᵀ = M⁻¹ J_aᵀ (n x 6; M⁻¹ is symmetric)
         let mut ut = DMatrix::zeros(n, 6);
-        for t in 0..n {
-            let m_t = self.minv.column(t);
-            for i in 0..6 {
-                axpy(ja[(i, t)], m_t.as_slice(), ut.column_mut(i).as_mut_slice());
+        for (m_t, ja_t) in self.minv.column_iter().zip(ja) {
+            for (i, &f) in ja_t.iter().enumerate() {
+                axpy(f, m_t.as_slice(), ut.column_mut(i).as_mut_slice());
             }
         }
         let u_rows: Vec<[f64; 6]> = (0..n)
@@ -227,15 +285,33 @@ impl<'r> DesignState<'r> {
 
     /// `G_k ← G_k − V_k (s S⁻¹) V_kᵀ`, `V_k = J_k Uᵀ`, of one step.
     fn update_block(&mut self, k: usize, step: &Step) {
-        let vk =
-            Matrix6::from_column_slice(&six_rows_times_thin(self.rows[k].as_slice(), &step.u_rows));
-        self.blocks[k] -= vk * step.inv_s * vk.transpose();
+        // column-major 6 x 6 arrays throughout: W = V_k (s S⁻¹), G_k -= W V_kᵀ
+        let v = six_rows_times_thin(self.rows.rows(k).as_flattened(), &step.u_rows);
+        let inv_s = step.inv_s.as_slice();
+        let mut w = [0.0; 36];
+        for c in 0..6 {
+            for j in 0..6 {
+                let f = inv_s[6 * c + j];
+                for r in 0..6 {
+                    w[6 * c + r] += v[6 * j + r] * f;
+                }
+            }
+        }
+        let g = self.blocks[k].as_mut_slice();
+        for q in 0..6 {
+            for c in 0..6 {
+                let f = v[6 * c + q];
+                for r in 0..6 {
+                    g[6 * q + r] -= w[6 * c + r] * f;
+                }
+            }
+        }
     }
 
     /// The free candidate of the largest gain (ties to the lowest index).
     fn best_addition(&self, taken: &[bool]) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
-        for k in (0..self.rows.len()).filter(|&k| !taken[k]) {
+        for k in (0..self.blocks.len()).filter(|&k| !taken[k]) {
             let g = self.gain(k, 1.0);
             if best.is_none_or(|b| g > b.1) {
                 best = Some((k, g));
@@ -278,7 +354,8 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
             ),
         });
     }
-    let mut state = DesignState::new(rows);
+    let informative = Informative::new(rows);
+    let mut state = DesignState::new(&informative);
     let mut chosen: Vec<usize> = Vec::with_capacity(n);
     let mut taken = vec![false; rows.len()];
     for _ in 0..n {
@@ -326,6 +403,57 @@ pub fn d_optimal(rows: &[DMatrix<f64>], n: usize) -> Result<Design> {
 /// ([`greedy_order`]): many times the rounding of a gain.
 const NEAR_TIE: f64 = 1e-12;
 
+/// A candidate's last computed gain in [`greedy_order`]'s max-heap: the
+/// largest gain first, ties to the lowest index (a NaN gain as −∞).
+#[derive(Clone, Copy)]
+struct Bound {
+    gain: f64,
+    index: usize,
+}
+
+impl Bound {
+    fn new(gain: f64, index: usize) -> Self {
+        let gain = if gain.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            gain
+        };
+        Bound { gain, index }
+    }
+}
+
+impl Ord for Bound {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.gain
+            .total_cmp(&other.gain)
+            .then_with(|| other.index.cmp(&self.index))
+    }
+}
+
+impl PartialOrd for Bound {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Bound {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+
+impl Eq for Bound {}
+
+/// Candidate `k`'s block brought through the steps it has missed, and its
+/// gain now.
+fn refreshed(state: &mut DesignState, steps: &[Step], done: &mut [usize], k: usize) -> Bound {
+    for step in &steps[done[k]..] {
+        state.update_block(k, step);
+    }
+    done[k] = steps.len();
+    Bound::new(state.gain(k, 1.0), k)
+}
+
 /// The first `n` poses of the greedy D-optimal pass (no exchange): each
 /// prefix is the greedy design of its size, for studies of error against
 /// the number of poses.
@@ -338,51 +466,61 @@ const NEAR_TIE: f64 = 1e-12;
 /// rounding step); the best is then the greedy choice, as if every gain had
 /// been recomputed. A candidate's block goes through the same steps in the
 /// same order either way, so its gain is the same to the bit (the eager
-/// pass, [`d_optimal`]'s, is tested against this).
+/// pass, [`d_optimal`]'s, is tested against this). The bounds are kept in
+/// a max-heap, so a step costs its block updates, not a scan of every
+/// candidate per update.
 ///
 /// # Errors
 /// Candidates' rows not all 6 x p of one p.
 pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
     check_candidate_rows(rows)?;
-    let mut state = DesignState::new(rows);
+    Ok(greedy_order_of(&Informative::new(rows), n))
+}
+
+/// [`greedy_order`] of the working rows.
+fn greedy_order_of(informative: &Informative, n: usize) -> Vec<usize> {
+    let rows = informative;
+    let mut state = DesignState::new(informative);
     let mut steps: Vec<Step> = Vec::new();
-    // the steps each block has been through, and its gain after them
+    // the steps each block has been through
     let mut done = vec![0usize; rows.len()];
-    let mut bound: Vec<f64> = (0..rows.len()).map(|k| state.gain(k, 1.0)).collect();
-    let mut taken = vec![false; rows.len()];
+    // every free candidate once, by its last computed gain (its bound)
+    let mut heap: BinaryHeap<Bound> = (0..rows.len())
+        .map(|k| Bound::new(state.gain(k, 1.0), k))
+        .collect();
+    let mut near_ties: Vec<Bound> = Vec::new();
     let mut out = Vec::with_capacity(n.min(rows.len()));
-    for _ in 0..n.min(rows.len()) {
-        let k = loop {
-            let mut best: Option<usize> = None;
-            for k in (0..rows.len()).filter(|&k| !taken[k]) {
-                if best.is_none_or(|b| bound[k] > bound[b]) {
-                    best = Some(k);
-                }
-            }
-            let k = best.expect("a free candidate");
-            // the candidate to bring up to date: the best, else one whose
-            // bound is within rounding of the current best's (a block update
-            // can raise a computed gain by a rounding step), else none
-            let stale = if done[k] < steps.len() {
-                Some(k)
+    while out.len() < n.min(rows.len()) {
+        let Some(best) = heap.pop() else { break };
+        if done[best.index] < steps.len() {
+            // the best bound is stale: bring it up to date and look again
+            heap.push(refreshed(&mut state, &steps, &mut done, best.index));
+            continue;
+        }
+        // the best is current; so must be every bound within rounding of
+        // it (a block update can raise a computed gain by a rounding step)
+        let near = best.gain - NEAR_TIE * best.gain.abs();
+        near_ties.clear();
+        while heap.peek().is_some_and(|b| b.gain >= near) {
+            near_ties.extend(heap.pop());
+        }
+        let mut stale = false;
+        for b in near_ties.drain(..) {
+            heap.push(if done[b.index] < steps.len() {
+                stale = true;
+                refreshed(&mut state, &steps, &mut done, b.index)
             } else {
-                let near = bound[k] - NEAR_TIE * bound[k].abs();
-                (0..rows.len()).find(|&j| !taken[j] && done[j] < steps.len() && bound[j] >= near)
-            };
-            let Some(j) = stale else {
-                break k;
-            };
-            for step in &steps[done[j]..] {
-                state.update_block(j, step);
-            }
-            done[j] = steps.len();
-            bound[j] = state.gain(j, 1.0);
-        };
-        steps.push(state.step(k, 1.0));
-        taken[k] = true;
-        out.push(k);
+                b
+            });
+        }
+        if stale {
+            heap.push(best);
+            continue;
+        }
+        steps.push(state.step(best.index, 1.0));
+        out.push(best.index);
     }
-    Ok(out)
+    out
 }
 
 /// `plan --optimal N`: the chosen poses of the candidates, in selection order.
@@ -498,7 +636,8 @@ mod tests {
         let paper = candidate_rows(&model, &cands, 0.010, 1).unwrap();
         let random: Vec<DMatrix<f64>> = (0..60).map(|k| random_matrix(6, 20, 900 + k)).collect();
         for (rows, n) in [(&paper, 54), (&random, 40)] {
-            let mut eager = DesignState::new(rows);
+            let informative = Informative::new(rows);
+            let mut eager = DesignState::new(&informative);
             let mut taken = vec![false; rows.len()];
             let mut want = Vec::new();
             for _ in 0..n {
@@ -509,6 +648,19 @@ mod tests {
             }
             assert_eq!(greedy_order(rows, n).unwrap(), want);
         }
+    }
+
+    /// The columns left out as negligible change no choice: on the paper
+    /// robot (84 of 174 columns below 1e-20) the greedy order over the
+    /// informative columns is the order over all of them.
+    #[test]
+    fn negligible_columns_change_no_choice() {
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let cands = tilted_candidates(&model, 20f64.to_radians(), 1);
+        let rows = candidate_rows(&model, &cands, 0.010, 1).unwrap();
+        let (kept, all) = (Informative::new(&rows), Informative::above(&rows, -1.0));
+        assert_eq!((kept.p, all.p), (90, model.n_parameters()));
+        assert_eq!(greedy_order_of(&kept, 54), greedy_order_of(&all, 54));
     }
 
     #[test]
