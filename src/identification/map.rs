@@ -26,7 +26,6 @@
 use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};
-use crate::error_model::pose_rows;
 use crate::kinematics::{forward_kinematics, Geometry};
 use crate::linalg::{gram, Cholesky};
 use crate::robot::Model;
@@ -377,10 +376,8 @@ pub fn predicted_pose_covariance(
     cov: &DMatrix<f64>,
 ) -> Result<Matrix6<f64>> {
     let s = forward_kinematics(geom, commands, None)?;
-    let refs = [commands];
-    let rows = pose_rows(geom, &refs, Some(&[s.measurement]))?;
-    let b = &rows[0].b;
-    let c = b * cov * b.transpose();
+    let b = crate::error_model::pose_error_jacobian(geom, &s, &s.measurement)?;
+    let c = &b * cov * b.transpose();
     Ok(Matrix6::from_fn(|i, j| c[(i, j)]))
 }
 
