@@ -23,6 +23,8 @@
 //! and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ)` (the noise is not assumed smaller than
 //! the tracker's; joint noise shows up as `s² > 1`).
 
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, DVector, Matrix6};
 
 use crate::error::{Error, Result};
@@ -43,6 +45,19 @@ pub enum Need {
 /// The whitened `(W H, W δP)` (unscaled columns, all parameters) at a
 /// parameter vector, or only `W δP` when [`Need::Residual`] asks.
 pub type WhitenedLinearise<'a> = dyn Fn(&[f64], Need) -> Result<(DMatrix<f64>, DVector<f64>)> + 'a;
+
+/// What the hook of [`map_estimate_hooked`] is told, as it happens: each
+/// fresh linearisation after the first (its whitened `W H`), and each
+/// undamped factor of `JᵀJ + I` (the one the posterior inverts when it is
+/// the last). Work beside the fit may start from them; the fit's result
+/// says whether they were its last ([`MapEstimate::last_linearisation`],
+/// [`MapEstimate::last_factor`]).
+pub enum Fresh {
+    /// A linearisation after the first.
+    Linearised(Arc<DMatrix<f64>>),
+    /// The Cholesky factor of `JᵀJ + I` (no damping) of the current linearisation.
+    Factored(Arc<Cholesky>),
+}
 
 /// A MAP fit.
 #[derive(Debug, Clone)]
@@ -96,18 +111,29 @@ pub struct MapEstimate {
     /// Every source error (mm, rad).
     pub values: Vec<f64>,
     /// The whitened `W H` of the last linearisation (unscaled columns).
-    pub whitened_h: DMatrix<f64>,
+    pub whitened_h: Arc<DMatrix<f64>>,
     /// The whitened residual `W δP` at the estimate.
     pub whitened_residual: DVector<f64>,
     /// The prior sigmas `S` of the fit (the posterior's scale).
     sigmas: Vec<f64>,
     /// The Cholesky factor of `JᵀJ + (1 + μ) I` there, with its μ.
-    factor: Option<(f64, Cholesky)>,
+    factor: Option<(f64, Arc<Cholesky>)>,
     /// How the solver stopped (its iterations too).
     pub convergence: super::Convergence,
 }
 
 impl MapEstimate {
+    /// Whether `h` (told by [`Fresh::Linearised`]) is the last linearisation.
+    pub fn last_linearisation(&self, h: &Arc<DMatrix<f64>>) -> bool {
+        Arc::ptr_eq(&self.whitened_h, h)
+    }
+
+    /// Whether `f` (told by [`Fresh::Factored`]) is the factor the
+    /// posterior inverts.
+    pub fn last_factor(&self, f: &Arc<Cholesky>) -> bool {
+        matches!(&self.factor, Some((mu, c)) if *mu == 0.0 && Arc::ptr_eq(c, f))
+    }
+
     /// The fit, with the posterior of [`map_posterior`].
     ///
     /// # Errors
@@ -117,7 +143,7 @@ impl MapEstimate {
         Ok(MapFit {
             values: self.values,
             covariance,
-            whitened_h: self.whitened_h,
+            whitened_h: Arc::unwrap_or_clone(self.whitened_h),
             whitened_residual: self.whitened_residual,
             noise_factor,
             iterations: self.convergence.iterations,
@@ -146,11 +172,11 @@ pub fn map_estimate_hooked(
     mean: &[f64],
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
-    relinearised: Option<&(dyn Fn() + Sync)>,
+    relinearised: Option<&(dyn Fn(Fresh) + Sync)>,
 ) -> Result<MapEstimate> {
-    let tell = || {
+    let tell = |fresh: Fresh| {
         if let Some(f) = relinearised {
-            f();
+            f(fresh);
         }
     };
     let n = initial.len();
@@ -164,13 +190,14 @@ pub fn map_estimate_hooked(
     }
     let mut x = initial.to_vec();
     let z_of = |x: &[f64]| DVector::from_fn(n, |i, _| (x[i] - mean[i]) / sigmas[i]);
-    let (mut h, mut r) = linearise(&x, Need::JacobianAndResidual)?;
+    let (h0, mut r) = linearise(&x, Need::JacobianAndResidual)?;
+    let mut h = Arc::new(h0);
     let mut cost = r.norm_squared() + z_of(&x).norm_squared();
     let mut mu = 0.0;
     let mut iterations = 0;
     let (mut stop, mut final_step) = (super::Stop::IterationLimit, 0.0f64);
     // the Cholesky factor of JᵀJ + (1 + μ) I at the last linearisation, with its μ
-    let mut factor: Option<(f64, Cholesky)> = None;
+    let mut factor: Option<(f64, Arc<Cholesky>)> = None;
     // J (and its factors) are of an earlier point than x: chord steps
     let mut stale = false;
     while iterations < MAX_ITERATIONS {
@@ -181,7 +208,13 @@ pub fn map_estimate_hooked(
                 a[(i, i)] += 1.0 + mu;
             }
             match Cholesky::new(a) {
-                Some(c) => factor = Some((mu, c)),
+                Some(c) => {
+                    let c = Arc::new(c);
+                    if mu == 0.0 {
+                        tell(Fresh::Factored(c.clone()));
+                    }
+                    factor = Some((mu, c));
+                }
                 None => {
                     factor = None;
                     mu = (mu * 10.0).max(1e-6);
@@ -217,8 +250,9 @@ pub fn map_estimate_hooked(
             }
             if stale {
                 // J is of an earlier point: Gauss-Newton from a fresh one here
-                (h, r) = linearise(&x, Need::JacobianAndResidual)?;
-                tell();
+                let (hf, rf) = linearise(&x, Need::JacobianAndResidual)?;
+                (h, r) = (Arc::new(hf), rf);
+                tell(Fresh::Linearised(h.clone()));
                 cost = r.norm_squared() + z_of(&x).norm_squared();
                 (factor, stale) = (None, false);
             } else {
@@ -233,7 +267,7 @@ pub fn map_estimate_hooked(
             Ok((ht, rt)) => {
                 let tc = cost_at(&rt);
                 if tc <= cost {
-                    (x, h, r, cost) = (trial, ht, rt, tc);
+                    (x, h, r, cost) = (trial, Arc::new(ht), rt, tc);
                     final_step = dz.amax();
                     true
                 } else {
@@ -243,7 +277,7 @@ pub fn map_estimate_hooked(
             Err(_) => false,
         };
         if accepted {
-            tell();
+            tell(Fresh::Linearised(h.clone()));
             (factor, stale) = (None, false);
             mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
         } else {
@@ -272,9 +306,20 @@ pub fn map_estimate_hooked(
 /// last linearisation: `(JᵀJ + I)⁻¹` (from the iterations' factor when it
 /// is undamped), and `p_eff = tr(J (JᵀJ + I)⁻¹ Jᵀ) = n − tr (JᵀJ + I)⁻¹`.
 pub fn map_posterior(est: &MapEstimate) -> Result<(DMatrix<f64>, f64)> {
+    map_posterior_with(est, None)
+}
+
+/// [`map_posterior`], with the inverse of the factor it would invert when
+/// given (`(factor, its inverse)`, computed beside the fit) and that factor
+/// is the estimate's last ([`MapEstimate::last_factor`]).
+pub(crate) fn map_posterior_with(
+    est: &MapEstimate,
+    inverted: Option<(Arc<Cholesky>, DMatrix<f64>)>,
+) -> Result<(DMatrix<f64>, f64)> {
     let (n, sigmas) = (est.values.len(), &est.sigmas);
-    let inv = match &est.factor {
-        Some((mu, chol)) if *mu == 0.0 => chol.inverse(),
+    let inv = match (&est.factor, inverted.filter(|(f, _)| est.last_factor(f))) {
+        (_, Some((_, inv))) => inv,
+        (Some((mu, chol)), None) if *mu == 0.0 => chol.inverse(),
         _ => {
             let mut a = scaled_gram(&est.whitened_h, sigmas);
             for i in 0..n {

@@ -940,6 +940,7 @@ pub fn identify_with_nominal(
             warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
         };
         let mut notes = Vec::new();
+        let mut beside = Beside::default();
         // map needs the data's identifiability only to refuse poor data and to
         // name the flat directions: computed beside the fit
         let (data_id, map_fit) = if opts.method == Method::Map {
@@ -951,9 +952,11 @@ pub fn identify_with_nominal(
                     Some(map::map_estimate(initial, &mean, sigmas, &linearise)),
                 ),
                 None => {
-                    let (a, f) = map_beside_analysis(model, &h0, |hook| {
+                    let full = opts.report == Report::Full;
+                    let (a, f, b) = map_beside_analysis(model, &h0, full, |hook| {
                         map::map_estimate_hooked(initial, &mean, sigmas, &linearise, Some(hook))
                     });
+                    beside = b;
                     (a, Some(f))
                 }
             }
@@ -1016,18 +1019,28 @@ pub fn identify_with_nominal(
             // the posterior (an inverse) and the flat directions' SVD, side by
             // side; a lean report reads neither
             let full = opts.report == Report::Full;
+            // what was computed beside the fit stands if it was of the fit's
+            // last linearisation, factor and irreducible set
+            let kept_spectrum = beside
+                .flat
+                .filter(|(h, cols, _)| est.last_linearisation(h) && *cols == id.irreducible);
             let (spectrum, posterior) = rayon::join(
-                || {
-                    full.then(|| {
-                        practical::flat_spectrum(
-                            &est.whitened_h,
-                            &id.irreducible,
-                            &model.prior_sigmas,
-                        )
-                    })
-                    .flatten()
+                || match kept_spectrum {
+                    Some((_, _, spectrum)) => spectrum,
+                    None => full
+                        .then(|| {
+                            practical::flat_spectrum(
+                                &est.whitened_h,
+                                &id.irreducible,
+                                &model.prior_sigmas,
+                            )
+                        })
+                        .flatten(),
                 },
-                || full.then(|| map::map_posterior(&est)).transpose(),
+                || {
+                    full.then(|| map::map_posterior_with(&est, beside.inverse))
+                        .transpose()
+                },
             );
             let posterior = posterior?;
             let flat = match (&spectrum, &posterior) {
@@ -1140,18 +1153,45 @@ pub fn identify_with_nominal(
     })
 }
 
+/// A whitened `W H`, columns of it, and their flat directions' spectrum.
+type SpectrumOf = (
+    std::sync::Arc<DMatrix<f64>>,
+    Vec<usize>,
+    Option<practical::FlatSpectrum>,
+);
+
+/// What [`map_beside_analysis`] computed beside the fit for a full report,
+/// from what the fit told as it went ([`map::Fresh`]): the flat directions'
+/// spectrum of a linearisation on the data's irreducible set, and the
+/// inverse of an undamped factor. Each stands only if it is of the fit's
+/// last linearisation, set and factor (checked where they are used).
+#[derive(Default)]
+struct Beside {
+    /// `(W H, columns, flat_spectrum(W H, columns))`.
+    flat: Option<SpectrumOf>,
+    /// `(factor, its inverse)`.
+    inverse: Option<(std::sync::Arc<crate::linalg::Cholesky>, DMatrix<f64>)>,
+}
+
 /// The data's identifiability analysis of `h0` beside a MAP fit (`fit`,
-/// given the hook to call when it relinearises): the analysis's tall
+/// given the hook it calls as it goes): the analysis's tall
 /// factorisation on the other thread from the start, its rest (singular
 /// values, pivoted QR) once the fit has taken its second linearisation
 /// (the other thread then helps with that linearisation's closures first,
 /// and finishes the analysis while the fit factors `JᵀJ` alone). Whatever
 /// the order the two meet in, the analysis is [`analyse`]'s, to the bit.
+///
+/// With `full` (a full report), the other thread goes on, still beside the
+/// fit, with the flat directions' spectrum of that linearisation on the
+/// data's irreducible set, and inverts the undamped factor of `JᵀJ + I`
+/// the fit makes of it ([`Beside`]): the work a full report does after the
+/// fit, started while the fit takes its last steps (the same numbers).
 fn map_beside_analysis<F>(
     model: &Model,
     h0: &DMatrix<f64>,
-    fit: impl FnOnce(&(dyn Fn() + Sync)) -> F + Send,
-) -> (Identifiability, F)
+    full: bool,
+    fit: impl FnOnce(&(dyn Fn(map::Fresh) + Sync)) -> F + Send,
+) -> (Identifiability, F, Beside)
 where
     F: Send,
 {
@@ -1159,33 +1199,57 @@ where
     #[derive(Default)]
     struct Split {
         factored: Option<Factored>,
-        relinearised: bool,
+        /// The fit's latest linearisation after its first.
+        relinearised: Option<std::sync::Arc<DMatrix<f64>>>,
         done: Option<Identifiability>,
+        beside: Beside,
     }
     let split = std::sync::Mutex::new(Split::default());
     let lock = || split.lock().unwrap_or_else(|e| e.into_inner());
+    // the analysis's rest, then (full) the spectrum of the latest linearisation
+    let finish = |factored: Factored| {
+        let id = factored.finish(model);
+        let cols = id.irreducible.clone();
+        let h = {
+            let mut st = lock();
+            st.done = Some(id);
+            st.relinearised.clone()
+        };
+        if let Some(h) = h.filter(|_| full) {
+            let spectrum = practical::flat_spectrum(&h, &cols, &model.prior_sigmas);
+            lock().beside.flat = Some((h, cols, spectrum));
+        }
+    };
     let f = rayon::scope(|s| {
         s.spawn(|_| {
             let factored = analyse_start(model, h0);
             let mut st = lock();
-            if st.relinearised {
+            if st.relinearised.is_some() {
                 drop(st);
-                let id = factored.finish(model);
-                lock().done = Some(id);
+                finish(factored);
             } else {
                 st.factored = Some(factored);
             }
         });
-        let hook = || {
-            let mut st = lock();
-            if std::mem::replace(&mut st.relinearised, true) {
-                return;
+        let hook = |fresh: map::Fresh| match fresh {
+            map::Fresh::Linearised(h) => {
+                let mut st = lock();
+                if st.relinearised.replace(h).is_some() {
+                    return;
+                }
+                if let Some(factored) = st.factored.take() {
+                    s.spawn(move |_| finish(factored));
+                }
             }
-            if let Some(factored) = st.factored.take() {
-                s.spawn(move |_| {
-                    let id = factored.finish(model);
-                    lock().done = Some(id);
-                });
+            map::Fresh::Factored(c) => {
+                // the factors after the first linearisation's are the
+                // candidates for the last
+                if full && lock().relinearised.is_some() {
+                    s.spawn(move |_| {
+                        let inv = c.inverse();
+                        lock().beside.inverse = Some((c, inv));
+                    });
+                }
             }
         };
         fit(&hook)
@@ -1196,7 +1260,7 @@ where
         (None, Some(factored)) => factored.finish(model),
         (None, None) => analyse(model, h0),
     };
-    (id, f)
+    (id, f, st.beside)
 }
 
 /// The [`Identification`] of a MAP fit: residual report from the last

@@ -304,6 +304,67 @@ mod tests {
         }
     }
 
+    /// What a full report computes beside the fit is of what the fit told:
+    /// the flat directions' spectrum of the linearisation it announced, on
+    /// the analysis's irreducible set, and the inverse of the factor it
+    /// announced after that linearisation (the one before it is no candidate
+    /// for the last); a lean report computes neither.
+    #[test]
+    fn the_work_beside_the_fit_is_of_what_the_fit_told() {
+        use crate::identification::identifiability::analyse;
+        use crate::identification::map::Fresh;
+        use crate::identification::practical::{flat_directions_of, flat_spectrum};
+        use crate::linalg::Cholesky;
+        use std::sync::Arc;
+        let model = crate::robot::builtin::load_robot("paper").unwrap();
+        let plan = crate::plan::tilted_grid_plan(&model, &[50.0, -50.0], 5, 400.0, 0.17);
+        let cmds = plan_commands(&model, &plan).unwrap();
+        let quiet = TrackerSettings {
+            tracker_sigma: 0.0,
+            prismatic_noise: 0.0,
+            revolute_noise: 0.0,
+            ..TrackerSettings::default()
+        };
+        let measured = simulate_measured(&Geometry::nominal(&model), &cmds, &quiet, 5).unwrap();
+        let (h0, _) =
+            crate::identification::jacobian_and_residual(&Geometry::nominal(&model), &measured)
+                .unwrap();
+        let sigmas = &model.prior_sigmas;
+        let factor = |h: &DMatrix<f64>| {
+            let mut a = crate::identification::map::scaled_gram(h, sigmas);
+            for i in 0..a.nrows() {
+                a[(i, i)] += 1.0;
+            }
+            Arc::new(Cholesky::new(a).unwrap())
+        };
+        let (before, h1) = (factor(&h0), Arc::new(&h0 * 100.0));
+        let after = factor(&h1);
+        for full in [true, false] {
+            let (id, (), beside) =
+                crate::identification::map_beside_analysis(&model, &h0, full, |hook| {
+                    hook(Fresh::Factored(before.clone()));
+                    hook(Fresh::Linearised(h1.clone()));
+                    hook(Fresh::Factored(after.clone()));
+                });
+            assert_eq!(id.irreducible, analyse(&model, &h0).irreducible);
+            if !full {
+                assert!(beside.flat.is_none() && beside.inverse.is_none());
+                continue;
+            }
+            let (h, cols, spectrum) = beside.flat.expect("the spectrum beside the fit");
+            assert!(Arc::ptr_eq(&h, &h1) && cols == id.irreducible);
+            let want = flat_spectrum(&h1, &cols, sigmas).unwrap();
+            assert_eq!(
+                format!("{:?}", flat_directions_of(&spectrum.unwrap(), 1.0)),
+                format!("{:?}", flat_directions_of(&want, 1.0))
+            );
+            let (c, inv) = beside.inverse.expect("the inverse beside the fit");
+            assert!(Arc::ptr_eq(&c, &after));
+            let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&inv), bits(&after.inverse()));
+        }
+    }
+
     /// A linearisation of one robot is refused for another (here the same
     /// robot with another tool), not used.
     #[test]
