@@ -894,15 +894,12 @@ pub fn identify_with_nominal(
         // The robot's reference set (of its excitation plan) is preferred when this
         // data supports it: the set, and so the meaning of the estimate, then stays
         // the same from loop to loop.
-        let whitening = || -> Vec<Matrix6<f64>> {
-            if opts.method.weighted() {
-                pose_whitening(model, poses, opts.tracker_sigma)
-            } else {
-                Vec::new()
-            }
+        let weights: Vec<Matrix6<f64>> = if opts.method.weighted() {
+            pose_whitening(model, poses, opts.tracker_sigma)
+        } else {
+            Vec::new()
         };
         if opts.report == Report::EstimateOfIdentifiedData {
-            let weights = whitening();
             if opts.method != Method::Map {
                 return Err(Error::Option {
                     option: "report".into(),
@@ -923,12 +920,8 @@ pub fn identify_with_nominal(
             ));
         }
         let pool = &reference.states;
-        // the whitening beside the nominal closures (a free thread takes it)
-        let (linearised, weights) = rayon::join(
-            || nominal::nominal_linearisation(model, poses, nominal, pool),
-            whitening,
-        );
-        let (h0, dp0, states0, kept_analysis) = linearised?;
+        let (h0, dp0, states0, kept_analysis) =
+            nominal::nominal_linearisation(model, poses, nominal, pool)?;
         check_gross_pose_errors(poses, &dp0)?;
         let warm = WarmLinearisation::from_states(states0, pool);
         let linearise = |values: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
