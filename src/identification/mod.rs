@@ -627,7 +627,7 @@ pub(crate) fn whiten(h: &mut DMatrix<f64>, dp: &mut DVector<f64>, w: &[Matrix6<f
 /// numbers (a 6 x n block's columns: stride 6): the one product every
 /// whitening of `B` rows takes, so that a block whitened where it is
 /// computed and the same rows whitened in a stacked `H` are the same bits.
-fn whiten_sixes(w: &Matrix6<f64>, data: &mut [f64], stride: usize) {
+pub(crate) fn whiten_sixes(w: &Matrix6<f64>, data: &mut [f64], stride: usize) {
     let w: &[f64; 36] = w.as_slice().try_into().expect("a 6 x 6 matrix");
     crate::linalg::kernels::six_by_six_times(w, data, stride);
 }
@@ -933,28 +933,28 @@ pub fn identify_with_nominal(
             warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
         };
         let mut notes = Vec::new();
-        let mut beside = Beside::default();
+        let full = opts.report == Report::Full;
         // map needs the data's identifiability only to refuse poor data and to
         // name the flat directions: computed beside the fit
-        let (data_id, map_fit) = if opts.method == Method::Map {
+        let (data_id, map_fit, beside) = if opts.method == Method::Map {
             let mean = vec![0.0; model.n_parameters()];
             let sigmas = model.prior_sigmas.as_slice();
             match kept_analysis {
                 Some(a) => (
                     a,
                     Some(map::map_estimate(initial, &mean, sigmas, &linearise)),
+                    Beside::default(),
                 ),
                 None => {
-                    let full = opts.report == Report::Full;
                     let (a, f, b) = map_beside_analysis(model, &h0, full, |hook| {
                         map::map_estimate_hooked(initial, &mean, sigmas, &linearise, Some(hook))
                     });
-                    beside = b;
-                    (a, Some(f))
+                    (a, Some(f), b)
                 }
             }
         } else {
-            (kept_analysis.unwrap_or_else(|| analyse(model, &h0)), None)
+            let a = kept_analysis.unwrap_or_else(|| analyse(model, &h0));
+            (a, None, Beside::default())
         };
         if data_id.rank > reference_rank.rank && poses.len() * 6 >= data_id.rank {
             // the data identify more directions than the excitation plan: say so
@@ -1011,7 +1011,6 @@ pub fn identify_with_nominal(
             let est = est?;
             // the posterior (an inverse) and the flat directions' SVD, side by
             // side; a lean report reads neither
-            let full = opts.report == Report::Full;
             // what was computed beside the fit stands if it was of the fit's
             // last linearisation, factor and irreducible set
             let kept_spectrum = beside

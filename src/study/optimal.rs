@@ -22,7 +22,7 @@ use nalgebra::{DMatrix, Matrix6, Vector3};
 
 use crate::error::{Error, Result};
 use crate::error_model::pose_rows;
-use crate::identification::{registration_covariance, whitening_matrix};
+use crate::identification::{registration_covariance, whiten_sixes, whitening_matrix};
 use crate::ik::closed_form::NominalIk;
 use crate::kinematics::{Geometry, TargetPose};
 use crate::linalg::kernels::{axpy, six_by_six_times, six_rows_times_thin};
@@ -103,9 +103,8 @@ pub fn candidate_rows(
         .zip(candidates)
         .map(|(row, c)| {
             let w = whitening_matrix(&registration_covariance(model, &c.pose, sigma, reps));
-            let w: &[f64; 36] = w.as_slice().try_into().expect("a 6 x 6 matrix");
             let mut j = DMatrix::from_vec(6, row.b.ncols(), row.b.data.into());
-            six_by_six_times(w, j.as_mut_slice(), 6);
+            whiten_sixes(&w, j.as_mut_slice(), 6);
             for (mut col, s) in j.column_iter_mut().zip(&model.prior_sigmas) {
                 col.scale_mut(*s);
             }
@@ -285,27 +284,14 @@ impl<'r> DesignState<'r> {
 
     /// `G_k ← G_k − V_k (s S⁻¹) V_kᵀ`, `V_k = J_k Uᵀ`, of one step.
     fn update_block(&mut self, k: usize, step: &Step) {
-        // column-major 6 x 6 arrays throughout: W = V_k (s S⁻¹), G_k -= W V_kᵀ
+        // W = V_k (s S⁻¹), then W V_kᵀ: each a 6 x 6 times six 6-vectors
+        // (column-major arrays)
         let v = six_rows_times_thin(self.rows.rows(k).as_flattened(), &step.u_rows);
-        let inv_s = step.inv_s.as_slice();
-        let mut w = [0.0; 36];
-        for c in 0..6 {
-            for j in 0..6 {
-                let f = inv_s[6 * c + j];
-                for r in 0..6 {
-                    w[6 * c + r] += v[6 * j + r] * f;
-                }
-            }
-        }
-        let g = self.blocks[k].as_mut_slice();
-        for q in 0..6 {
-            for c in 0..6 {
-                let f = v[6 * c + q];
-                for r in 0..6 {
-                    g[6 * q + r] -= w[6 * c + r] * f;
-                }
-            }
-        }
+        let mut w: [f64; 36] = step.inv_s.as_slice().try_into().expect("a 6 x 6 matrix");
+        six_by_six_times(&v, &mut w, 6);
+        let mut wvt: [f64; 36] = std::array::from_fn(|i| v[6 * (i % 6) + i / 6]);
+        six_by_six_times(&w, &mut wvt, 6);
+        self.blocks[k] -= Matrix6::from_column_slice(&wvt);
     }
 
     /// The free candidate of the largest gain (ties to the lowest index).
@@ -478,9 +464,8 @@ pub fn greedy_order(rows: &[DMatrix<f64>], n: usize) -> Result<Vec<usize>> {
 }
 
 /// [`greedy_order`] of the working rows.
-fn greedy_order_of(informative: &Informative, n: usize) -> Vec<usize> {
-    let rows = informative;
-    let mut state = DesignState::new(informative);
+fn greedy_order_of(rows: &Informative, n: usize) -> Vec<usize> {
+    let mut state = DesignState::new(rows);
     let mut steps: Vec<Step> = Vec::new();
     // the steps each block has been through
     let mut done = vec![0usize; rows.len()];
