@@ -153,7 +153,7 @@ impl MapEstimate {
 }
 
 /// The iterations of [`map_solve`] (Levenberg-Marquardt and chord
-/// Gauss-Newton steps, see [`CHORD_BELOW`]).
+/// Gauss-Newton steps, below a step of `CHORD_BELOW` = 0.25 prior sigmas).
 pub fn map_estimate(
     initial: &[f64],
     mean: &[f64],
@@ -163,19 +163,20 @@ pub fn map_estimate(
     map_estimate_hooked(initial, mean, sigmas, linearise, None)
 }
 
-/// [`map_estimate`], calling `relinearised` (when given) each time a fresh
-/// linearisation after the first is taken: the fit's second core is then
-/// free of its closures for a while (it factors `JᵀJ` alone), which is when
-/// work beside it is best started.
+/// [`map_estimate`], telling `hook` (when given) what it has just made
+/// ([`Fresh`]): each fresh linearisation after the first (the fit's second
+/// core is then free of its closures for a while, as the fit factors `JᵀJ`
+/// alone, which is when work beside it is best started), and each undamped
+/// factor.
 pub fn map_estimate_hooked(
     initial: &[f64],
     mean: &[f64],
     sigmas: &[f64],
     linearise: &WhitenedLinearise,
-    relinearised: Option<&(dyn Fn(Fresh) + Sync)>,
+    hook: Option<&(dyn Fn(Fresh) + Sync)>,
 ) -> Result<MapEstimate> {
     let tell = |fresh: Fresh| {
-        if let Some(f) = relinearised {
+        if let Some(f) = hook {
             f(fresh);
         }
     };

@@ -788,7 +788,7 @@ impl StatePool {
         kept.split_off(from)
     }
 
-    /// Keeps `states` for later (beyond [`POOL_MAX`] they are dropped).
+    /// Keeps `states` for later (beyond `POOL_MAX` (2,048) they are dropped).
     pub fn give(&self, states: Vec<State>) {
         let mut kept = self.lock();
         let room = POOL_MAX.saturating_sub(kept.len());

@@ -246,9 +246,9 @@ impl ParallelPart {
 
     /// Every joint of the nominal robot at `commands` (command order of
     /// [`Model::actuated`]), written into `q` (per limb, as [`State::q`]):
-    /// the actuated joints the commands, the rest as [`ParallelPart::passive_into`]
+    /// the actuated joints the commands, the rest as `ParallelPart::passive_into`
     /// at the legs' commanded lengths. False (and `q` untouched) for commands
-    /// of another count, or where [`ParallelPart::passive_into`] has no answer.
+    /// of another count, or where `ParallelPart::passive_into` has no answer.
     pub fn joints_into(&self, model: &Model, commands: &[f64], q: &mut [Vec<f64>]) -> bool {
         if commands.len() != model.actuated.len()
             || !self.passive_into(self.leg_commands.map(|k| commands[k]), q)

@@ -448,7 +448,7 @@ fn refreshed(state: &mut DesignState, steps: &[Step], done: &mut [usize], k: usi
 /// submodular), so its last computed gain bounds it. Each step brings up to
 /// date the candidate of the largest bound (ties to the lowest index) until
 /// that one's gain is current, and also every candidate whose bound is
-/// within [`NEAR_TIE`] of it (in floating point a gain may rise by a
+/// within `NEAR_TIE` (1e-12, relative) of it (in floating point a gain may rise by a
 /// rounding step); the best is then the greedy choice, as if every gain had
 /// been recomputed. A candidate's block goes through the same steps in the
 /// same order either way, so its gain is the same to the bit (the eager
