@@ -2,7 +2,9 @@
 //! model reach each target. `linear` is the paper's Eq. (38), one step from
 //! the nominal commands; `iterated` repeats it Gauss-Newton (Newton on the
 //! identified model's kinematics) until the predicted pose error is below
-//! 1e-6 mm / 1e-9 rad.
+//! 1e-6 mm / 1e-9 rad. [`Compensator::compensate_one`] (and the batches) reach
+//! the same commands limb by limb where the robot's limbs are square
+//! ([`crate::ik::limbwise`]), there to rounding level.
 
 pub mod serial;
 
@@ -36,6 +38,16 @@ pub struct CompensationWork {
     correction: Vec<f64>,
     last_correction: Vec<f64>,
     last_passive: Vec<f64>,
+    /// Every joint of the two poses before the last, limb after limb (the
+    /// limb-by-limb inverse extrapolates all of them).
+    last_joints: [Vec<f64>; 2],
+    /// The limb-by-limb inverse's correction of every joint, `solved −
+    /// nominal` at the last pose that started from the nominal robot's
+    /// joints (empty before the first): a grid's next pose starts there.
+    joint_correction: Vec<f64>,
+    /// Poses solved limb by limb since the last jump (the jump's included):
+    /// how many of `last_joints` lie on this stretch of the toolpath.
+    smooth: usize,
     jacobian: Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>,
     /// Poses compensated in a row (0 after an error).
     previous: usize,
@@ -56,6 +68,9 @@ pub struct Compensator<'m> {
     identified: Geometry<'m>,
     ik: NominalIk,
     method: CompensationMethod,
+    /// The robot's chains are square ([`crate::ik::limbwise::applies`]):
+    /// `compensate_one` solves them limb by limb, without a closure.
+    limbwise: bool,
 }
 
 impl<'m> Compensator<'m> {
@@ -67,6 +82,7 @@ impl<'m> Compensator<'m> {
             identified: Geometry::new(model, params)?,
             ik: NominalIk::for_model(model),
             method,
+            limbwise: crate::ik::limbwise::applies(model),
         })
     }
 
@@ -118,6 +134,11 @@ impl<'m> Compensator<'m> {
             correction: vec![0.0; m],
             last_correction: vec![0.0; m],
             last_passive: vec![0.0; self.model.passive.len()],
+            last_joints: std::array::from_fn(|_| {
+                vec![0.0; self.model.limbs.iter().map(|l| l.joints.len()).sum()]
+            }),
+            joint_correction: Vec::new(),
+            smooth: 0,
             jacobian: None,
             previous: 0,
         }
@@ -125,9 +146,13 @@ impl<'m> Compensator<'m> {
 
     /// Compensated commands for one target (`{R_w}`) into `out` (one per
     /// actuated joint), warm-started from the pose `work` compensated last:
-    /// along a toolpath the correction `compensated − nominal` and the
-    /// passive joints change little from pose to pose, so Newton starts next
-    /// to the answer. For a controller's loop: with the closed-form nominal
+    /// along a toolpath the joints change little from pose to pose, so
+    /// Newton starts next to the answer. Where every limb is square (the
+    /// paper robot: [`crate::ik::limbwise::applies`]) it solves the limbs'
+    /// joints one limb after the other, with no loop closure, to rounding
+    /// level (the commands do not depend on the pose before); otherwise
+    /// Newton on the commands through the closure, from the correction
+    /// `compensated − nominal` of the last pose. For a controller's loop: with the closed-form nominal
     /// IK (the paper robot) and six commands it allocates nothing except to
     /// build an error. The `iterated` compensation only (`linear` goes
     /// through [`Compensator::compensate`]); the same tolerance
@@ -174,29 +199,9 @@ impl<'m> Compensator<'m> {
             out.copy_from_slice(&self.compensate(target, pose)?);
             return Ok(());
         }
-        // a jump from the last pose (a grid's neighbour, not a toolpath's
-        // step): the closure starts from the nominal robot's joints at the
-        // target rather than from the last pose's
-        let mut far = work.previous == 0;
-        match &self.ik {
-            NominalIk::ClosedForm(c) => {
-                let nominal = c.solve_array(target, pose)?;
-                far |= nominal
-                    .iter()
-                    .zip(&work.nominal)
-                    .zip(self.model.actuated_joints())
-                    .any(|((a, b), j)| {
-                        let limit = match j.kind {
-                            crate::robot::JointKind::Prismatic => FAR_COMMAND_STEP.0,
-                            crate::robot::JointKind::Revolute => FAR_COMMAND_STEP.1,
-                        };
-                        (a - b).abs() > limit
-                    });
-                work.nominal.copy_from_slice(&nominal);
-            }
-            NominalIk::Newton => {
-                work.nominal = self.ik.solve_unchecked(self.model, target, pose)?;
-            }
+        let far = self.far_from_last(target, pose, work)?;
+        if self.limbwise {
+            return self.compensate_by_limbs(target, pose, far, work, out);
         }
         // the start: the nominal commands plus the correction, and the passive
         // joints, extrapolated linearly from the last two poses (a toolpath
@@ -283,6 +288,99 @@ impl<'m> Compensator<'m> {
             "no convergence in {} Newton iterations (best error {best:.3e})",
             crate::ik::IK_MAX_ITERATIONS
         )))
+    }
+
+    /// The nominal commands at `target` into `work.nominal`, and whether
+    /// `target` is a jump from the last pose (a grid's neighbour, not a
+    /// toolpath's step: a nominal command moved beyond
+    /// [`FAR_COMMAND_STEP`]), or the first: the solve then starts from the
+    /// nominal robot's joints at the target rather than from the last pose's.
+    fn far_from_last(
+        &self,
+        target: &Pose,
+        pose: &str,
+        work: &mut CompensationWork,
+    ) -> Result<bool> {
+        let mut far = work.previous == 0;
+        match &self.ik {
+            NominalIk::ClosedForm(c) => {
+                let nominal = c.solve_array(target, pose)?;
+                far |= nominal
+                    .iter()
+                    .zip(&work.nominal)
+                    .zip(self.model.actuated_joints())
+                    .any(|((a, b), j)| {
+                        let limit = match j.kind {
+                            crate::robot::JointKind::Prismatic => FAR_COMMAND_STEP.0,
+                            crate::robot::JointKind::Revolute => FAR_COMMAND_STEP.1,
+                        };
+                        (a - b).abs() > limit
+                    });
+                work.nominal.copy_from_slice(&nominal);
+            }
+            NominalIk::Newton => {
+                work.nominal = self.ik.solve_unchecked(self.model, target, pose)?;
+            }
+        }
+        Ok(far)
+    }
+
+    /// [`Compensator::compensate_one`] limb by limb
+    /// ([`crate::ik::limbwise`]): every joint starts from the nominal
+    /// robot's at the target after a jump, else from the last pose's,
+    /// extrapolated linearly from the last two (a toolpath moves smoothly).
+    fn compensate_by_limbs(
+        &self,
+        target: &Pose,
+        pose: &str,
+        far: bool,
+        work: &mut CompensationWork,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let q = &mut work.state.q;
+        let joints = q.iter_mut().flat_map(|l| l.iter_mut());
+        let [last, before] = &mut work.last_joints;
+        for ((v, l1), l2) in joints.zip(last.iter_mut()).zip(before.iter_mut()) {
+            let now = *v;
+            // quadratic through the last three poses (a toolpath's joints
+            // bend over a metre: linearly extrapolated, a 0.5 mm step would
+            // leave 1e-4 mm), linear through two
+            match (far, work.smooth) {
+                (true, _) | (_, 0 | 1) => {}
+                (_, 2) => *v = 2.0 * now - *l1,
+                _ => *v = 3.0 * (now - *l1) + *l2,
+            }
+            *l2 = *l1;
+            *l1 = now;
+        }
+        // after a jump: the nominal robot's joints at the target, plus the
+        // last such pose's correction (the calibration errors change little
+        // across a grid's step)
+        let nominal = far && self.ik.joints_into(self.model, target, q);
+        let nominal_joints = &mut work.last_joints[1];
+        if nominal {
+            let joints = q.iter_mut().flat_map(|l| l.iter_mut());
+            for (k, (v, n)) in joints.zip(nominal_joints.iter_mut()).enumerate() {
+                *n = *v;
+                *v += work.joint_correction.get(k).copied().unwrap_or(0.0);
+            }
+        }
+        crate::ik::limbwise::solve_into(&self.identified, target, &mut work.state, out).map_err(
+            |e| Error::Unreachable {
+                pose: pose.to_string(),
+                reason: e.to_string(),
+            },
+        )?;
+        work.smooth = if far { 1 } else { work.smooth + 1 };
+        if nominal {
+            // the nominal joints were kept in `last_joints[1]`, which a
+            // jump does not extrapolate from
+            let solved = work.state.q.iter().flatten();
+            work.joint_correction.clear();
+            work.joint_correction
+                .extend(solved.zip(&work.last_joints[1]).map(|(v, n)| v - n));
+        }
+        Ok(())
     }
 
     /// The predicted pose error of the identified model at `commands`.
@@ -391,5 +489,79 @@ mod tests {
             .unwrap();
         let err = comp.predicted_error(&out, &plan[2].pose).unwrap();
         assert!(err.fixed_rows::<3>(0).norm() < 1e-6 && err.fixed_rows::<3>(3).norm() < 1e-9);
+    }
+
+    /// The limb-by-limb inverse (the paper robot's `compensate_one`)
+    /// against Newton on the commands through the closure
+    /// ([`Compensator::compensate`], and `compensate_one` as it works for
+    /// robots whose limbs are not square), independent solves: the same
+    /// commands to that solve's tolerance, the target reached to rounding
+    /// level (the closure at the commands, not the limbs' own pose).
+    #[test]
+    fn compensate_one_limb_by_limb_is_newton_through_the_closure() {
+        let m = load_robot("paper").unwrap();
+        assert!(crate::ik::limbwise::applies(&m));
+        let mut plan = verification_plan(&m);
+        plan.extend(crate::plan::tilted_grid_plan(
+            &m,
+            &[0.0],
+            4,
+            400.0,
+            30f64.to_radians(),
+        ));
+        for seed in [2, 5] {
+            let params = draw_truth(&m, &TruthSigmas::default(), seed);
+            let comp = Compensator::new(&m, &params, CompensationMethod::Iterated).unwrap();
+            let mut work = comp.workspace();
+            let mut out = vec![0.0; 6];
+            // and the closure-based `compensate_one` of robots whose limbs
+            // are not square, warm-started pose to pose
+            let mut nested = Compensator::new(&m, &params, CompensationMethod::Iterated).unwrap();
+            nested.limbwise = false;
+            let (mut nested_work, mut nested_out) = (nested.workspace(), vec![0.0; 6]);
+            for p in &plan {
+                comp.compensate_one(&p.pose, &p.id, &mut work, &mut out)
+                    .unwrap();
+                nested
+                    .compensate_one(&p.pose, &p.id, &mut nested_work, &mut nested_out)
+                    .unwrap();
+                let newton = comp.compensate(&p.pose, &p.id).unwrap();
+                for (a, b) in out.iter().zip(&nested_out) {
+                    assert!((a - b).abs() < 1e-5, "{}: {out:?} vs {nested_out:?}", p.id);
+                }
+                for (a, b) in out.iter().zip(&newton) {
+                    // Newton stops at 1e-6 mm / 1e-9 rad of pose error
+                    assert!((a - b).abs() < 1e-5, "{}: {out:?} vs {newton:?}", p.id);
+                }
+                let e = comp.predicted_error(&out, &p.pose).unwrap();
+                assert!(
+                    e.fixed_rows::<3>(0).amax() < 1e-10 && e.fixed_rows::<3>(3).amax() < 1e-12,
+                    "{}: {e}",
+                    p.id
+                );
+            }
+        }
+    }
+
+    /// Warm starts are only shortcuts: along a toolpath with its row
+    /// changes, and over a grid (every pose a jump), each pose's commands
+    /// are those of a fresh workspace, to rounding level.
+    #[test]
+    fn compensate_one_gives_the_same_commands_whatever_the_pose_before() {
+        let m = load_robot("paper").unwrap();
+        let params = draw_truth(&m, &TruthSigmas::default(), 4);
+        let comp = Compensator::new(&m, &params, CompensationMethod::Iterated).unwrap();
+        let mut path = crate::plan::raster_toolpath(&m, 3, 40, 0.5, 5.0, 0.0, 0.1);
+        path.extend(verification_plan(&m).into_iter().step_by(5));
+        let (mut warm, mut out, mut cold) = (comp.workspace(), vec![0.0; 6], vec![0.0; 6]);
+        for p in &path {
+            comp.compensate_one(&p.pose, &p.id, &mut warm, &mut out)
+                .unwrap();
+            comp.compensate_one(&p.pose, &p.id, &mut comp.workspace(), &mut cold)
+                .unwrap();
+            for (a, b) in out.iter().zip(&cold) {
+                assert!((a - b).abs() < 1e-10, "{}: {out:?} vs {cold:?}", p.id);
+            }
+        }
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod closed_form;
 pub mod damped;
+pub mod limbwise;
 pub mod newton;
 pub mod ur_closed_form;
 

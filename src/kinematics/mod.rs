@@ -259,7 +259,7 @@ pub fn update_state(geom: &Geometry, s: &mut State) {
 
 /// Frames and twists of limb `li` for joints `from..upto`, from the frame
 /// `s.frames[li][from]`; with `upto` its last joint, the limb's end too.
-fn update_limb(geom: &Geometry, s: &mut State, li: usize, from: usize, upto: usize) {
+pub(crate) fn update_limb(geom: &Geometry, s: &mut State, li: usize, from: usize, upto: usize) {
     let limb = &geom.model.limbs[li];
     let ts = &geom.transforms[li];
     let (q, fr, tw) = (&s.q[li], &mut s.frames[li], &mut s.twists[li]);
@@ -278,7 +278,7 @@ fn update_limb(geom: &Geometry, s: &mut State, li: usize, from: usize, upto: usi
     }
 }
 
-fn update_measurement(model: &Model, s: &mut State) {
+pub(crate) fn update_measurement(model: &Model, s: &mut State) {
     s.measurement = model.base_in_world * s.ends[model.main] * model.tool_in_measurement.inverse();
 }
 
@@ -329,7 +329,7 @@ pub fn home_state(geom: &Geometry) -> State {
 /// passive joints than equations takes minimum-norm steps, whose root on its
 /// self-motion depends on the path: there it moves by the second-order
 /// difference of the two residuals); it takes no trigonometric function.
-fn loop_error(e: &Pose) -> Twist {
+pub(crate) fn loop_error(e: &Pose) -> Twist {
     let q = e.rotation.quaternion();
     let k = if q.w < 0.0 { -2.0 } else { 2.0 };
     let p = e.translation.vector;
@@ -693,7 +693,7 @@ fn closure_iterations(
 /// absorb other errors), a passive joint's limits bound its solved value.
 /// The commands are checked before the closure ([`check_command_limits`]);
 /// this checks the passive joints after it.
-fn check_limits(model: &Model, s: &State) -> Result<()> {
+pub(crate) fn check_limits(model: &Model, s: &State) -> Result<()> {
     // every joint is actuated or passive, and the actuated ones (their
     // commands) were checked before the closure
     for &(l, j) in &model.passive {
@@ -706,7 +706,7 @@ fn check_limits(model: &Model, s: &State) -> Result<()> {
 /// The commands of the actuated joints against their limits, before any
 /// closure is solved: a command far outside them is named as such, not as
 /// a closure that fails to converge.
-fn check_command_limits(model: &Model, commands: &[f64]) -> Result<()> {
+pub(crate) fn check_command_limits(model: &Model, commands: &[f64]) -> Result<()> {
     for (&(l, j), &c) in model.actuated.iter().zip(commands) {
         check_joint_limit(&model.limbs[l], &model.limbs[l].joints[j], c)?;
     }
