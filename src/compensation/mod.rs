@@ -61,6 +61,14 @@ pub struct CompensationWork {
 /// the legs by tens of millimetres.
 const FAR_COMMAND_STEP: (f64, f64) = (5.0, 0.05);
 
+impl CompensationWork {
+    /// Every joint (per limb, as [`State::q`]) of the identified model at
+    /// the commands compensated last.
+    pub fn joints(&self) -> &[Vec<f64>] {
+        &self.state.q
+    }
+}
+
 /// A compensator for one identified parameter vector.
 pub struct Compensator<'m> {
     model: &'m Model,

@@ -89,19 +89,31 @@ pub fn accuracy(
         if ik.joints_into(truth.model, &target.pose, &mut state.q) {
             state.forget_closure_factors();
         }
-        let unreachable = |e: crate::Error| crate::Error::Unreachable {
-            pose: id.clone(),
-            reason: e.to_string(),
-        };
-        if let Err(e) = crate::kinematics::forward_kinematics_into(truth, c, &mut state) {
-            // from home before giving up (as the cold solve would)
-            state = crate::kinematics::home_state(truth);
-            crate::kinematics::forward_kinematics_into(truth, c, &mut state)
-                .map_err(|_| unreachable(e))?;
-        }
-        out.push(pose_result(id, &target.pose, &[state.measurement]));
+        let attained = attained_pose(truth, c, &mut state, id)?;
+        out.push(pose_result(id, &target.pose, &[attained]));
     }
     Ok(summarise(out))
+}
+
+/// The measurement frame of `truth` at commands `c`, its closure started
+/// from `state`'s joints (then from home before giving up, as a cold solve
+/// would); an error names pose `id`.
+fn attained_pose(
+    truth: &Geometry,
+    c: &[f64],
+    state: &mut crate::kinematics::State,
+    id: &str,
+) -> Result<crate::se3::Pose> {
+    if let Err(e) = crate::kinematics::forward_kinematics_into(truth, c, state) {
+        *state = crate::kinematics::home_state(truth);
+        crate::kinematics::forward_kinematics_into(truth, c, state).map_err(|_| {
+            crate::Error::Unreachable {
+                pose: id.to_string(),
+                reason: e.to_string(),
+            }
+        })?;
+    }
+    Ok(state.measurement)
 }
 
 /// One estimator on one truth seed.
@@ -292,21 +304,60 @@ pub fn compensated_accuracy(
     estimate: &[f64],
     plan: &[TargetPose],
 ) -> Result<(Evaluation, usize)> {
+    let kept: Vec<_> = compensated_results(truth, estimate, plan)?
+        .into_iter()
+        .filter_map(|r| r.ok().map(|(_, p)| p))
+        .collect();
+    let lost = plan.len() - kept.len();
+    Ok((summarise(kept), lost))
+}
+
+/// One pose compensated and measured: its commands and its result.
+type CompensatedPose = ((String, Vec<f64>), crate::study::evaluation::PoseResult);
+
+/// Compensates every pose of `plan` with `estimate` and measures it on
+/// `truth`, noise-free: per pose (plan order) its commands and result, or
+/// the compensation's refusal. In parallel over chunks of 256 poses, each
+/// in order, as [`crate::compensation::Compensator::compensate_batch`]. The
+/// truth's closure starts from the estimate's joints at the same commands,
+/// which the compensation has just solved: they are an estimation error
+/// from the root, where the nominal robot's are a calibration error.
+fn compensated_results(
+    truth: &Geometry,
+    estimate: &[f64],
+    plan: &[TargetPose],
+) -> Result<Vec<Result<CompensatedPose>>> {
+    use rayon::prelude::*;
     let comp = crate::compensation::Compensator::new(
         truth.model,
         estimate,
         crate::compensation::CompensationMethod::Iterated,
     )?;
-    let mut kept = Vec::with_capacity(plan.len());
-    let mut cmds = Vec::with_capacity(plan.len());
-    for (p, r) in plan.iter().zip(comp.compensate_batch(plan, &|_| {})) {
-        if let Ok(c) = r {
-            kept.push(p.clone());
-            cmds.push((c.id, c.commands));
-        }
-    }
-    let lost = plan.len() - kept.len();
-    Ok((accuracy(truth, &kept, &cmds)?, lost))
+    let n = truth.model.n_commands();
+    let chunks: Vec<Vec<Result<CompensatedPose>>> = plan
+        .par_chunks(256)
+        .map(|chunk| {
+            let mut work = comp.workspace();
+            let mut state = crate::kinematics::home_state(truth);
+            let mut out = Vec::with_capacity(chunk.len());
+            for t in chunk {
+                let mut c = vec![0.0; n];
+                if let Err(e) = comp.compensate_one(&t.pose, &t.id, &mut work, &mut c) {
+                    out.push(Err(e));
+                    continue;
+                }
+                for (q, j) in state.q.iter_mut().zip(work.joints()) {
+                    q.copy_from_slice(j);
+                }
+                state.forget_closure_factors();
+                let r = attained_pose(truth, &c, &mut state, &t.id)
+                    .map(|a| ((t.id.clone(), c), pose_result(&t.id, &t.pose, &[a])));
+                out.push(r);
+            }
+            out
+        })
+        .collect();
+    Ok(chunks.into_iter().flatten().collect())
 }
 
 impl ExperimentSettings {
@@ -511,9 +562,13 @@ impl Setup {
     /// The verification of `estimate` on `truth`: the compensated commands
     /// and the noise-free accuracy they reach.
     fn verify(&self, truth: &Geometry, estimate: &[f64]) -> Result<(Commands, Evaluation)> {
-        let cmds = compensated_commands(truth.model, estimate, &self.ver_plan)?;
-        let eval = accuracy(truth, &self.ver_plan, &cmds)?;
-        Ok((cmds, eval))
+        let (cmds, results): (Commands, Vec<_>) =
+            compensated_results(truth, estimate, &self.ver_plan)?
+                .into_iter()
+                .collect::<Result<Vec<_>>>()?
+                .into_iter()
+                .unzip();
+        Ok((cmds, summarise(results)))
     }
 }
 

@@ -177,8 +177,11 @@ pub fn simulate_measurements(
     }
     let mut rng = Rng::new(seed ^ 0x5EED_7A4C);
     let mut out = Vec::with_capacity(commands.len() * settings.reps as usize);
-    // each pose's closure starts from the last one solved (the poses of a
-    // plan are neighbours), in place: one state for the whole plan
+    // each pose's first visit starts the closure from the nominal robot's
+    // joints at its commands (closed form, where the robot has one: a
+    // calibration error from the root), else from the pose solved last (the
+    // poses of a plan are neighbours); the next visits from the first (a
+    // joint noise away); in place: one state for the whole plan
     let mut s = crate::kinematics::home_state(truth);
     for (id, cmd) in commands {
         for rep in 1..=settings.reps {
@@ -194,6 +197,9 @@ pub fn simulate_measurements(
                     c + s * rng.normal()
                 })
                 .collect();
+            if rep == 1 {
+                crate::kinematics::start_closure(truth, &noisy, &mut s);
+            }
             crate::kinematics::forward_kinematics_into(truth, &noisy, &mut s).map_err(|e| {
                 crate::Error::Unreachable {
                     pose: id.clone(),
