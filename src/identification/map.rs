@@ -433,14 +433,47 @@ pub fn predicted_uncertainty(
     commands: &[f64],
     cov: &DMatrix<f64>,
 ) -> Result<PoseUncertainty> {
-    let c = predicted_pose_covariance(geom, commands, cov)?;
+    Ok(summarise_pose_covariance(&predicted_pose_covariance(
+        geom, commands, cov,
+    )?))
+}
+
+/// [`predicted_uncertainty`] at many commands: the poses' `B` stacked, so
+/// that `B Σ` is one product (not one thin product per pose), and the
+/// closures warm-started pose to pose ([`forward_kinematics_many`]).
+///
+/// # Errors
+/// A closure that fails, naming the pose by its position in `commands`.
+pub fn predicted_uncertainties(
+    geom: &Geometry,
+    commands: &[&[f64]],
+    cov: &DMatrix<f64>,
+) -> Result<Vec<PoseUncertainty>> {
+    let states = crate::kinematics::forward_kinematics_many(geom, commands)?;
+    let mut b = DMatrix::zeros(6 * states.len(), geom.model.n_parameters());
+    for (k, s) in states.iter().enumerate() {
+        let bk = crate::error_model::pose_error_jacobian(geom, s, &s.measurement)?;
+        b.rows_mut(6 * k, 6).copy_from(&bk);
+    }
+    let bc = &b * cov;
+    Ok((0..states.len())
+        .map(|k| {
+            let c = Matrix6::from_fn(|i, j| bc.row(6 * k + i).dot(&b.row(6 * k + j)));
+            summarise_pose_covariance(&c)
+        })
+        .collect())
+}
+
+/// The RMS position and angle, and the worst position axis, of a pose
+/// covariance (mm and rad).
+fn summarise_pose_covariance(c: &Matrix6<f64>) -> PoseUncertainty {
     let pp = c.fixed_view::<3, 3>(0, 0).into_owned();
     let worst = pp
         .symmetric_eigen()
         .eigenvalues
         .iter()
         .fold(0.0f64, |a, &b| a.max(b));
-    Ok(PoseUncertainty {
+    PoseUncertainty {
         pos_rms_mm: pp.trace().max(0.0).sqrt(),
         ori_rms_deg: c
             .fixed_view::<3, 3>(3, 3)
@@ -449,7 +482,7 @@ pub fn predicted_uncertainty(
             .sqrt()
             .to_degrees(),
         pos_worst_axis_mm: worst.max(0.0).sqrt(),
-    })
+    }
 }
 
 #[cfg(test)]
@@ -602,6 +635,24 @@ mod tests {
             (u.pos_rms_mm - (expected[(0, 0)] + expected[(1, 1)] + expected[(2, 2)]).sqrt()).abs()
                 < 1e-6 * u.pos_rms_mm
         );
+        // and stacked over poses, the same figures pose by pose
+        let cs: Vec<Vec<f64>> = plan
+            .iter()
+            .map(|p| ik.solve(&m, &p.pose, &p.id).unwrap())
+            .collect();
+        let refs: Vec<&[f64]> = cs.iter().map(|c| c.as_slice()).collect();
+        let many = predicted_uncertainties(&geom, &refs, &cov).unwrap();
+        assert_eq!(many.len(), plan.len());
+        for (c, u) in cs.iter().zip(&many) {
+            let one = predicted_uncertainty(&geom, c, &cov).unwrap();
+            for (a, b) in [
+                (u.pos_rms_mm, one.pos_rms_mm),
+                (u.ori_rms_deg, one.ori_rms_deg),
+                (u.pos_worst_axis_mm, one.pos_worst_axis_mm),
+            ] {
+                assert!((a - b).abs() < 1e-9 * b, "{a} vs {b}");
+            }
+        }
     }
 
     #[test]

@@ -710,9 +710,10 @@ fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         None => None,
         Some(cov) => {
             let g = Geometry::new(model, &estimate)?;
+            let refs: Vec<&[f64]> = last_ver_cmds.iter().map(|(_, c)| c.as_slice()).collect();
+            let us = crate::identification::map::predicted_uncertainties(&g, &refs, cov)?;
             let mut out = Vec::with_capacity(ver_plan.len());
-            for (p, (id, c)) in ver_plan.iter().zip(&last_ver_cmds) {
-                let u = crate::identification::map::predicted_uncertainty(&g, c, cov)?;
+            for ((p, (id, _)), u) in ver_plan.iter().zip(&last_ver_cmds).zip(us) {
                 out.push(crate::study::evaluation::PoseResult {
                     id: id.clone(),
                     target: p.pose,
