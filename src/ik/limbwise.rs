@@ -21,7 +21,7 @@ use nalgebra::Matrix6;
 use crate::error::{Error, Result};
 use crate::kinematics::{
     check_command_limits, check_limits, loop_error, update_limb, update_measurement, Geometry,
-    State,
+    State, ROUNDING,
 };
 use crate::robot::Model;
 use crate::se3::{Pose, Twist};
@@ -78,11 +78,6 @@ pub fn solve_into(
     check_command_limits(model, out)?;
     check_limits(model, state)
 }
-
-/// The residual (mm / rad) at which a chain counts as solved to rounding
-/// level whatever its path: the rounding of a pose product a metre from
-/// the base is about 2e-13 mm.
-const ROUNDING: f64 = 1e-12;
 
 /// The largest step (mm / rad) after which the next step reuses its
 /// factors: the Jacobian then moved by less than 1e-7 of itself, so the

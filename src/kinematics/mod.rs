@@ -545,14 +545,20 @@ const CHORD_CONTRACTION: f64 = 1e-3;
 /// calibration update), so its factors are nearly this configuration's.
 const CHORD_START: f64 = 1.0;
 
+/// The closure residual (mm / rad) below which the loop is closed to
+/// rounding level whatever the path: a pose product a metre from the base
+/// rounds at about 1e-13 mm, so a residual of a few 1e-13 is all rounding.
+pub(crate) const ROUNDING: f64 = 1e-12;
+
 /// Newton on the passive joints until every closing limb meets the platform.
 ///
 /// Chord Newton: the LU of the closure Jacobian (kept in
 /// `state.closure_work`, so also across warm starts) is reused while the
 /// residual keeps falling a thousandfold per step, refactored otherwise. It stops
 /// below the tolerance once the residual no longer halves per step (or is
-/// below 1e-13), or after one more step when that step's residual is
-/// predicted below 1e-12: the root is reached to rounding level whatever the path.
+/// below [`ROUNDING`], 1e-12), or after one more step when that step's
+/// residual is predicted below it: the root is reached to rounding level
+/// whatever the path.
 fn solve_closure(geom: &Geometry, state: &mut State, platform_joint: usize) -> Result<()> {
     let model = geom.model;
     let n_eq = 6 * model.limbs.iter().filter(|l| l.closes_on_platform).count();
@@ -616,7 +622,7 @@ fn closure_iterations(
         if !norm.is_finite() {
             break;
         }
-        if norm < opts.tolerance && (norm > 0.5 * prev || norm < 1e-13) {
+        if norm < opts.tolerance && (norm > 0.5 * prev || norm < ROUNDING) {
             state.closure_iterations = it;
             return Ok(());
         }
@@ -630,7 +636,7 @@ fn closure_iterations(
         chord_step = reuse;
         // below the tolerance and the next residual predicted (at this
         // step's contraction) below rounding: take the step and stop
-        let last = norm < opts.tolerance && norm * (norm / prev) < 1e-12;
+        let last = norm < opts.tolerance && norm * (norm / prev) < ROUNDING;
         prev = norm;
         if square {
             if !reuse {
