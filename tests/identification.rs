@@ -81,6 +81,34 @@ fn all_poses_at_one_point_is_refused_naming_parameters() {
     );
 }
 
+/// Fewer rows than the reference rank cannot identify it, whatever the
+/// poses: refused (without a fit), naming the poses and the rank they reach.
+#[test]
+fn fewer_rows_than_the_reference_rank_are_refused_by_every_method() {
+    use kinecal::identification::{identify, Method, Options};
+    let m = load_robot("paper").unwrap();
+    let commands: Vec<Vec<f64>> = excitation_poses(&m)
+        .unwrap()
+        .into_iter()
+        .take(6)
+        .map(|p| p.commands)
+        .collect();
+    let poses = noise_free(&Geometry::nominal(&m), &commands);
+    for method in [Method::Map, Method::Ls] {
+        let opts = Options {
+            method,
+            ..Options::default()
+        };
+        let e = identify(&m, &poses, &vec![0.0; m.n_parameters()], &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("these 6 poses identify") && e.contains("not identifiable from this data"),
+            "{e}"
+        );
+    }
+}
+
 #[test]
 fn a_joint_that_never_moves_is_refused() {
     let m = load_robot("paper").unwrap();

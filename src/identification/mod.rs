@@ -932,6 +932,18 @@ pub fn identify_with_nominal(
             }
             warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
         };
+        if poses.len() * 6 < reference_rank.rank {
+            // fewer rows than the reference rank: refused whatever the data
+            // (below), so without a fit
+            let data_id = kept_analysis.unwrap_or_else(|| analyse(model, &h0));
+            return Err(refusal(
+                model,
+                &h0,
+                (reference_rank, n_excitation),
+                &data_id,
+                poses.len(),
+            ));
+        }
         let mut notes = Vec::new();
         let full = opts.report == Report::Full;
         // map needs the data's identifiability only to refuse poor data and to
