@@ -534,10 +534,13 @@ fn closure_jacobian(model: &Model, s: &State, n_eq: usize, out: &mut [f64]) {
 }
 
 /// The contraction per step below which the closure keeps reusing its
-/// factors (chord Newton); a slower fall refactors. 1e-3: a chord step from
-/// factors of a configuration a toolpath step away falls by 1e-3 or more,
-/// while from a grid neighbour 100 mm away it would crawl.
-const CHORD_CONTRACTION: f64 = 1e-3;
+/// factors (chord Newton); a slower fall refactors. 1e-5: a residual
+/// evaluation (four limbs' frames) costs about as much as a factorisation
+/// here, so a chord step pays only where it falls as far as a Newton step
+/// would (measured over the default experiment: 1e-5 takes 1.3 % fewer
+/// instructions than 1e-3, 5.1 % fewer than 1e-2, 0.4 % fewer than 1e-4,
+/// 1.0 % fewer than 1e-6). A warm start's first step is a chord step anyway ([`CHORD_START`]).
+const CHORD_CONTRACTION: f64 = 1e-5;
 
 /// The largest closure residual (mm / rad) at which a warm start begins with
 /// a chord step on the warm state's factors: the configuration moved by a
