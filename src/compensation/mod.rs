@@ -45,6 +45,8 @@ pub struct CompensationWork {
     /// nominal` at the last pose that started from the nominal robot's
     /// joints (empty before the first): a grid's next pose starts there.
     joint_correction: Vec<f64>,
+    /// The target compensated last (the limb-by-limb inverse's test of a jump).
+    last_target: Pose,
     /// Poses solved limb by limb since the last jump (the jump's included):
     /// how many of `last_joints` lie on this stretch of the toolpath.
     smooth: usize,
@@ -67,6 +69,19 @@ impl CompensationWork {
     pub fn joints(&self) -> &[Vec<f64>] {
         &self.state.q
     }
+}
+
+/// A move of the target from one pose to the next (mm, rad) beyond which
+/// the pose is a jump for the limb-by-limb inverse, as [`FAR_COMMAND_STEP`]
+/// is for the commands.
+const FAR_TARGET_STEP: (f64, f64) = (5.0, 0.05);
+
+/// Whether `target` is a jump from `last` ([`FAR_TARGET_STEP`]).
+fn jumped(last: &Pose, target: &Pose) -> bool {
+    let moved = (target.translation.vector - last.translation.vector).norm();
+    // the angle between the two orientations is 2 acos |⟨q_last, q⟩|
+    let cos_half = last.rotation.coords.dot(&target.rotation.coords).abs();
+    moved > FAR_TARGET_STEP.0 || cos_half < (0.5 * FAR_TARGET_STEP.1).cos()
 }
 
 /// A compensator for one identified parameter vector.
@@ -146,6 +161,7 @@ impl<'m> Compensator<'m> {
                 vec![0.0; self.model.limbs.iter().map(|l| l.joints.len()).sum()]
             }),
             joint_correction: Vec::new(),
+            last_target: Pose::identity(),
             smooth: 0,
             jacobian: None,
             previous: 0,
@@ -207,10 +223,12 @@ impl<'m> Compensator<'m> {
             out.copy_from_slice(&self.compensate(target, pose)?);
             return Ok(());
         }
-        let far = self.far_from_last(target, pose, work)?;
         if self.limbwise {
+            let far = work.previous == 0 || jumped(&work.last_target, target);
+            work.last_target = *target;
             return self.compensate_by_limbs(target, pose, far, work, out);
         }
+        let far = self.far_from_last(target, pose, work)?;
         // the start: the nominal commands plus the correction, and the passive
         // joints, extrapolated linearly from the last two poses (a toolpath
         // moves smoothly), or taken from the last pose (after a jump: the
@@ -334,9 +352,10 @@ impl<'m> Compensator<'m> {
     }
 
     /// [`Compensator::compensate_one`] limb by limb
-    /// ([`crate::ik::limbwise`]): every joint starts from the nominal
-    /// robot's at the target after a jump, else from the last pose's,
-    /// extrapolated linearly from the last two (a toolpath moves smoothly).
+    /// ([`crate::ik::limbwise`]): after a jump (the first pose, or a target
+    /// [`FAR_TARGET_STEP`] from the last) every joint starts from the
+    /// nominal robot's at the target plus the last jump's correction, else
+    /// from the last poses' joints, extrapolated (a toolpath moves smoothly).
     fn compensate_by_limbs(
         &self,
         target: &Pose,
