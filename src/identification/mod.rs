@@ -932,16 +932,20 @@ pub fn identify_with_nominal(
             }
             warm.whitened(&Geometry::new(model, values)?, poses, &weights, need)
         };
-        if poses.len() * 6 < reference_rank.rank {
-            // fewer rows than the reference rank: refused whatever the data
-            // (below), so without a fit
-            let data_id = kept_analysis.unwrap_or_else(|| analyse(model, &h0));
-            return Err(refusal(
+        let refuse = |data: &Identifiability| {
+            refusal(
                 model,
                 &h0,
                 (reference_rank, n_excitation),
-                &data_id,
+                data,
                 poses.len(),
+            )
+        };
+        if poses.len() * 6 < reference_rank.rank {
+            // fewer rows than the reference rank: refused whatever the data
+            // (below), so without a fit
+            return Err(refuse(
+                &kept_analysis.unwrap_or_else(|| analyse(model, &h0)),
             ));
         }
         let mut notes = Vec::new();
@@ -1008,13 +1012,7 @@ pub fn identify_with_nominal(
                 reference_rank.clone()
             } else {
                 if data_id.rank < reference_rank.rank || poses.len() * 6 < reference_rank.rank {
-                    return Err(refusal(
-                        model,
-                        &h0,
-                        (reference_rank, n_excitation),
-                        &data_id,
-                        poses.len(),
-                    ));
+                    return Err(refuse(&data_id));
                 }
                 data_id
             }
