@@ -16,6 +16,11 @@ use crate::kinematics::{forward_kinematics, pose_error, CommandRow, Geometry, St
 use crate::robot::Model;
 use crate::se3::Pose;
 
+/// Poses per parallel chunk of a batch ([`Compensator::compensate_batch`]),
+/// each chunk warm-started pose to pose: fixed, so that the commands do not
+/// depend on the thread count.
+pub const BATCH_CHUNK: usize = 256;
+
 /// The predicted pose error (mm, rad) below which `iterated` stops.
 pub const COMPENSATION_TOL: (f64, f64) = (1e-6, 1e-9);
 
@@ -41,10 +46,15 @@ pub struct CompensationWork {
     /// Every joint of the two poses before the last, limb after limb (the
     /// limb-by-limb inverse extrapolates all of them).
     last_joints: [Vec<f64>; 2],
+    /// The nominal robot's every joint at the last jump's target.
+    nominal_joints: Vec<f64>,
     /// The limb-by-limb inverse's correction of every joint, `solved −
-    /// nominal` at the last pose that started from the nominal robot's
-    /// joints (empty before the first): a grid's next pose starts there.
+    /// nominal` at the last jump that started from the nominal robot's
+    /// joints (zero before the first): a grid's next pose starts there.
     joint_correction: Vec<f64>,
+    /// `state` holds the identified model's joints at the commands
+    /// compensated last (false after a compensation that solved no state).
+    solved: bool,
     /// The target compensated last (the limb-by-limb inverse's test of a jump).
     last_target: Pose,
     /// Poses solved limb by limb since the last jump (the jump's included):
@@ -65,9 +75,10 @@ const FAR_COMMAND_STEP: (f64, f64) = (5.0, 0.05);
 
 impl CompensationWork {
     /// Every joint (per limb, as [`State::q`]) of the identified model at
-    /// the commands compensated last.
-    pub fn joints(&self) -> &[Vec<f64>] {
-        &self.state.q
+    /// the commands compensated last; None where that compensation solved
+    /// no joints (`linear`, or a robot of other than six commands).
+    pub fn joints(&self) -> Option<&[Vec<f64>]> {
+        self.solved.then_some(self.state.q.as_slice())
     }
 }
 
@@ -99,13 +110,15 @@ pub struct Compensator<'m> {
 impl<'m> Compensator<'m> {
     /// A compensator for the identified source errors `params`.
     pub fn new(model: &'m Model, params: &[f64], method: CompensationMethod) -> Result<Self> {
+        let ik = NominalIk::for_model(model);
         Ok(Compensator {
             model,
             nominal: Geometry::nominal(model),
             identified: Geometry::new(model, params)?,
-            ik: NominalIk::for_model(model),
+            // the jumps start from the closed-form nominal joints
+            limbwise: crate::ik::limbwise::applies(model) && matches!(ik, NominalIk::ClosedForm(_)),
+            ik,
             method,
-            limbwise: crate::ik::limbwise::applies(model),
         })
     }
 
@@ -151,16 +164,17 @@ impl<'m> Compensator<'m> {
     /// A working memory for [`Compensator::compensate_one`] (one per thread).
     pub fn workspace(&self) -> CompensationWork {
         let m = self.model.n_commands();
+        let n_joints = self.model.limbs.iter().map(|l| l.joints.len()).sum();
         CompensationWork {
             state: crate::kinematics::home_state(&self.identified),
             nominal: vec![0.0; m],
             correction: vec![0.0; m],
             last_correction: vec![0.0; m],
             last_passive: vec![0.0; self.model.passive.len()],
-            last_joints: std::array::from_fn(|_| {
-                vec![0.0; self.model.limbs.iter().map(|l| l.joints.len()).sum()]
-            }),
-            joint_correction: Vec::new(),
+            last_joints: std::array::from_fn(|_| vec![0.0; n_joints]),
+            nominal_joints: vec![0.0; n_joints],
+            joint_correction: vec![0.0; n_joints],
+            solved: false,
             last_target: Pose::identity(),
             smooth: 0,
             jacobian: None,
@@ -172,9 +186,12 @@ impl<'m> Compensator<'m> {
     /// actuated joint), warm-started from the pose `work` compensated last:
     /// along a toolpath the joints change little from pose to pose, so
     /// Newton starts next to the answer. Where every limb is square (the
-    /// paper robot: [`crate::ik::limbwise::applies`]) it solves the limbs'
-    /// joints one limb after the other, with no loop closure, to rounding
-    /// level (the commands do not depend on the pose before); otherwise
+    /// paper robot: [`crate::ik::limbwise::applies`], with its closed-form
+    /// nominal IK) it solves the limbs' joints one limb after the other,
+    /// with no loop closure, to rounding level (on one branch of the
+    /// inverse, the commands do not depend on the pose before), and accepts
+    /// every target whose solved commands and joints are inside their
+    /// limits, whether or not the nominal robot reaches it; otherwise
     /// Newton on the commands through the closure, from the correction
     /// `compensated − nominal` of the last pose. For a controller's loop: with the closed-form nominal
     /// IK (the paper robot) and six commands it allocates nothing except to
@@ -219,6 +236,8 @@ impl<'m> Compensator<'m> {
                 reason: format!("{} command slots for {m} commands", out.len()),
             });
         }
+        // solved below only where a state is solved, and on success
+        work.solved = false;
         if self.method == CompensationMethod::Linear || m != 6 {
             out.copy_from_slice(&self.compensate(target, pose)?);
             return Ok(());
@@ -272,6 +291,7 @@ impl<'m> Compensator<'m> {
             let e = pose_error(&work.state.measurement, target);
             let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
             if ep < tol.0 && er < tol.1 {
+                work.solved = true;
                 work.last_correction.copy_from_slice(&work.correction);
                 let reached = out.iter().zip(&work.nominal);
                 for (corr, (o, nom)) in work.correction.iter_mut().zip(reached) {
@@ -384,12 +404,12 @@ impl<'m> Compensator<'m> {
         // last such pose's correction (the calibration errors change little
         // across a grid's step)
         let nominal = far && self.ik.joints_into(self.model, target, q);
-        let nominal_joints = &mut work.last_joints[1];
         if nominal {
             let joints = q.iter_mut().flat_map(|l| l.iter_mut());
-            for (k, (v, n)) in joints.zip(nominal_joints.iter_mut()).enumerate() {
+            let kept = work.nominal_joints.iter_mut().zip(&work.joint_correction);
+            for (v, (n, c)) in joints.zip(kept) {
                 *n = *v;
-                *v += work.joint_correction.get(k).copied().unwrap_or(0.0);
+                *v += c;
             }
         }
         crate::ik::limbwise::solve_into(&self.identified, target, &mut work.state, out).map_err(
@@ -400,13 +420,13 @@ impl<'m> Compensator<'m> {
         )?;
         work.smooth = if far { 1 } else { work.smooth + 1 };
         if nominal {
-            // the nominal joints were kept in `last_joints[1]`, which a
-            // jump does not extrapolate from
             let solved = work.state.q.iter().flatten();
-            work.joint_correction.clear();
-            work.joint_correction
-                .extend(solved.zip(&work.last_joints[1]).map(|(v, n)| v - n));
+            let kept = work.joint_correction.iter_mut().zip(&work.nominal_joints);
+            for ((c, n), v) in kept.zip(solved) {
+                *c = v - n;
+            }
         }
+        work.solved = true;
         Ok(())
     }
 
@@ -416,7 +436,7 @@ impl<'m> Compensator<'m> {
         Ok(pose_error(&s.measurement, target))
     }
 
-    /// Compensates a batch in parallel over chunks of 256 poses, each chunk
+    /// Compensates a batch in parallel over chunks of [`BATCH_CHUNK`] poses, each chunk
     /// in order with [`Compensator::compensate_one`] (deterministic: the
     /// chunks do not depend on the thread count), calling
     /// `progress(n)` as chunks of `n` poses finish. Returns one result per target.
@@ -427,7 +447,7 @@ impl<'m> Compensator<'m> {
     ) -> Vec<Result<CommandRow>> {
         use rayon::prelude::*;
         targets
-            .par_chunks(256)
+            .par_chunks(BATCH_CHUNK)
             .flat_map_iter(|chunk| {
                 // each chunk walks its poses in order, warm-started pose to pose
                 let mut work = self.workspace();
@@ -516,6 +536,14 @@ mod tests {
             .unwrap();
         let err = comp.predicted_error(&out, &plan[2].pose).unwrap();
         assert!(err.fixed_rows::<3>(0).norm() < 1e-6 && err.fixed_rows::<3>(3).norm() < 1e-9);
+        // the joints it solved are there to start a closure from; the linear
+        // compensation solves none
+        assert!(work.joints().is_some());
+        let lin = Compensator::new(&m, &params, CompensationMethod::Linear).unwrap();
+        let mut lin_work = lin.workspace();
+        lin.compensate_one(&plan[2].pose, "p2", &mut lin_work, &mut out)
+            .unwrap();
+        assert!(lin_work.joints().is_none());
     }
 
     /// The limb-by-limb inverse (the paper robot's `compensate_one`)

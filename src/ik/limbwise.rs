@@ -48,10 +48,11 @@ pub const LIMB_MAX_ITERATIONS: usize = 50;
 /// (`{R_w}`), and writes the commands (one per actuated joint) into `out`.
 /// Each chain stops at rounding level ([`Geometry::closure`]'s tolerance,
 /// then no more halving, or below 1e-12); the joint limits and the command limits are checked at the end.
-/// Only for a model [`applies`] accepts. Allocates nothing.
+/// Allocates nothing.
 ///
 /// # Errors
-/// [`Error::Closure`] when a chain's Newton diverges or meets a singular
+/// [`Error::Parameters`] for a model [`applies`] refuses or `out` of
+/// another length than the commands; [`Error::Closure`] when a chain's Newton diverges or meets a singular
 /// Jacobian (a singular configuration), [`Error::Workspace`] when a joint
 /// or a command leaves its limits.
 pub fn solve_into(
@@ -61,7 +62,15 @@ pub fn solve_into(
     out: &mut [f64],
 ) -> Result<()> {
     let model = geom.model;
-    debug_assert!(applies(model));
+    if !applies(model) || out.len() != model.n_commands() {
+        return Err(Error::Parameters {
+            reason: format!(
+                "the limb-by-limb inverse needs a hybrid robot of six-joint limbs and one slot per command ({} slots for {} commands)",
+                out.len(),
+                model.n_commands()
+            ),
+        });
+    }
     let platform = model.platform.map_or(0, |p| p.joint);
     let tool = model.base_in_world.inverse() * target * model.tool_in_measurement;
     solve_chain(geom, state, model.main, &tool)?;
@@ -80,8 +89,9 @@ pub fn solve_into(
 }
 
 /// The largest step (mm / rad) after which the next step reuses its
-/// factors: the Jacobian then moved by less than 1e-7 of itself, so the
-/// chord step converges as far as Newton's.
+/// factors: the twists moved by about 1e-4 of themselves, so the chord
+/// step contracts the residual (then 1e-8 or less) by about 1e-4, below
+/// [`ROUNDING`] as Newton's step would.
 const CHORD_AFTER: f64 = 1e-4;
 
 /// Newton on the joints of limb `l` until its end is at `goal` (`{R_0}`):
@@ -101,7 +111,9 @@ fn solve_chain(geom: &Geometry, s: &mut State, l: usize, goal: &Pose) -> Result<
         let e = loop_error(&(s.ends[l] * goal.inverse()));
         let norm = e.amax();
         if !norm.is_finite() {
-            break;
+            return Err(Error::Closure {
+                reason: format!("limb {name}: the pose overflowed at iteration {it}"),
+            });
         }
         if norm < ROUNDING || (norm < tol && norm > 0.5 * prev) {
             return Ok(());
@@ -151,8 +163,20 @@ mod tests {
 
     #[test]
     fn the_paper_robot_is_square_limb_by_limb_and_a_serial_arm_is_not() {
-        assert!(applies(&load_robot("paper").unwrap()));
-        assert!(!applies(&load_robot("ur10").unwrap()));
+        let paper = load_robot("paper").unwrap();
+        assert!(applies(&paper));
+        let ur10 = load_robot("ur10").unwrap();
+        assert!(!applies(&ur10));
+        // refused by name, not solved or indexed out of bounds
+        let g = Geometry::nominal(&ur10);
+        let target = g.model.reference_pose();
+        let mut s = home_state(&g);
+        let e = solve_into(&g, &target, &mut s, &mut [0.0; 6]).unwrap_err();
+        assert!(e.to_string().contains("six-joint limbs"), "{e}");
+        let g = Geometry::nominal(&paper);
+        let mut s = home_state(&g);
+        let e = solve_into(&g, &g.model.reference_pose(), &mut s, &mut [0.0; 5]).unwrap_err();
+        assert!(e.to_string().contains("5 slots for 6 commands"), "{e}");
     }
 
     /// Inverse against forward: the closure at the commands found limb by

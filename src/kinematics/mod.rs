@@ -557,7 +557,8 @@ pub(crate) const ROUNDING: f64 = 1e-12;
 ///
 /// Chord Newton: the LU of the closure Jacobian (kept in
 /// `state.closure_work`, so also across warm starts) is reused while the
-/// residual keeps falling a thousandfold per step, refactored otherwise. It stops
+/// residual keeps falling by [`CHORD_CONTRACTION`] (1e-5) per step,
+/// refactored otherwise. It stops
 /// below the tolerance once the residual no longer halves per step (or is
 /// below [`ROUNDING`], 1e-12), or after one more step when that step's
 /// residual is predicted below it: the root is reached to rounding level

@@ -317,11 +317,13 @@ type CompensatedPose = ((String, Vec<f64>), crate::study::evaluation::PoseResult
 
 /// Compensates every pose of `plan` with `estimate` and measures it on
 /// `truth`, noise-free: per pose (plan order) its commands and result, or
-/// the compensation's refusal. In parallel over chunks of 256 poses, each
-/// in order, as [`crate::compensation::Compensator::compensate_batch`]. The
-/// truth's closure starts from the estimate's joints at the same commands,
-/// which the compensation has just solved: they are an estimation error
-/// from the root, where the nominal robot's are a calibration error.
+/// the compensation's refusal; a pose the truth cannot reach at its
+/// commands is an error. In parallel over chunks of
+/// [`crate::compensation::BATCH_CHUNK`] poses, each in order, as
+/// [`crate::compensation::Compensator::compensate_batch`]. The truth's
+/// closure starts from the estimate's joints at the same commands, which
+/// the compensation has just solved: they are an estimation error from the
+/// root, where the nominal robot's are a calibration error.
 fn compensated_results(
     truth: &Geometry,
     estimate: &[f64],
@@ -333,9 +335,10 @@ fn compensated_results(
         estimate,
         crate::compensation::CompensationMethod::Iterated,
     )?;
+    let ik = NominalIk::for_model(truth.model);
     let n = truth.model.n_commands();
-    let chunks: Vec<Vec<Result<CompensatedPose>>> = plan
-        .par_chunks(256)
+    let chunks: Vec<Result<Vec<Result<CompensatedPose>>>> = plan
+        .par_chunks(crate::compensation::BATCH_CHUNK)
         .map(|chunk| {
             let mut work = comp.workspace();
             let mut state = crate::kinematics::home_state(truth);
@@ -346,18 +349,32 @@ fn compensated_results(
                     out.push(Err(e));
                     continue;
                 }
-                for (q, j) in state.q.iter_mut().zip(work.joints()) {
-                    q.copy_from_slice(j);
+                match work.joints() {
+                    Some(joints) => {
+                        for (q, j) in state.q.iter_mut().zip(joints) {
+                            q.copy_from_slice(j);
+                        }
+                    }
+                    // no solved joints: the nominal robot's at the target, as `accuracy`
+                    None => {
+                        ik.joints_into(truth.model, &t.pose, &mut state.q);
+                    }
                 }
                 state.forget_closure_factors();
-                let r = attained_pose(truth, &c, &mut state, &t.id)
-                    .map(|a| ((t.id.clone(), c), pose_result(&t.id, &t.pose, &[a])));
-                out.push(r);
+                let attained = attained_pose(truth, &c, &mut state, &t.id)?;
+                out.push(Ok((
+                    (t.id.clone(), c),
+                    pose_result(&t.id, &t.pose, &[attained]),
+                )));
             }
-            out
+            Ok(out)
         })
         .collect();
-    Ok(chunks.into_iter().flatten().collect())
+    let mut all = Vec::with_capacity(plan.len());
+    for chunk in chunks {
+        all.extend(chunk?);
+    }
+    Ok(all)
 }
 
 impl ExperimentSettings {
