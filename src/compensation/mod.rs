@@ -193,8 +193,9 @@ impl<'m> Compensator<'m> {
     /// every target whose solved commands and joints are inside their
     /// limits, whether or not the nominal robot reaches it; otherwise
     /// Newton on the commands through the closure, from the correction
-    /// `compensated − nominal` of the last pose. For a controller's loop: with the closed-form nominal
-    /// IK (the paper robot) and six commands it allocates nothing except to
+    /// `compensated − nominal` of the last pose. For a controller's loop:
+    /// with the closed-form nominal IK (the paper robot) and six commands
+    /// it allocates nothing except to
     /// build an error. The `iterated` compensation only (`linear` goes
     /// through [`Compensator::compensate`]); the same tolerance
     /// [`COMPENSATION_TOL`].

@@ -20,8 +20,8 @@ use nalgebra::Matrix6;
 
 use crate::error::{Error, Result};
 use crate::kinematics::{
-    check_command_limits, check_limits, loop_error, update_limb, update_measurement, Geometry,
-    State, ROUNDING,
+    check_command_limits, check_limits, loop_error, newton_stop, update_limb, update_measurement,
+    Geometry, NewtonStop, State,
 };
 use crate::robot::Model;
 use crate::se3::{Pose, Twist};
@@ -46,15 +46,16 @@ pub const LIMB_MAX_ITERATIONS: usize = 50;
 /// Solves every joint of `state` (its `q` is the start, its frames are
 /// overwritten) so that the measurement frame of `geom` is at `target`
 /// (`{R_w}`), and writes the commands (one per actuated joint) into `out`.
-/// Each chain stops at rounding level ([`Geometry::closure`]'s tolerance,
-/// then no more halving, or below 1e-12); the joint limits and the command limits are checked at the end.
-/// Allocates nothing.
+/// Each chain stops at rounding level (by the closure's rule, with
+/// [`Geometry::closure`]'s tolerance); the joint limits and the command
+/// limits are checked at the end. Allocates nothing.
 ///
 /// # Errors
 /// [`Error::Parameters`] for a model [`applies`] refuses or `out` of
-/// another length than the commands; [`Error::Closure`] when a chain's Newton diverges or meets a singular
-/// Jacobian (a singular configuration), [`Error::Workspace`] when a joint
-/// or a command leaves its limits.
+/// another length than the commands; [`Error::Closure`] when a chain's
+/// Newton diverges or meets a singular Jacobian (a singular
+/// configuration); [`Error::Workspace`] when a joint or a command leaves
+/// its limits.
 pub fn solve_into(
     geom: &Geometry,
     target: &Pose,
@@ -91,15 +92,13 @@ pub fn solve_into(
 /// The largest step (mm / rad) after which the next step reuses its
 /// factors: the twists moved by about 1e-4 of themselves, so the chord
 /// step contracts the residual (then 1e-8 or less) by about 1e-4, below
-/// [`ROUNDING`] as Newton's step would.
+/// [`crate::kinematics::ROUNDING`] as Newton's step would.
 const CHORD_AFTER: f64 = 1e-4;
 
 /// Newton on the joints of limb `l` until its end is at `goal` (`{R_0}`):
 /// residual the [`loop_error`] of `end · goal⁻¹`, Jacobian the joints'
 /// spatial unit twists (exact to first order at the root, so quadratic).
-/// It stops below [`ROUNDING`], or below the tolerance once the residual no
-/// longer halves, or after one more step when that step's residual is
-/// predicted below 1e-12 (as the closure does).
+/// It stops by the closure's rule ([`newton_stop`]).
 fn solve_chain(geom: &Geometry, s: &mut State, l: usize, goal: &Pose) -> Result<()> {
     let name = &geom.model.limbs[l].name;
     let tol = geom.closure.tolerance;
@@ -115,12 +114,11 @@ fn solve_chain(geom: &Geometry, s: &mut State, l: usize, goal: &Pose) -> Result<
                 reason: format!("limb {name}: the pose overflowed at iteration {it}"),
             });
         }
-        if norm < ROUNDING || (norm < tol && norm > 0.5 * prev) {
+        let stop = newton_stop(norm, prev, tol);
+        if stop == NewtonStop::Solved {
             return Ok(());
         }
-        // below the tolerance and the next residual predicted below
-        // rounding: take the step and stop
-        let last = norm < tol && norm * (norm / prev) < ROUNDING;
+        let last = stop == NewtonStop::LastStep;
         prev = norm;
         if last_step >= CHORD_AFTER || lu.is_none() {
             lu = Some(Matrix6::from_fn(|r, c| s.twists[l][c][r]).lu());

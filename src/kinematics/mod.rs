@@ -539,7 +539,8 @@ fn closure_jacobian(model: &Model, s: &State, n_eq: usize, out: &mut [f64]) {
 /// here, so a chord step pays only where it falls as far as a Newton step
 /// would (measured over the default experiment: 1e-5 takes 1.3 % fewer
 /// instructions than 1e-3, 5.1 % fewer than 1e-2, 0.4 % fewer than 1e-4,
-/// 1.0 % fewer than 1e-6). A warm start's first step is a chord step anyway ([`CHORD_START`]).
+/// 1.0 % fewer than 1e-6). A warm start's first step is a chord step
+/// anyway ([`CHORD_START`]).
 const CHORD_CONTRACTION: f64 = 1e-5;
 
 /// The largest closure residual (mm / rad) at which a warm start begins with
@@ -552,6 +553,33 @@ const CHORD_START: f64 = 1.0;
 /// rounding level whatever the path: a pose product a metre from the base
 /// rounds at about 1e-13 mm, so a residual of a few 1e-13 is all rounding.
 pub(crate) const ROUNDING: f64 = 1e-12;
+
+/// Where a Newton iteration stands at residual `norm` after `prev`
+/// ([`newton_stop`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NewtonStop {
+    /// Solved to rounding level: stop here.
+    Solved,
+    /// One more step reaches rounding level: take it and stop.
+    LastStep,
+    /// Go on.
+    Continue,
+}
+
+/// The stopping rule of the closure and of the limb-by-limb inverse
+/// (`ik::limbwise`): solved below `tolerance` once the residual no
+/// longer halves per step or is below [`ROUNDING`]; below `tolerance`, with
+/// the next residual predicted (at this step's contraction) below
+/// [`ROUNDING`], after one more step.
+pub(crate) fn newton_stop(norm: f64, prev: f64, tolerance: f64) -> NewtonStop {
+    if norm < tolerance && (norm > 0.5 * prev || norm < ROUNDING) {
+        NewtonStop::Solved
+    } else if norm < tolerance && norm * (norm / prev) < ROUNDING {
+        NewtonStop::LastStep
+    } else {
+        NewtonStop::Continue
+    }
+}
 
 /// Newton on the passive joints until every closing limb meets the platform.
 ///
@@ -626,7 +654,8 @@ fn closure_iterations(
         if !norm.is_finite() {
             break;
         }
-        if norm < opts.tolerance && (norm > 0.5 * prev || norm < ROUNDING) {
+        let stop = newton_stop(norm, prev, opts.tolerance);
+        if stop == NewtonStop::Solved {
             state.closure_iterations = it;
             return Ok(());
         }
@@ -638,9 +667,7 @@ fn closure_iterations(
                 norm < CHORD_CONTRACTION * prev
             };
         chord_step = reuse;
-        // below the tolerance and the next residual predicted (at this
-        // step's contraction) below rounding: take the step and stop
-        let last = norm < opts.tolerance && norm * (norm / prev) < ROUNDING;
+        let last = stop == NewtonStop::LastStep;
         prev = norm;
         if square {
             if !reuse {
