@@ -346,13 +346,53 @@ pub(crate) fn map_posterior_with(
     Ok((covariance, noise_factor))
 }
 
+/// A column of the prior-scaled `J = W H S` whose squared norm `c²` is at
+/// most this carries no information beside its prior: leaving its products
+/// with the other columns out of `JᵀJ` changes `JᵀJ + I` by a matrix of norm
+/// at most `c ‖J‖`, and the estimate and posterior of the other parameters by
+/// at most `c²` of themselves (`JᵀJ + I ⪰ I`, so the column's Schur
+/// complement lies between 1 and `1 + c²`), far under rounding; its own
+/// estimate moves by its gradient alone (the coupling left out is of `c`
+/// prior sigmas at most), and its posterior covariance with the others, at
+/// most `c σ_i σ_k`, is zero. On the paper robot, linearised about the
+/// nominal geometry (every first linearisation of a fit from zero), 84 of
+/// its 174 columns (the passive joints' errors) are below 1e-20 at the
+/// default plans, the next smallest above 40; about an actual geometry the
+/// errors couple them to the pose (squared norms of 0.2 and more) and they
+/// are kept.
+pub(crate) const NEGLIGIBLE_COLUMN: f64 = 1e-18;
+
 /// `(H S)ᵀ (H S) = S HᵀH S` for `S = diag(s)` (the Gram matrix of the
-/// prior-scaled `J = H S`), without the scaled copy of `H`. Exactly symmetric.
+/// prior-scaled `J = H S`), without the scaled copy of `H`. Exactly
+/// symmetric. A column of `J` of squared norm at most [`NEGLIGIBLE_COLUMN`]
+/// keeps only its diagonal entry (that squared norm): its row and column are
+/// zero elsewhere, so the Gram products are of the other columns only, and
+/// the Cholesky factor, which skips zeros, works on those alone (on the
+/// paper robot about the nominal geometry 90 of 174 columns: a quarter of
+/// the products).
 pub(crate) fn scaled_gram(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
-    let mut a = gram(h);
-    for (c, sc) in s.iter().enumerate() {
-        for (v, sr) in a.column_mut(c).iter_mut().zip(s) {
-            *v *= sr * sc;
+    let n = h.ncols();
+    let norms: Vec<f64> = h
+        .column_iter()
+        .zip(s)
+        .map(|(c, sc)| c.norm_squared() * sc * sc)
+        .collect();
+    // a NaN is kept, to reach the factor that refuses it
+    let kept: Vec<usize> = (0..n)
+        .filter(|&j| norms[j] > NEGLIGIBLE_COLUMN || norms[j].is_nan())
+        .collect();
+    let g = if kept.len() == n {
+        gram(h)
+    } else {
+        gram(&h.select_columns(&kept))
+    };
+    let mut a = DMatrix::zeros(n, n);
+    for (j, &nj) in norms.iter().enumerate() {
+        a[(j, j)] = nj;
+    }
+    for (b, &cj) in kept.iter().enumerate() {
+        for (r, &ci) in kept.iter().enumerate() {
+            a[(ci, cj)] = g[(r, b)] * (s[ci] * s[cj]);
         }
     }
     a
@@ -539,6 +579,79 @@ mod tests {
         let fit2 = map_solve(&far, &vec![0.0; n], &sigmas, &lin).unwrap();
         for i in 0..n {
             assert!((fit2.values[i] - closed[i]).abs() < 1e-8 * (1.0 + closed[i].abs()));
+        }
+    }
+
+    /// Columns of negligible information (squared prior-scaled norm 1e-22
+    /// and 1e-19, beside a zero one) keep only their diagonal in the Gram
+    /// matrix; every other entry is that of `S HᵀH S` computed plainly, and
+    /// the MAP estimate and covariance of the linear model are its closed
+    /// form with all columns (a plain inverse) to 1e-12 relative.
+    #[test]
+    fn negligible_columns_leave_the_gram_matrix_and_the_estimate_unchanged() {
+        let (m, n) = (60, 9);
+        let mut h = random_matrix(m, n, 21);
+        let sigmas: Vec<f64> = (0..n).map(|i| 0.2 + 0.1 * i as f64).collect();
+        // column 1: c² = 1e-22, column 4: 1e-19 (below the floor), column 6: zero
+        for (j, c2) in [(1usize, 1e-22f64), (4, 1e-19), (6, 0.0)] {
+            let norm = h.column(j).norm() * sigmas[j];
+            let f = c2.sqrt() / norm;
+            h.column_mut(j).scale_mut(f);
+        }
+        let a = scaled_gram(&h, &sigmas);
+        let s = DMatrix::from_diagonal(&DVector::from_column_slice(&sigmas));
+        let plain = &s * h.transpose() * &h * &s;
+        for i in 0..n {
+            for j in 0..n {
+                let negligible = [1, 4, 6].contains(&i) || [1, 4, 6].contains(&j);
+                if negligible && i != j {
+                    assert_eq!(a[(i, j)], 0.0, "({i}, {j})");
+                    // what is left out is at most c ‖J_j‖
+                    assert!(plain[(i, j)].abs() < 1e-9 * (1.0 + plain[(j, j)].sqrt()));
+                } else {
+                    assert!(
+                        (a[(i, j)] - plain[(i, j)]).abs() <= 1e-12 * plain[(i, j)].abs().max(1e-30),
+                        "({i}, {j}): {} vs {}",
+                        a[(i, j)],
+                        plain[(i, j)]
+                    );
+                }
+            }
+        }
+        // the fit against the closed form with every column
+        let y = random_matrix(m, 1, 22).column(0).into_owned();
+        let lin = |x: &[f64], _: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
+            Ok((h.clone(), &y - &h * DVector::from_column_slice(x)))
+        };
+        let fit = map_solve(&vec![0.0; n], &vec![0.0; n], &sigmas, &lin).unwrap();
+        let pinv = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            sigmas.iter().map(|s| 1.0 / (s * s)),
+        ));
+        let inv = (h.transpose() * &h + &pinv).try_inverse().unwrap();
+        let closed = &inv * h.transpose() * &y;
+        for i in 0..n {
+            // a negligible column's own estimate is within c of a prior sigma
+            let c = if [1, 4, 6].contains(&i) { 1e3 } else { 1.0 };
+            let scale = c * sigmas[i] * (1.0 + closed[i].abs() / sigmas[i]);
+            assert!(
+                (fit.values[i] - closed[i]).abs() < 1e-12 * scale,
+                "{i}: {} vs {}",
+                fit.values[i],
+                closed[i]
+            );
+            for k in 0..n {
+                let c = inv[(i, k)] * fit.noise_factor;
+                // the covariance of a negligible column with another one,
+                // O(c) of σ_i σ_k, is left at zero
+                let negligible = i != k && ([1, 4, 6].contains(&i) || [1, 4, 6].contains(&k));
+                let scale = sigmas[i] * sigmas[k] * if negligible { 1e3 } else { 1.0 };
+                assert!(
+                    (fit.covariance[(i, k)] - c).abs() < 1e-12 * scale,
+                    "cov ({i}, {k}): {} vs {c}",
+                    fit.covariance[(i, k)]
+                );
+            }
         }
     }
 

@@ -139,8 +139,8 @@ fn log_det6(m: &Matrix6<f64>) -> f64 {
 /// the column's Schur complement lies between 1 and `1 + c²`), far under
 /// the rounding of any gain compared ([`NEAR_TIE`]). On the paper robot 84
 /// of its 174 columns (the passive joints' errors) sum to at most 3e-21,
-/// the next to 65.
-const NEGLIGIBLE_COLUMN: f64 = 1e-18;
+/// the next to 65. The floor of the MAP fit's Gram matrix, for the same reason.
+const NEGLIGIBLE_COLUMN: f64 = crate::identification::map::NEGLIGIBLE_COLUMN;
 
 /// The candidates' rows restricted to the columns that carry information
 /// (above [`NEGLIGIBLE_COLUMN`]), each candidate's 6 x p block
