@@ -2,36 +2,21 @@
 
 mod cli;
 
-fn main() -> std::process::ExitCode {
-    keep_freed_memory();
-    cli::main()
-}
+/// The binary's allocator is mimalloc, not the system's. A calibration
+/// allocates and frees stacked matrices of a few MB stage after stage, from
+/// two threads: glibc's allocator keeps a heap per thread, grows and shrinks
+/// it page by page (about 5,800 page faults per default experiment, each a
+/// few µs in a virtual machine, about a tenth of its CPU in the kernel),
+/// while mimalloc reuses freed blocks across threads and its arenas, 64 MB
+/// aligned, are mapped in 2 MB pages (38 of them; 270 page faults in all,
+/// a peak RSS of 85 against 28 MB). Measured on the 2-core VM, the two builds
+/// alternated: `kinecal experiment` 5–10 % less CPU (15 runs each: minimum
+/// 174 against 194 ms, median 223 against 234 ms), a 10^6-pose `compensate`
+/// 5.5 against 6.1 s with a peak RSS of 31 against 17 MB (bounded either
+/// way). The library allocates through whatever allocator its user chooses.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// glibc's allocator returns freed memory at the top of a heap to the
-/// system once it exceeds a threshold (128 KiB, raised as large blocks are
-/// freed), and each thread's heap grows and shrinks by `mprotect`: a
-/// calibration that allocates and frees matrices of a few MB stage after
-/// stage then faults the same pages in again and again (8,000 page faults
-/// and about a fifth of the experiment's CPU in the kernel). A command-line
-/// run is short and its peak is what it needs, so the freed memory is kept
-/// for reuse: no trimming and no separate mappings below 256 MiB. Other
-/// allocators and platforms are left as they are.
-fn keep_freed_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        // glibc's `mallopt` parameters (malloc.h)
-        const M_TRIM_THRESHOLD: std::ffi::c_int = -1;
-        const M_MMAP_THRESHOLD: std::ffi::c_int = -3;
-        const KEEP: std::ffi::c_int = 256 << 20;
-        extern "C" {
-            fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
-        }
-        // SAFETY: `mallopt` only sets the allocator's tuning parameters; it is
-        // called before any thread starts. A refused value (0 returned)
-        // leaves glibc's defaults, which are correct, only slower.
-        unsafe {
-            mallopt(M_TRIM_THRESHOLD, KEEP);
-            mallopt(M_MMAP_THRESHOLD, KEEP);
-        }
-    }
+fn main() -> std::process::ExitCode {
+    cli::main()
 }
