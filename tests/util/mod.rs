@@ -44,12 +44,37 @@ pub fn exits(dir: &Path, args: &[&str], code: i32) -> String {
     err
 }
 
-/// A new empty folder for one test.
-pub fn tempdir(name: &str) -> PathBuf {
+/// A test's own empty folder, removed with everything in it when the test
+/// passes (kept when it fails, to be looked at).
+pub struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A new empty folder for one test, in the system's temporary folder.
+pub fn tempdir(name: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("kinecal-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
 /// SplitMix64: a seeded generator of the tests' own (the library's is private).
