@@ -677,15 +677,43 @@ pub fn run_experiment(model: &Model, settings: &ExperimentSettings) -> Result<Ex
     rayon::scope(|_| experiment_in_pool(model, settings))
 }
 
-/// [`run_experiment`], on a thread of the pool.
+/// [`run_experiment`], on a thread of the pool. The pose study reads
+/// nothing of the loops (only the truth, the reference and the plans), so
+/// it runs beside them ([`rayon::join`]): each side's parallel parts then
+/// find the other thread busy more often than idle between them, which
+/// saves CPU and wall time alike. An error of the loops is reported first,
+/// as when the study ran after them.
 fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<ExperimentResult> {
     settings.validate()?;
     let setup = Setup::new(model, settings)?;
     let truth_values = draw_truth(model, &TruthSigmas::default(), settings.truth_seed);
     let truth = Geometry::new(model, &truth_values)?;
+    let (result, study) = rayon::join(
+        || experiment_loops_and_checks(model, settings, &setup, &truth, truth_values),
+        || {
+            if settings.pose_study {
+                pose_study(model, &truth, &setup.reference, &setup.ver_plan, settings)
+            } else {
+                Ok(Vec::new())
+            }
+        },
+    );
+    let mut result = result?;
+    result.pose_study = study?;
+    Ok(result)
+}
+
+/// Everything of [`run_experiment`] but the pose study (left empty).
+fn experiment_loops_and_checks(
+    model: &Model,
+    settings: &ExperimentSettings,
+    setup: &Setup,
+    truth: &Geometry,
+    truth_values: Vec<f64>,
+) -> Result<ExperimentResult> {
     let (id_plan, ver_plan) = (&setup.id_plan, &setup.ver_plan);
-    let identification_before = accuracy(&truth, id_plan, &setup.nominal_id)?;
-    let before = accuracy(&truth, ver_plan, &setup.nominal_ver)?;
+    let identification_before = accuracy(truth, id_plan, &setup.nominal_id)?;
+    let before = accuracy(truth, ver_plan, &setup.nominal_ver)?;
     // Tables 2-4 on the nominal robot at the plan's commands
     let identifiability = setup.nominal.identifiability().clone();
     let diagnosis = crate::identification::diagnosis::diagnose_nominal(
@@ -697,14 +725,14 @@ fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         id_plan.iter().map(|p| (p.id.as_str(), p)).collect();
     let mut loops = Vec::with_capacity(settings.loops);
     let mut last_ver_cmds = Vec::new();
-    let last = calibration_loops(model, settings, &setup, &truth, true, |measured, est| {
+    let last = calibration_loops(model, settings, setup, truth, true, |measured, est| {
         let seen = summarise(
             measured
                 .iter()
                 .map(|m| pose_result(&m.id, &targets[m.id.as_str()].pose, &[m.attained]))
                 .collect(),
         );
-        let (ver_cmds, verification) = setup.verify(&truth, &est.values)?;
+        let (ver_cmds, verification) = setup.verify(truth, &est.values)?;
         last_ver_cmds = ver_cmds;
         loops.push(LoopResult {
             measured: seen,
@@ -776,12 +804,9 @@ fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<Ex
                 checks.push((set.name, last_loop.verification.clone(), 0));
                 continue;
             }
-            let (eval, lost) = compensated_accuracy(&truth, &estimate, &set.plan)?;
+            let (eval, lost) = compensated_accuracy(truth, &estimate, &set.plan)?;
             let nominal_cmds = plan_commands(model, &set.plan)?;
-            checks_before.push((
-                set.name.clone(),
-                accuracy(&truth, &set.plan, &nominal_cmds)?,
-            ));
+            checks_before.push((set.name.clone(), accuracy(truth, &set.plan, &nominal_cmds)?));
             checks.push((set.name, eval, lost));
         }
     }
@@ -797,11 +822,7 @@ fn experiment_in_pool(model: &Model, settings: &ExperimentSettings) -> Result<Ex
         checks_before,
         identification_notes,
         uncertainty,
-        pose_study: if settings.pose_study {
-            pose_study(model, &truth, &setup.reference, ver_plan, settings)?
-        } else {
-            Vec::new()
-        },
+        pose_study: Vec::new(),
     })
 }
 
