@@ -7,7 +7,9 @@
 //! multiply-add, the four running sums of `dot` stay four lanes, each entry
 //! of the column update and each of the 36 sums of the thin product is one
 //! running sum), so the results are the same to the bit; only the vector
-//! width differs. Other architectures take the portable loop. (AVX-512
+//! width differs (the thin product's AVX2 version, written with the
+//! intrinsics, holds its 36 sums in nine registers where the compiled loop
+//! takes twelve). Other architectures take the portable loop. (AVX-512
 //! versions of `axpy` and the thin product were measured slower here, on
 //! their short vectors, and are not used.)
 
@@ -55,10 +57,48 @@ pub fn six_rows_times_thin(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
     six_rows_times_thin_loop(a, u)
 }
 
+/// [`six_rows_times_thin_loop`] with its 36 running sums in nine AVX2
+/// registers, in the order of the result (column-major: sum `6 j + i` is
+/// entry (i, j)). Register `3 p + 1` holds entries (4, 2p), (5, 2p),
+/// (0, 2p + 1), (1, 2p + 1): rows 4, 5, 0, 1 of a's column times
+/// `u[2p], u[2p], u[2p + 1], u[2p + 1]`. Each sum takes the same products
+/// in the same order as the portable loop (a multiply, then an add), so
+/// the bits are the same; the loop's six 6-long sums would take two
+/// registers each (four lanes and two).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn six_rows_times_thin_avx2(a: &[f64], u: &[[f64; 6]]) -> [f64; 36] {
-    six_rows_times_thin_loop(a, u)
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_blend_pd, _mm256_loadu_pd, _mm256_mul_pd,
+        _mm256_permute2f128_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+    };
+    let mut acc = [_mm256_setzero_pd(); 9];
+    for (x, uc) in a.chunks_exact(6).zip(u) {
+        // SAFETY: `x` has six entries, so the four from 0 and the four
+        // from 2 are in bounds.
+        let (x0, x2) = unsafe {
+            (
+                _mm256_loadu_pd(x.as_ptr()),
+                _mm256_loadu_pd(x.as_ptr().add(2)),
+            )
+        };
+        // rows 4, 5 (the upper half of x2), then 0, 1 (the lower half of x0)
+        let x4 = _mm256_permute2f128_pd::<0x21>(x2, x0);
+        for p in 0..3 {
+            let (lo, hi): (__m256d, __m256d) =
+                (_mm256_set1_pd(uc[2 * p]), _mm256_set1_pd(uc[2 * p + 1]));
+            acc[3 * p] = _mm256_add_pd(acc[3 * p], _mm256_mul_pd(x0, lo));
+            let mixed = _mm256_blend_pd::<0b1100>(lo, hi);
+            acc[3 * p + 1] = _mm256_add_pd(acc[3 * p + 1], _mm256_mul_pd(x4, mixed));
+            acc[3 * p + 2] = _mm256_add_pd(acc[3 * p + 2], _mm256_mul_pd(x2, hi));
+        }
+    }
+    let mut v = [0.0; 36];
+    for (k, r) in acc.iter().enumerate() {
+        // SAFETY: entries 4k..4k + 4 of the 36 are in bounds for k < 9.
+        unsafe { _mm256_storeu_pd(v.as_mut_ptr().add(4 * k), *r) };
+    }
+    v
 }
 
 #[inline(always)]
@@ -243,13 +283,36 @@ mod tests {
         let mut r = crate::linalg::rng::Rng::new(17);
         let w = nalgebra::Matrix6::from_fn(|_, _| r.normal());
         let wa: [f64; 36] = w.as_slice().try_into().unwrap();
-        for (n, stride) in [(0usize, 6usize), (1, 6), (5, 6), (174, 6), (7, 10)] {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        // a last chunk shorter than the stride: a whole six-vector in it is
+        // transformed, a shorter rest left alone
+        for (len, stride) in [(37usize, 10usize), (34, 10), (46, 8), (5, 6), (12, 6)] {
+            let data: Vec<f64> = (0..len).map(|_| r.normal() * 5.0).collect();
+            let mut got = data.clone();
+            six_by_six_times(&wa, &mut got, stride);
+            let mut portable = data.clone();
+            six_by_six_loop(&wa, &mut portable, stride);
+            assert_eq!(
+                bits(&got),
+                bits(&portable),
+                "{len} numbers, stride {stride}"
+            );
+        }
+        for (n, stride) in [
+            (0usize, 6usize),
+            (1, 6),
+            (2, 6),
+            (5, 6),
+            (174, 6),
+            (7, 10),
+            (6, 8),
+        ] {
             let data: Vec<f64> = (0..n * stride).map(|_| r.normal() * 5.0).collect();
             let mut got = data.clone();
             six_by_six_times(&wa, &mut got, stride);
             let mut portable = data.clone();
             six_by_six_loop(&wa, &mut portable, stride);
-            assert_eq!(got, portable);
+            assert_eq!(bits(&got), bits(&portable), "n = {n}, stride {stride}");
             for c in 0..n {
                 let v = nalgebra::Vector6::from_column_slice(&data[c * stride..c * stride + 6]);
                 let want = w * v;
@@ -316,12 +379,13 @@ mod tests {
     #[test]
     fn six_rows_times_thin_is_the_matrix_product() {
         let mut r = crate::linalg::rng::Rng::new(9);
-        for n in [0usize, 1, 5, 174] {
+        for n in [0usize, 1, 2, 5, 90, 174] {
             let a = nalgebra::DMatrix::from_fn(6, n, |_, _| r.normal());
             let u = nalgebra::DMatrix::from_fn(n, 6, |_, _| r.normal() * 10.0);
             let rows: Vec<[f64; 6]> = (0..n).map(|c| std::array::from_fn(|j| u[(c, j)])).collect();
             let got = six_rows_times_thin(a.as_slice(), &rows);
-            assert_eq!(got, six_rows_times_thin_loop(a.as_slice(), &rows));
+            let portable = six_rows_times_thin_loop(a.as_slice(), &rows);
+            assert_eq!(got.map(f64::to_bits), portable.map(f64::to_bits), "n = {n}");
             let want = &a * &u;
             for (k, (g, w)) in got.iter().zip(want.iter()).enumerate() {
                 assert!(
