@@ -232,11 +232,27 @@ fn dot6(a: &[f64; 6], b: &[f64; 6]) -> f64 {
 /// (upper, k x k in its top-left), `q` the full orthogonal `Q` (6 x 6) with
 /// `A = Q [R; 0]`. False when a column is not finite.
 fn householder_qr(a: &mut Cols6, k: usize, q: &mut Cols6) -> bool {
+    // one instance per column count, so that the loops over the columns
+    // and reflectors have fixed bounds (the same operations in the same
+    // order as with a run-time count)
+    match k {
+        0 => householder_qr_of::<0>(a, q),
+        1 => householder_qr_of::<1>(a, q),
+        2 => householder_qr_of::<2>(a, q),
+        3 => householder_qr_of::<3>(a, q),
+        4 => householder_qr_of::<4>(a, q),
+        5 => householder_qr_of::<5>(a, q),
+        _ => householder_qr_of::<6>(a, q),
+    }
+}
+
+/// [`householder_qr`] of the first `K` columns (`K ≤ 6`).
+fn householder_qr_of<const K: usize>(a: &mut Cols6, q: &mut Cols6) -> bool {
     for (c, col) in q.iter_mut().enumerate() {
         *col = [0.0; 6];
         col[c] = 1.0;
     }
-    for t in 0..k.min(6) {
+    for t in 0..K {
         // v: the reflector, zero above row t
         let mut v = [0.0f64; 6];
         v[t..].copy_from_slice(&a[t][t..]);
@@ -259,7 +275,7 @@ fn householder_qr(a: &mut Cols6, k: usize, q: &mut Cols6) -> bool {
         }
         let beta = 2.0 / vv;
         // A[:, t..k] -= beta v (vᵀ A)
-        for col in a.iter_mut().take(k).skip(t) {
+        for col in a.iter_mut().take(K).skip(t) {
             let d = beta * dot6(&v, col);
             for (x, vi) in col.iter_mut().zip(&v) {
                 *x -= d * vi;
@@ -280,7 +296,7 @@ fn householder_qr(a: &mut Cols6, k: usize, q: &mut Cols6) -> bool {
         }
     }
     // below the diagonal of R: exact zeros
-    for (c, col) in a.iter_mut().enumerate().take(k) {
+    for (c, col) in a.iter_mut().enumerate().take(K) {
         for x in col.iter_mut().skip(c + 1) {
             *x = 0.0;
         }
