@@ -129,7 +129,7 @@ pub fn shown_number(v: f64) -> String {
     }
 }
 
-/// `Result` with kinecal's [`Error`].
+/// `Result` with kinecal's [`enum@Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {

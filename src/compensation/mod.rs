@@ -195,10 +195,9 @@ impl<'m> Compensator<'m> {
     /// Newton on the commands through the closure, from the correction
     /// `compensated − nominal` of the last pose. For a controller's loop:
     /// with the closed-form nominal IK (the paper robot) and six commands
-    /// it allocates nothing except to
-    /// build an error. The `iterated` compensation only (`linear` goes
-    /// through [`Compensator::compensate`]); the same tolerance
-    /// [`COMPENSATION_TOL`].
+    /// it allocates nothing except to build an error. The `iterated`
+    /// compensation only (`linear` goes through [`Compensator::compensate`]);
+    /// the same tolerance [`COMPENSATION_TOL`].
     ///
     /// # Errors
     /// [`Error::Unreachable`] naming `pose`, as [`Compensator::compensate`];

@@ -4,7 +4,7 @@
 //!
 //! # Model and parameters
 //! The predicted measurement is the model's forward kinematics at the
-//! effective commands `q' = q + Σ p_e f_e(q)` ([`nongeometric`]). The
+//! effective commands `q' = q + Σ p_e f_e(q)` ([`crate::kinematics::nongeometric`]). The
 //! parameters are the robot's source errors (canonical order; the base
 //! `{R_0}` in `{R_w}` is `base_in_world · exp(δζ_01)` applied before `T_01`,
 //! the target in the flange frame is carried by `δζ` of the last
@@ -20,7 +20,7 @@
 //!
 //! # Estimation
 //! The estimated geometric set is the irreducible set of `H` about the
-//! nominal robot at these commands ([`identifiability::analyse`]; 30 for a
+//! nominal robot at these commands ([`crate::identification::identifiability::analyse`]; 30 for a
 //! 6R arm measured in full pose, 27 with one point). Levenberg-Marquardt in
 //! unit-scaled columns, analytic Jacobian: `B` of the error model, point rows
 //! `dr − [R p]× dθ`, a non-geometric column is the joint's offset column
@@ -28,7 +28,7 @@
 //!
 //! # Registration
 //! Frames flagged `estimate` in the description are first estimated in
-//! closed form ([`handeye`]) from the nominal flange poses, then refined
+//! closed form ([`crate::measurement::handeye`]) from the nominal flange poses, then refined
 //! with everything else by the same LM.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Point3, Vector3};

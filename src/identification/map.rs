@@ -480,7 +480,7 @@ pub fn predicted_uncertainty(
 
 /// [`predicted_uncertainty`] at many commands: the poses' `B` stacked, so
 /// that `B Σ` is one product (not one thin product per pose), and the
-/// closures warm-started pose to pose ([`forward_kinematics_many`]).
+/// closures warm-started pose to pose ([`crate::kinematics::forward_kinematics_many`]).
 ///
 /// # Errors
 /// A closure that fails, naming the pose by its position in `commands`.

@@ -3,7 +3,7 @@
 //!
 //! Plain CSV with a header row; every column names its unit; `#` starts a
 //! comment line; blank lines are skipped; columns match by name in any order.
-//! Every bad input is an [`Error::Data`] naming file, line and column.
+//! Every bad input is an [`crate::Error::Data`] naming file, line and column.
 
 pub mod calibration;
 mod commands;
