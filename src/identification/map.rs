@@ -381,18 +381,22 @@ pub(crate) fn scaled_gram(h: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
     let kept: Vec<usize> = (0..n)
         .filter(|&j| norms[j] > NEGLIGIBLE_COLUMN || norms[j].is_nan())
         .collect();
-    let g = if kept.len() == n {
-        gram(h)
+    // every column kept: the Gram matrix scaled in place (no n x n copy);
+    // else the kept columns' Gram products spread into a zero matrix, each
+    // dropped column keeping its squared norm on the diagonal
+    let (mut a, kept_gram) = if kept.len() == n {
+        (gram(h), None)
     } else {
-        gram(&h.select_columns(&kept))
+        let mut a = DMatrix::zeros(n, n);
+        for (j, &nj) in norms.iter().enumerate() {
+            a[(j, j)] = nj;
+        }
+        (a, Some(gram(&h.select_columns(&kept))))
     };
-    let mut a = DMatrix::zeros(n, n);
-    for (j, &nj) in norms.iter().enumerate() {
-        a[(j, j)] = nj;
-    }
     for (b, &cj) in kept.iter().enumerate() {
         for (r, &ci) in kept.iter().enumerate() {
-            a[(ci, cj)] = g[(r, b)] * (s[ci] * s[cj]);
+            let g = kept_gram.as_ref().map_or(a[(ci, cj)], |g| g[(r, b)]);
+            a[(ci, cj)] = g * (s[ci] * s[cj]);
         }
     }
     a
