@@ -375,3 +375,66 @@ fn every_identification_reports_how_it_stopped() {
     );
     assert!(lm.convergence.iterations < 20, "{:?}", lm.convergence);
 }
+
+/// The MAP estimate of the paper robot (noisy data, the default tilted
+/// plan) meets the MAP optimality condition with `J` recomputed at the
+/// estimate itself: `gᵀ A⁻¹ g` below the solver's stop (1e-3 χ²), for
+/// `g = S Jᵀ r − x / σ` and `A = S JᵀJ S + I` of the whitened rows; and its
+/// posterior sigmas are those of that `A` to 1 % (`S A⁻¹ S` times the noise
+/// factor `‖r‖² / (m − p_eff)`, at least 1, `p_eff = n − tr A⁻¹`). Truth seeds 3 and 8 take
+/// their second step (0.58 and 0.32 prior sigmas) as a chord step on the
+/// first step's linearisation, seed 5 on a fresh one after a smaller step.
+#[test]
+fn map_of_the_paper_robot_meets_the_optimality_condition_at_its_estimate() {
+    use kinecal::identification::{identify, jacobian_and_residual, pose_whitening, Options};
+    use kinecal::study::experiment::{
+        experiment_identification_plan, plan_commands, simulate_measured,
+    };
+    use kinecal::study::simulation::TrackerSettings;
+    use nalgebra::{DMatrix, DVector};
+    let m = load_robot("paper").unwrap();
+    let plan = experiment_identification_plan(&m, 10.0);
+    let commands = plan_commands(&m, &plan).unwrap();
+    let n = m.n_parameters();
+    let opts = Options::default();
+    for seed in [3, 8, 5] {
+        let truth = Geometry::new(&m, &draw_truth(&m, &TruthSigmas::default(), seed)).unwrap();
+        let data = simulate_measured(&truth, &commands, &TrackerSettings::default(), 1).unwrap();
+        let est = identify(&m, &data, &vec![0.0; n], &opts).unwrap();
+        let (h, dp) =
+            jacobian_and_residual(&Geometry::new(&m, &est.values).unwrap(), &data).unwrap();
+        let w = pose_whitening(&m, &data, opts.tracker_sigma);
+        let s = &m.prior_sigmas;
+        // J = W H S, r = W δP, pose by pose
+        let mut j = DMatrix::zeros(h.nrows(), n);
+        let mut r = DVector::zeros(dp.len());
+        for (k, wk) in w.iter().enumerate() {
+            let rows = wk * h.rows(6 * k, 6);
+            for (c, sc) in s.iter().enumerate() {
+                j.view_mut((6 * k, c), (6, 1))
+                    .copy_from(&(rows.column(c) * *sc));
+            }
+            r.rows_mut(6 * k, 6).copy_from(&(wk * dp.rows(6 * k, 6)));
+        }
+        let z = DVector::from_fn(n, |i, _| est.values[i] / s[i]);
+        let g = j.transpose() * &r - z;
+        let a = j.transpose() * &j + DMatrix::identity(n, n);
+        let a_inv = a.try_inverse().unwrap();
+        let chi2 = g.dot(&(&a_inv * &g));
+        assert!(chi2 < 1e-3, "seed {seed}: gᵀA⁻¹g = {chi2:e}");
+        let p_eff = n as f64 - a_inv.trace();
+        let noise_factor = (r.norm_squared() / (r.len() as f64 - p_eff)).max(1.0);
+        let cov = est.covariance.as_ref().unwrap();
+        for i in 0..n {
+            let (got, want) = (
+                cov[(i, i)].sqrt(),
+                (a_inv[(i, i)] * noise_factor).sqrt() * s[i],
+            );
+            assert!(
+                (got - want).abs() < 1e-2 * want,
+                "seed {seed}, {}: posterior sigma {got:e} against {want:e} at the estimate",
+                m.parameters[i].name
+            );
+        }
+    }
+}

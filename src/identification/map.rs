@@ -82,15 +82,43 @@ pub struct MapFit {
 pub const MAX_ITERATIONS: usize = 30;
 
 /// The largest undamped Gauss-Newton step (in prior sigmas) over which the
-/// model counts as linear: its trial is evaluated by the residual alone, and
-/// the steps after it reuse the current linearisation's `J` and factors
-/// (chord Gauss-Newton) with the residual at each new point. About a
-/// calibrated robot the second step is below 0.1 σ, and `J` changes by
-/// about 1e-6 of itself over the steps that remain, so the estimate is the
-/// Gauss-Newton one to that order (tested on nonlinear models against the
-/// optimality condition); a chord step that fails to lower the cost falls
-/// back to Gauss-Newton from a fresh linearisation.
-const CHORD_BELOW: f64 = 0.25;
+/// model counts as linear, off a linearisation the fit has stepped to: its
+/// trial is evaluated by the residual alone, and the steps after it reuse
+/// that linearisation's `J` and factors (chord Gauss-Newton) with the
+/// residual at each new point; a chord step that fails to lower the cost
+/// falls back to Gauss-Newton from a fresh linearisation.
+///
+/// The chord's fixed point is the Gauss-Newton one up to the change of `J`
+/// over the steps that remain. Measured on the paper robot (80 fits from
+/// zero: truth seeds 1-12 on the 10°-tilted grid, 1-4 on the paper's grid
+/// and on a 30° tilt, at 1× and at 0.3×, 0.6× and 2× the design errors),
+/// against fits that relinearise after every step: the estimates agree to
+/// 6.1e-3 posterior sigmas and the posterior sigmas to 2.6e-3 of
+/// themselves, five times inside what the stopping rule leaves (a
+/// decrease below 1e-3 χ², about 0.03 sigmas). The cost decrease of the
+/// steps is the linear model's to 3.5e-5 of itself even on the first step
+/// at the design errors (1.2-1.9 sigmas; 1.2e-4 at twice them), and the
+/// second step from zero is 0.06-0.97 sigmas: with the start's limit here
+/// too, 7 of the 20 fits at the design errors took a second full
+/// linearisation, about 1.5× the time of the others.
+const CHORD_BELOW: f64 = 1.0;
+
+/// How closely (relative) the cost must fall as the linear model predicts
+/// for a step of [`CHORD_BELOW_AT_START`] to [`CHORD_BELOW`] prior sigmas to
+/// count as linear. The paper robot's such steps (the 80 fits of
+/// [`CHORD_BELOW`]) fall as predicted to 1.3e-6 at the design errors and to
+/// 5.7e-6 at twice them; the unit test's model whose quadratic terms are
+/// 20 % of its linear ones, to 2.3e-2 (a step of 0.36 sigmas), so it takes
+/// a Gauss-Newton step there.
+const LINEAR_DECREASE: f64 = 1e-4;
+
+/// [`CHORD_BELOW`] for the linearisation the fit starts from. From zero it
+/// is the nominal robot's, where the passive joints' error columns vanish
+/// (they couple to the pose only about an actual geometry), so chord steps
+/// off it would leave those errors at their prior mean: it counts as
+/// linear only over short steps, a start already near the estimate (a
+/// pooled loop from the last one).
+const CHORD_BELOW_AT_START: f64 = 0.25;
 
 /// The MAP estimate from `initial` with prior mean `mean` and sigmas `sigmas`:
 /// `linearise` gives the whitened `(W H, W δP)` (unscaled columns, all
@@ -153,7 +181,9 @@ impl MapEstimate {
 }
 
 /// The iterations of [`map_solve`] (Levenberg-Marquardt and chord
-/// Gauss-Newton steps, below a step of `CHORD_BELOW` = 0.25 prior sigmas).
+/// Gauss-Newton steps, below a step of [`CHORD_BELOW`] = 1 prior sigma off a
+/// linearisation the fit has stepped to, [`CHORD_BELOW_AT_START`] = 0.25 off
+/// its start's).
 pub fn map_estimate(
     initial: &[f64],
     mean: &[f64],
@@ -201,6 +231,8 @@ pub fn map_estimate_hooked(
     let mut factor: Option<(f64, Arc<Cholesky>)> = None;
     // J (and its factors) are of an earlier point than x: chord steps
     let mut stale = false;
+    // J is of a point the fit has stepped to, not of its start
+    let mut moved = false;
     while iterations < MAX_ITERATIONS {
         iterations += 1;
         if factor.as_ref().is_none_or(|(m, _)| *m != mu) {
@@ -231,36 +263,52 @@ pub fn map_estimate_hooked(
         // the decrease the linear model predicts (cost units: χ²); below 1e-3
         // nothing of statistical meaning is left to gain (the step moves the
         // estimate by about 0.03 posterior sigmas)
-        if g.dot(&dz) < 1e-3 {
+        let decrease = g.dot(&dz);
+        if decrease < 1e-3 {
             stop = super::Stop::Converged;
             break;
         }
         let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
         let cost_at = |rt: &DVector<f64>| rt.norm_squared() + z_of(&trial).norm_squared();
-        if mu == 0.0 && dz.amax() < CHORD_BELOW {
+        let linear_below = if moved {
+            CHORD_BELOW
+        } else {
+            CHORD_BELOW_AT_START
+        };
+        if mu == 0.0 && dz.amax() < linear_below {
             // a small undamped step: the residual alone at the trial, and the
             // next steps on this linearisation's J and factors (chord)
+            let mut descent = false;
             if let Ok((_, rt)) = linearise(&trial, Need::Residual) {
                 let tc = cost_at(&rt);
-                if tc <= cost {
+                // beyond the start's limit a step counts as linear only where
+                // the cost fell as the linear model predicted
+                let linear = dz.amax() < CHORD_BELOW_AT_START
+                    || ((cost - tc) / decrease - 1.0).abs() <= LINEAR_DECREASE;
+                if tc <= cost && linear {
                     (x, r, cost) = (trial, rt, tc);
                     final_step = dz.amax();
                     stale = true;
                     continue;
                 }
+                descent = tc <= cost;
             }
             if stale {
                 // J is of an earlier point: Gauss-Newton from a fresh one here
                 let (hf, rf) = linearise(&x, Need::JacobianAndResidual)?;
-                (h, r) = (Arc::new(hf), rf);
+                (h, r, moved) = (Arc::new(hf), rf, true);
                 tell(Fresh::Linearised(h.clone()));
                 cost = r.norm_squared() + z_of(&x).norm_squared();
                 (factor, stale) = (None, false);
-            } else {
+                continue;
+            }
+            if !descent {
                 // no descent on a fresh linearisation: damp as any rejected step
                 mu = 1e-3;
+                continue;
             }
-            continue;
+            // a descent the linear model did not predict closely: a
+            // Gauss-Newton step, linearised at the trial (below)
         }
         // linearise at the trial at once (H with the residual) and keep it
         // when the cost fell; a trial where the closure fails is a rejected step
@@ -279,7 +327,7 @@ pub fn map_estimate_hooked(
         };
         if accepted {
             tell(Fresh::Linearised(h.clone()));
-            (factor, stale) = (None, false);
+            (factor, stale, moved) = (None, false, true);
             mu = if mu > 0.0 { mu / 3.0 } else { 0.0 };
         } else {
             mu = (mu * 10.0).max(1e-3);
