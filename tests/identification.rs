@@ -377,13 +377,15 @@ fn every_identification_reports_how_it_stopped() {
 }
 
 /// The MAP estimate of the paper robot (noisy data, the default tilted
-/// plan) meets the MAP optimality condition with `J` recomputed at the
-/// estimate itself: `gᵀ A⁻¹ g` below the solver's stop (1e-3 χ²), for
-/// `g = S Jᵀ r − x / σ` and `A = S JᵀJ S + I` of the whitened rows; and its
-/// posterior sigmas are those of that `A` to 1 % (`S A⁻¹ S` times the noise
-/// factor `‖r‖² / (m − p_eff)`, at least 1, `p_eff = n − tr A⁻¹`). Truth seeds 3 and 8 take
-/// their second step (0.58 and 0.32 prior sigmas) as a chord step on the
-/// first step's linearisation, seed 5 on a fresh one after a smaller step.
+/// plan) meets the MAP optimality condition with `J = W H S` recomputed at
+/// the estimate itself (cold closures): `gᵀ A⁻¹ g` below the solver's stop
+/// (1e-3 χ²), for `g = Jᵀ r − x / σ`, `r = W δP` and `A = JᵀJ + I`; and its
+/// posterior sigmas are those of that `A` to 1 % (`S A⁻¹ S` times the
+/// noise factor `‖r‖² / (m − p_eff)`, at least 1, `p_eff = n − tr A⁻¹`).
+/// The check holds whatever steps the fit took; as measured (not asserted
+/// here), truth seeds 3 and 8 take their second step (0.58 and 0.32 prior
+/// sigmas) as a chord step that the cost's fall admitted, and seed 5 its
+/// smaller one (0.07) below the start's limit, as before.
 #[test]
 fn map_of_the_paper_robot_meets_the_optimality_condition_at_its_estimate() {
     use kinecal::identification::{identify, jacobian_and_residual, pose_whitening, Options};
@@ -401,6 +403,11 @@ fn map_of_the_paper_robot_meets_the_optimality_condition_at_its_estimate() {
         let truth = Geometry::new(&m, &draw_truth(&m, &TruthSigmas::default(), seed)).unwrap();
         let data = simulate_measured(&truth, &commands, &TrackerSettings::default(), 1).unwrap();
         let est = identify(&m, &data, &vec![0.0; n], &opts).unwrap();
+        assert_eq!(
+            est.convergence.stop,
+            kinecal::identification::Stop::Converged,
+            "seed {seed}"
+        );
         let (h, dp) =
             jacobian_and_residual(&Geometry::new(&m, &est.values).unwrap(), &data).unwrap();
         let w = pose_whitening(&m, &data, opts.tracker_sigma);

@@ -85,8 +85,12 @@ pub const MAX_ITERATIONS: usize = 30;
 /// model counts as linear, off a linearisation the fit has stepped to: its
 /// trial is evaluated by the residual alone, and the steps after it reuse
 /// that linearisation's `J` and factors (chord Gauss-Newton) with the
-/// residual at each new point; a chord step that fails to lower the cost
-/// falls back to Gauss-Newton from a fresh linearisation.
+/// residual at each new point. A trial of [`CHORD_BELOW_AT_START`] or more
+/// counts only where the cost fell as the linear model predicted
+/// ([`LINEAR_DECREASE`]). A chord trial that is not taken: after chord
+/// steps, Gauss-Newton from a fresh linearisation at the current point; on
+/// a fresh `J`, a trial that lowered the cost is linearised and taken as a
+/// Gauss-Newton step, and one that did not is damped as any rejected step.
 ///
 /// The chord's fixed point is the Gauss-Newton one up to the change of `J`
 /// over the steps that remain. Measured on the paper robot (80 fits from
@@ -107,9 +111,11 @@ const CHORD_BELOW: f64 = 1.0;
 /// for a step of [`CHORD_BELOW_AT_START`] to [`CHORD_BELOW`] prior sigmas to
 /// count as linear. The paper robot's such steps (the 80 fits of
 /// [`CHORD_BELOW`]) fall as predicted to 1.3e-6 at the design errors and to
-/// 5.7e-6 at twice them; the unit test's model whose quadratic terms are
-/// 20 % of its linear ones, to 2.3e-2 (a step of 0.36 sigmas), so it takes
-/// a Gauss-Newton step there.
+/// 5.7e-6 at twice them (their decreases are 1e2-1e5 χ²; the closures'
+/// tolerance moves a cost by about 1e-5 χ²); the unit test's model whose
+/// quadratic terms are 20 % of its linear ones, to 2.3e-2 (a step of 0.36
+/// sigmas): it takes a Gauss-Newton step there, and without this check its
+/// estimate misses the optimality condition (`gᵀA⁻¹g` = 9e-3).
 const LINEAR_DECREASE: f64 = 1e-4;
 
 /// [`CHORD_BELOW`] for the linearisation the fit starts from. From zero it
@@ -181,9 +187,10 @@ impl MapEstimate {
 }
 
 /// The iterations of [`map_solve`] (Levenberg-Marquardt and chord
-/// Gauss-Newton steps, below a step of [`CHORD_BELOW`] = 1 prior sigma off a
-/// linearisation the fit has stepped to, [`CHORD_BELOW_AT_START`] = 0.25 off
-/// its start's).
+/// Gauss-Newton steps, below a step of `CHORD_BELOW` = 1 prior sigma off a
+/// linearisation the fit has stepped to where the cost falls as predicted
+/// (`LINEAR_DECREASE`), below `CHORD_BELOW_AT_START` = 0.25 off its
+/// start's).
 pub fn map_estimate(
     initial: &[f64],
     mean: &[f64],
