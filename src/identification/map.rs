@@ -276,13 +276,15 @@ pub fn map_estimate_hooked(
             break;
         }
         let trial: Vec<f64> = (0..n).map(|i| x[i] + sigmas[i] * dz[i]).collect();
+        // the step's largest component, in prior sigmas
+        let step = dz.amax();
         let cost_at = |rt: &DVector<f64>| rt.norm_squared() + z_of(&trial).norm_squared();
         let linear_below = if moved {
             CHORD_BELOW
         } else {
             CHORD_BELOW_AT_START
         };
-        if mu == 0.0 && dz.amax() < linear_below {
+        if mu == 0.0 && step < linear_below {
             // a small undamped step: the residual alone at the trial, and the
             // next steps on this linearisation's J and factors (chord)
             let mut descent = false;
@@ -290,11 +292,11 @@ pub fn map_estimate_hooked(
                 let tc = cost_at(&rt);
                 // beyond the start's limit a step counts as linear only where
                 // the cost fell as the linear model predicted
-                let linear = dz.amax() < CHORD_BELOW_AT_START
+                let linear = step < CHORD_BELOW_AT_START
                     || ((cost - tc) / decrease - 1.0).abs() <= LINEAR_DECREASE;
                 if tc <= cost && linear {
                     (x, r, cost) = (trial, rt, tc);
-                    final_step = dz.amax();
+                    final_step = step;
                     stale = true;
                     continue;
                 }
@@ -324,7 +326,7 @@ pub fn map_estimate_hooked(
                 let tc = cost_at(&rt);
                 if tc <= cost {
                     (x, h, r, cost) = (trial, Arc::new(ht), rt, tc);
-                    final_step = dz.amax();
+                    final_step = step;
                     true
                 } else {
                     false
