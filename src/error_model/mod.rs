@@ -189,6 +189,115 @@ pub fn pose_error_jacobian(geom: &Geometry, s: &State, reference: &Pose) -> Resu
     error_rows(geom, s, &measurement_map(geom.model, s, reference), false)
 }
 
+/// `H` (6N x n, Eq. (27)) of solved states, each pose's `B` taken about its
+/// own predicted pose (`reference` = the state's measurement frame, as an
+/// identification linearises) and its six rows multiplied by `rows[k]`
+/// where given (the whitening; none past the end of `rows`).
+///
+/// The same numbers, to the bit, as stacking [`pose_error_jacobian`]'s
+/// blocks ([`stack_blocks`]) each multiplied by its matrix: every pose adds
+/// its columns straight into its six rows of `H`, in parallel, so no block
+/// is allocated, zeroed or copied.
+///
+/// # Errors
+/// As [`pose_error_jacobian`] (a singular wrench matrix).
+pub fn stacked_error_jacobian(
+    geom: &Geometry,
+    states: &[State],
+    rows: &[Matrix6<f64>],
+) -> Result<DMatrix<f64>> {
+    use rayon::prelude::*;
+    let n = geom.model.n_parameters();
+    let m = 6 * states.len();
+    let mut h = DMatrix::zeros(m, n);
+    let shared = SharedColumns {
+        data: h.as_mut_ptr(),
+    };
+    states.par_iter().enumerate().try_for_each(|(k, s)| {
+        let map = measurement_map(geom.model, s, &s.measurement);
+        // SAFETY: `h` (m x n, column-major) outlives the loop, and pose k
+        // reaches only its own rows 6k..6k+6 (below m) of the n columns
+        // through this sink: no two poses touch the same number, and
+        // nothing else reads `h` meanwhile.
+        let mut sink = unsafe { shared.pose_rows(6 * k, m, n) };
+        error_columns(geom, s, &map, false, &mut sink)?;
+        if let Some(w) = rows.get(k) {
+            sink.times(w.as_slice().try_into().expect("a 6 x 6 matrix"));
+        }
+        Ok(())
+    })?;
+    Ok(h)
+}
+
+/// The storage of a column-major matrix that [`stacked_error_jacobian`]'s
+/// poses write into at once, each its own rows.
+struct SharedColumns {
+    data: *mut f64,
+}
+
+// SAFETY: the poses sharing it write disjoint numbers ([`PoseRows`]).
+unsafe impl Sync for SharedColumns {}
+
+impl SharedColumns {
+    /// The six rows from `first` of the `n` columns of `stride` rows.
+    ///
+    /// # Safety
+    /// `first + 6 <= stride`, the storage holds `stride * n` numbers, and no
+    /// other reference reaches these rows while the sink lives.
+    unsafe fn pose_rows(&self, first: usize, stride: usize, n: usize) -> PoseRows {
+        debug_assert!(first + 6 <= stride);
+        PoseRows {
+            // SAFETY: within the storage (first < stride <= stride * n)
+            first: unsafe { self.data.add(first) },
+            stride,
+            n,
+        }
+    }
+}
+
+/// One pose's six rows of a stacked `H`: the six numbers from `first` of
+/// each of `n` columns, `stride` apart.
+struct PoseRows {
+    first: *mut f64,
+    stride: usize,
+    n: usize,
+}
+
+impl PoseRows {
+    /// The six numbers of column `c`.
+    fn six(&mut self, c: usize) -> &mut [f64; 6] {
+        assert!(c < self.n, "column {c} of {}", self.n);
+        // SAFETY: column c < n of the storage ([`SharedColumns::pose_rows`]),
+        // six numbers this pose alone reaches
+        unsafe { &mut *self.first.add(c * self.stride).cast::<[f64; 6]>() }
+    }
+
+    /// Each column's six numbers `x ← W x`, `w` column-major (the
+    /// arithmetic of the whitening's kernel,
+    /// [`crate::linalg::kernels::six_by_six_times`]).
+    fn times(&mut self, w: &[f64; 36]) {
+        for c in 0..self.n {
+            let x = self.six(c);
+            *x = crate::linalg::kernels::six_times(w, x);
+        }
+    }
+}
+
+impl ColumnSink for PoseRows {
+    fn column(&mut self, i: usize, v: &Twist) {
+        for (x, a) in self.six(i).iter_mut().zip(v.iter()) {
+            *x += a;
+        }
+    }
+    fn block(&mut self, start: usize, block: &Matrix6<f64>) {
+        for (c, col) in block.column_iter().enumerate() {
+            for (x, a) in self.six(start + c).iter_mut().zip(col.iter()) {
+                *x += a;
+            }
+        }
+    }
+}
+
 /// The map from a spatial twist of `{R_0}` to `δρ` at M in `{R_w}` (Eqs. (16)–(17)).
 fn measurement_map(model: &Model, s: &State, reference: &Pose) -> Matrix6<f64> {
     let r_w0 = rotation_matrix(&model.base_in_world);

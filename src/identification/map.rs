@@ -483,20 +483,25 @@ pub fn map_fit(
         .zip(pose_weights)
         .map(|(w, p)| w * *p)
         .collect();
-    map_estimate_whitened(model, poses, initial, &rows)?.with_posterior()
+    map_estimate_whitened(model, poses, initial, &rows, None)?.with_posterior()
 }
 
 /// The iterations of [`map_fit`] (no posterior) with each pose's rows
 /// whitened by `rows[k]` (no robust weights), about the prior mean zero,
-/// every closure solved first at `initial` and warm-started from there.
+/// every closure solved first at `initial` and warm-started from there
+/// (the states taken from `pool` and given back to it, where given).
 pub(crate) fn map_estimate_whitened(
     model: &Model,
     poses: &[super::MeasuredPose],
     initial: &[f64],
     rows: &[Matrix6<f64>],
+    pool: Option<&crate::kinematics::StatePool>,
 ) -> Result<MapEstimate> {
     let mean = vec![0.0; model.n_parameters()];
-    let warm = super::WarmLinearisation::default();
+    let warm = match pool {
+        Some(p) => super::WarmLinearisation::pooled(p),
+        None => super::WarmLinearisation::default(),
+    };
     let linearise = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         warm.whitened(&Geometry::new(model, x)?, poses, rows, need)
     };

@@ -140,20 +140,7 @@ fn jacobian_and_residual_of_states(
     states: &[crate::kinematics::State],
     weights: &[Matrix6<f64>],
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-    use rayon::prelude::*;
-    let n = geom.model.n_parameters();
-    let blocks: Vec<crate::error_model::PoseJacobian> = states
-        .par_iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let mut b = crate::error_model::pose_error_jacobian(geom, s, &s.measurement)?;
-            if let Some(w) = weights.get(k) {
-                whiten_sixes(w, b.as_mut_slice(), 6);
-            }
-            Ok(b)
-        })
-        .collect::<Result<_>>()?;
-    let h = crate::error_model::stack_blocks(blocks.iter(), blocks.len(), n);
+    let h = crate::error_model::stacked_error_jacobian(geom, states, weights)?;
     let mut dp = residual_of(poses, states);
     whiten_residual(&mut dp, weights);
     Ok((h, dp))
@@ -216,10 +203,21 @@ impl<'p> WarmLinearisation<'p> {
         }
     }
 
-    /// The states solved at `geom` (warm-started where there are states),
-    /// made current.
+    /// Solving first from home (as [`crate::kinematics::forward_kinematics_many`]),
+    /// into states of `pool` (their storage reused; the same numbers, to the
+    /// bit), to which every state goes back when this is dropped.
+    pub(crate) fn pooled(pool: &'p crate::kinematics::StatePool) -> Self {
+        WarmLinearisation {
+            states: std::sync::Mutex::new(None),
+            pool: Some(pool),
+        }
+    }
+
+    /// The states solved at `geom` (warm-started where there are states,
+    /// else from home, into states of `pool` where given), made current.
     fn solve<'s>(
         warm: &'s mut Option<WarmStates>,
+        pool: Option<&crate::kinematics::StatePool>,
         geom: &Geometry,
         poses: &[MeasuredPose],
     ) -> Result<&'s [crate::kinematics::State]> {
@@ -237,10 +235,18 @@ impl<'p> WarmLinearisation<'p> {
                 std::mem::swap(&mut w.current, &mut w.spare);
             }
             None => {
-                *warm = Some(WarmStates {
-                    current: forward_kinematics_many(geom, &commands).map_err(named)?,
-                    spare: Vec::new(),
-                });
+                let (current, spare) = match pool {
+                    Some(p) => (
+                        crate::kinematics::forward_kinematics_many_pooled(geom, &commands, p)
+                            .map_err(named)?,
+                        p.take(commands.len()),
+                    ),
+                    None => (
+                        forward_kinematics_many(geom, &commands).map_err(named)?,
+                        Vec::new(),
+                    ),
+                };
+                *warm = Some(WarmStates { current, spare });
             }
         }
         Ok(warm.as_ref().map_or(&[], |w| w.current.as_slice()))
@@ -257,7 +263,7 @@ impl<'p> WarmLinearisation<'p> {
         need: Need,
     ) -> Result<(DMatrix<f64>, DVector<f64>)> {
         let mut warm = self.states.lock().unwrap_or_else(|e| e.into_inner());
-        let states = Self::solve(&mut warm, geom, poses)?;
+        let states = Self::solve(&mut warm, self.pool, geom, poses)?;
         match need {
             Need::JacobianAndResidual => {
                 jacobian_and_residual_of_states(geom, poses, states, weights)
@@ -908,7 +914,13 @@ pub fn identify_with_nominal(
             }
             // nothing here reads the nominal H (no analysis): the closures are
             // solved first at the initial estimate, the linearisations warm-started from there
-            let est = map::map_estimate_whitened(model, poses, initial, &weights)?;
+            let est = map::map_estimate_whitened(
+                model,
+                poses,
+                initial,
+                &weights,
+                Some(&reference.states),
+            )?;
             return Ok(map_identification(
                 model,
                 poses,

@@ -154,7 +154,7 @@ pub struct ClosureWork {
     r: Vec<f64>,
     step: Vec<f64>,
     /// The block factors ([`schur`]) where the closure has their structure
-    /// (then `lu` is unused).
+    /// (then `lu` is empty).
     blocks: Option<schur::BlockFactors>,
     /// The factors in `lu` (or `blocks`) are those of a (nearby) closure Jacobian.
     valid: bool,
@@ -596,14 +596,18 @@ fn solve_closure(geom: &Geometry, state: &mut State, platform_joint: usize) -> R
     let n_eq = 6 * model.limbs.iter().filter(|l| l.closes_on_platform).count();
     let n_unk = model.passive.len();
     let mut work = std::mem::take(&mut state.closure_work);
-    if work.r.len() != n_eq.max(n_unk) || work.piv.len() != n_unk || work.lu.len() != n_eq * n_unk {
+    // the dense factors only where the closure has no block structure
+    let lu_len = |w: &ClosureWork| if w.blocks.is_some() { 0 } else { n_eq * n_unk };
+    if work.r.len() != n_eq.max(n_unk) || work.piv.len() != n_unk || work.lu.len() != lu_len(&work)
+    {
         let blocks = if n_eq == n_unk {
             schur::BlockFactors::for_model(model)
         } else {
             None
         };
+        let lu = if blocks.is_some() { 0 } else { n_eq * n_unk };
         work = ClosureWork {
-            lu: vec![0.0; n_eq * n_unk],
+            lu: vec![0.0; lu],
             piv: vec![0; n_unk],
             r: vec![0.0; n_eq.max(n_unk)],
             step: vec![0.0; n_unk],

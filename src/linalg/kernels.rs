@@ -260,15 +260,24 @@ fn six_by_six_loop(w: &[f64; 36], data: &mut [f64], stride: usize) {
             break;
         };
         let x: [f64; 6] = [six[0], six[1], six[2], six[3], six[4], six[5]];
-        let mut o = [0.0f64; 6];
-        for (k, xk) in x.iter().enumerate() {
-            let col = &w[6 * k..6 * k + 6];
-            for i in 0..6 {
-                o[i] += col[i] * xk;
-            }
-        }
-        six.copy_from_slice(&o);
+        six.copy_from_slice(&six_times(w, &x));
     }
+}
+
+/// `W x` for one six-vector, `w` column-major: the sum of `W`'s columns
+/// times `x`'s entries, in order, each a multiplication then an addition
+/// (the arithmetic of [`six_by_six_times`], for a caller that holds its
+/// six-vectors elsewhere).
+#[inline(always)]
+pub fn six_times(w: &[f64; 36], x: &[f64; 6]) -> [f64; 6] {
+    let mut o = [0.0f64; 6];
+    for (k, xk) in x.iter().enumerate() {
+        let col = &w[6 * k..6 * k + 6];
+        for i in 0..6 {
+            o[i] += col[i] * xk;
+        }
+    }
+    o
 }
 
 #[cfg(test)]
