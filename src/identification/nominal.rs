@@ -46,12 +46,14 @@ impl NominalLinearisation {
     /// or do not close on the nominal robot.
     pub fn new(model: &Model, commands: &[&[f64]]) -> Result<Self> {
         let nominal = Geometry::nominal(model);
-        let rows = crate::error_model::pose_rows(&nominal, commands, None)?;
-        let h = crate::error_model::stack(&rows, model.n_parameters());
+        let states = crate::kinematics::forward_kinematics_many(&nominal, commands)?;
+        // each pose's B about its own predicted pose, as `pose_rows` without
+        // references gives it
+        let h = crate::error_model::stacked_error_jacobian(&nominal, &states, &[])?;
         Ok(NominalLinearisation {
             robot: robot_fingerprint(model),
             commands: commands.iter().map(|c| c.to_vec()).collect(),
-            states: rows.into_iter().map(|r| r.state).collect(),
+            states,
             identifiability: analyse(model, &h),
             h,
         })
