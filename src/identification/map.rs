@@ -498,10 +498,7 @@ pub(crate) fn map_estimate_whitened(
     pool: Option<&crate::kinematics::StatePool>,
 ) -> Result<MapEstimate> {
     let mean = vec![0.0; model.n_parameters()];
-    let warm = match pool {
-        Some(p) => super::WarmLinearisation::pooled(p),
-        None => super::WarmLinearisation::default(),
-    };
+    let warm = super::WarmLinearisation::from_home(pool);
     let linearise = |x: &[f64], need: Need| -> Result<(DMatrix<f64>, DVector<f64>)> {
         warm.whitened(&Geometry::new(model, x)?, poses, rows, need)
     };

@@ -156,7 +156,6 @@ fn jacobian_and_residual_of_states(
 /// they were, and after the first call nothing is allocated for the states.
 /// Started from a [`crate::kinematics::StatePool`]'s states, it gives all
 /// of them back to it when dropped.
-#[derive(Default)]
 pub(crate) struct WarmLinearisation<'p> {
     states: std::sync::Mutex<Option<WarmStates>>,
     pool: Option<&'p crate::kinematics::StatePool>,
@@ -204,12 +203,13 @@ impl<'p> WarmLinearisation<'p> {
     }
 
     /// Solving first from home (as [`crate::kinematics::forward_kinematics_many`]),
-    /// into states of `pool` (their storage reused; the same numbers, to the
-    /// bit), to which every state goes back when this is dropped.
-    pub(crate) fn pooled(pool: &'p crate::kinematics::StatePool) -> Self {
+    /// into states of `pool` where given (their storage reused; the same
+    /// numbers, to the bit), to which every state goes back when this is
+    /// dropped.
+    pub(crate) fn from_home(pool: Option<&'p crate::kinematics::StatePool>) -> Self {
         WarmLinearisation {
             states: std::sync::Mutex::new(None),
-            pool: Some(pool),
+            pool,
         }
     }
 
@@ -235,18 +235,16 @@ impl<'p> WarmLinearisation<'p> {
                 std::mem::swap(&mut w.current, &mut w.spare);
             }
             None => {
-                let (current, spare) = match pool {
-                    Some(p) => (
-                        crate::kinematics::forward_kinematics_many_pooled(geom, &commands, p)
-                            .map_err(named)?,
-                        p.take(commands.len()),
-                    ),
-                    None => (
-                        forward_kinematics_many(geom, &commands).map_err(named)?,
-                        Vec::new(),
-                    ),
-                };
-                *warm = Some(WarmStates { current, spare });
+                // without a pool, an empty one (`forward_kinematics_many`)
+                let empty = crate::kinematics::StatePool::default();
+                let pool = pool.unwrap_or(&empty);
+                *warm = Some(WarmStates {
+                    current: crate::kinematics::forward_kinematics_many_pooled(
+                        geom, &commands, pool,
+                    )
+                    .map_err(named)?,
+                    spare: pool.take(commands.len()),
+                });
             }
         }
         Ok(warm.as_ref().map_or(&[], |w| w.current.as_slice()))

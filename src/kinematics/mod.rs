@@ -597,17 +597,24 @@ fn solve_closure(geom: &Geometry, state: &mut State, platform_joint: usize) -> R
     let n_unk = model.passive.len();
     let mut work = std::mem::take(&mut state.closure_work);
     // the dense factors only where the closure has no block structure
-    let lu_len = |w: &ClosureWork| if w.blocks.is_some() { 0 } else { n_eq * n_unk };
-    if work.r.len() != n_eq.max(n_unk) || work.piv.len() != n_unk || work.lu.len() != lu_len(&work)
+    let lu_len = |blocks: &Option<schur::BlockFactors>| {
+        if blocks.is_some() {
+            0
+        } else {
+            n_eq * n_unk
+        }
+    };
+    if work.r.len() != n_eq.max(n_unk)
+        || work.piv.len() != n_unk
+        || work.lu.len() != lu_len(&work.blocks)
     {
         let blocks = if n_eq == n_unk {
             schur::BlockFactors::for_model(model)
         } else {
             None
         };
-        let lu = if blocks.is_some() { 0 } else { n_eq * n_unk };
         work = ClosureWork {
-            lu: vec![0.0; lu],
+            lu: vec![0.0; lu_len(&blocks)],
             piv: vec![0; n_unk],
             r: vec![0.0; n_eq.max(n_unk)],
             step: vec![0.0; n_unk],
