@@ -291,9 +291,7 @@ impl ColumnSink for PoseRows {
     }
     fn block(&mut self, start: usize, block: &Matrix6<f64>) {
         for (c, col) in block.column_iter().enumerate() {
-            for (x, a) in self.six(start + c).iter_mut().zip(col.iter()) {
-                *x += a;
-            }
+            self.column(start + c, &col.into_owned());
         }
     }
 }

@@ -848,7 +848,7 @@ fn pose_study(
     let max = POSE_STUDY_SIZES.iter().copied().max().unwrap_or(0);
     let order = greedy_order(&rows, max)?;
     // the rows are for the order alone: freed before the identifications,
-    // which then reuse their memory (2 huge pages, 4 MB of RSS less)
+    // which then reuse their memory
     drop(rows);
     let zero = vec![0.0; model.n_parameters()];
     // every size measures a prefix of the greedy order with the same noise
