@@ -6,6 +6,13 @@
 #   benches/reference/compare.sh             # cargo build --release first
 #   NO_BUILD=1 benches/reference/compare.sh  # use the existing target/release/kinecal
 #   PYTHON=python3.12 benches/reference/compare.sh
+#   ROUNDS=3 BEFORE=/path/to/old/kinecal NO_BUILD=1 benches/reference/compare.sh
+#
+# BEFORE: an earlier build of kinecal, timed in the same rounds (before,
+# kinecal, reference, kinecal, before: each build on both sides of the
+# reference), so that a change is measured against it on one machine in one
+# sitting; the figures are then per round, with their medians. ROUNDS: how
+# many rounds (default 1).
 #
 # Needs: cargo (unless NO_BUILD=1), python3 >= 3.11 with numpy and scipy.
 # CPU time is measured with GNU time (/usr/bin/time -f %U+%S) when present,
@@ -52,10 +59,42 @@ cpu_seconds() {
     fi
 }
 
-echo "== kinecal experiment --force --out <tmp>" >&2
-k_cpu="$(cpu_seconds "$tmp/kinecal.txt" "$kinecal" experiment --force --out "$tmp/kinecal-experiment")"
-echo "== python3 benches/reference/experiment.py" >&2
-p_cpu="$(cpu_seconds "$tmp/reference.txt" "$python" "$here/experiment.py")"
+rounds="${ROUNDS:-1}"
+before="${BEFORE:-}"
+[[ "$rounds" =~ ^[1-9][0-9]*$ ]] || { echo "ROUNDS=$rounds: a whole number of rounds, 1 or more" >&2; exit 1; }
+[[ -z "$before" || -x "$before" ]] || { echo "BEFORE=$before: not an executable kinecal" >&2; exit 1; }
+
+# experiment_cpu BINARY TAG: the default experiment's CPU seconds with BINARY
+experiment_cpu() {
+    cpu_seconds "$tmp/$2.txt" "$1" experiment --force --out "$tmp/$2-experiment"
+}
+
+k_all=() p_all=() b_all=()
+for ((r = 1; r <= rounds; r++)); do
+    if [[ -n "$before" ]]; then
+        echo "== round $r: before, kinecal, reference, kinecal, before" >&2
+        b1="$(experiment_cpu "$before" before)"
+    else
+        echo "== round $r: kinecal experiment --force --out <tmp>, then python3 benches/reference/experiment.py" >&2
+    fi
+    k1="$(experiment_cpu "$kinecal" kinecal)"
+    p="$(cpu_seconds "$tmp/reference.txt" "$python" "$here/experiment.py")"
+    if [[ -n "$before" ]]; then
+        k2="$(experiment_cpu "$kinecal" kinecal)"
+        b2="$(experiment_cpu "$before" before)"
+        k_all+=("$(awk -v a="$k1" -v b="$k2" 'BEGIN { printf "%.3f", (a + b) / 2 }')")
+        b_all+=("$(awk -v a="$b1" -v b="$b2" 'BEGIN { printf "%.3f", (a + b) / 2 }')")
+        printf 'round %d: CPU seconds  before %s %s  kinecal %s %s  reference %s\n' "$r" "$b1" "$b2" "$k1" "$k2" "$p"
+    else
+        k_all+=("$k1")
+    fi
+    p_all+=("$p")
+done
+
+# median of the arguments
+median() { printf '%s\n' "$@" | sort -g | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
+# ratio A B: A / B, or a note when B is below the clock's resolution
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN { if (b > 0) printf "%.1f", a / b; else printf "n/a (under 0.01 s)" }'; }
 
 echo
 echo "kinecal (Table 6, verification poses):"
@@ -64,8 +103,19 @@ echo
 echo "reference (numpy/scipy):"
 grep -E 'rank|verification,|cpu seconds' "$tmp/reference.txt" || true
 echo
-printf 'CPU seconds  kinecal   %8.2f\n' "$k_cpu"
-printf 'CPU seconds  reference %8.2f\n' "$p_cpu"
-awk -v k="$k_cpu" -v p="$p_cpu" 'BEGIN {
-    if (k > 0) printf "ratio reference / kinecal: %.1f\n", p / k
-    else print "ratio: kinecal took under 0.01 s of CPU" }'
+k_cpu="$(median "${k_all[@]}")"
+p_cpu="$(median "${p_all[@]}")"
+what="CPU seconds"
+((rounds > 1)) && what="CPU seconds, median of $rounds rounds"
+printf '%s  kinecal   %8.3f\n' "$what" "$k_cpu"
+printf '%s  reference %8.3f\n' "$what" "$p_cpu"
+r_ratios=() b_ratios=()
+for ((r = 0; r < rounds; r++)); do
+    r_ratios+=("$(ratio "${p_all[r]}" "${k_all[r]}")")
+    [[ -n "$before" ]] && b_ratios+=("$(ratio "${b_all[r]}" "${k_all[r]}")")
+done
+echo "ratio reference / kinecal: ${r_ratios[*]}"
+if [[ -n "$before" ]]; then
+    printf '%s  before    %8.3f\n' "$what" "$(median "${b_all[@]}")"
+    echo "ratio before / kinecal: ${b_ratios[*]}"
+fi
