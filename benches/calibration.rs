@@ -47,13 +47,18 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("identify, default plan and method (map), poses");
     g.sample_size(20);
     let big_plan = |n: usize| {
+        if n == 27 {
+            // the fewest: a 3 x 3 grid on the paper's three layers
+            let layers = [60.0, 0.0, -60.0];
+            return kinecal::plan::tilted_grid_plan(&m, &layers, 3, 500.0, 10f64.to_radians());
+        }
         // n poses: the tilted grid on n / 36 layers between z = -100 and 100
         let layers: Vec<f64> = (0..n / 36)
             .map(|k| -100.0 + 200.0 * k as f64 / ((n / 36).max(2) - 1) as f64)
             .collect();
         kinecal::plan::tilted_grid_plan(&m, &layers, 6, 500.0, 10f64.to_radians())
     };
-    for n in [36usize, 108, 324, 1008] {
+    for n in [27usize, 36, 108, 324, 1008] {
         let measured = if n == 108 {
             tilted_measured.clone()
         } else {
