@@ -5,7 +5,7 @@
 //! per pose on one core, with its p50/p99 latency printed; the default
 //! experiment <= 2 s; the pose study's greedy D-optimal order (timed, no
 //! target). Baseline in the same run: one nominal closed-form IK (with the
-//! check of the passive joints' limits). Scaling: identify over 36 ...
+//! check of the passive joints' limits). Scaling: identify over 27 ...
 //! 1,008 poses, compensation over 10^3 ... 10^5 poses.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -48,11 +48,14 @@ fn benches(c: &mut Criterion) {
     g.sample_size(20);
     let big_plan = |n: usize| {
         if n == 27 {
-            // the fewest: a 3 x 3 grid on the paper's three layers
+            // the fewest: a 3 x 3 grid on the paper's three layers (162
+            // equations, enough for the 52 errors they identify; the
+            // prior holds the rest of the 174)
             let layers = [60.0, 0.0, -60.0];
             return kinecal::plan::tilted_grid_plan(&m, &layers, 3, 500.0, 10f64.to_radians());
         }
-        // n poses: the tilted grid on n / 36 layers between z = -100 and 100
+        // n poses (a multiple of 36): the tilted grid on n / 36 layers
+        // between z = -100 and 100
         let layers: Vec<f64> = (0..n / 36)
             .map(|k| -100.0 + 200.0 * k as f64 / ((n / 36).max(2) - 1) as f64)
             .collect();

@@ -8,11 +8,13 @@
 #   PYTHON=python3.12 benches/reference/compare.sh
 #   ROUNDS=3 BEFORE=/path/to/old/kinecal NO_BUILD=1 benches/reference/compare.sh
 #
-# BEFORE: an earlier build of kinecal, timed in the same rounds (before,
-# kinecal, reference, kinecal, before: each build on both sides of the
-# reference), so that a change is measured against it on one machine in one
-# sitting; the figures are then per round, with their medians. ROUNDS: how
-# many rounds (default 1).
+# ROUNDS: how many rounds (default 1); each round runs kinecal, then the
+# reference. BEFORE: an earlier build of kinecal, timed in the same rounds
+# (before, kinecal, reference, kinecal, before: each build on both sides of
+# the reference, a build's figure for the round the mean of its two runs),
+# so that a change is measured against it on one machine in one sitting.
+# Every round's CPU seconds are printed, then their medians and the
+# per-round ratios. A run that fails stops the script, naming it.
 #
 # Needs: cargo (unless NO_BUILD=1), python3 >= 3.11 with numpy and scipy.
 # CPU time is measured with GNU time (/usr/bin/time -f %U+%S) when present,
@@ -20,6 +22,8 @@
 # (OMP/OpenBLAS/MKL threads = 1); kinecal uses its own thread pool (rayon), so
 # its CPU seconds are summed over its threads.
 set -euo pipefail
+# a command substitution that fails stops the script too (a failed run is not timed)
+shopt -s inherit_errexit
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
@@ -41,16 +45,24 @@ fi
     exit 1
 }
 
+# failed OUTFILE CMD...: says which command failed, with the end of its output, and stops
+failed() {
+    local out="$1"; shift
+    echo "failed: $*" >&2
+    tail -n 5 "$out" >&2
+    exit 1
+}
+
 # cpu_seconds OUTFILE CMD...: runs CMD with stdout to OUTFILE, echoes user+sys seconds
 cpu_seconds() {
     local out="$1"; shift
     if [[ -x /usr/bin/time ]] && /usr/bin/time -f %U true 2>/dev/null; then
-        /usr/bin/time -f '%U+%S' -o "$tmp/time" "$@" >"$out"
+        /usr/bin/time -f '%U+%S' -o "$tmp/time" "$@" >"$out" || failed "$out" "$@"
         awk -F+ '{ printf "%.2f\n", $1 + $2 }' "$tmp/time"
     else
         # `times` prints the shell's, then its children's user and sys (XmY.YYYs)
         (
-            "$@" >"$out"
+            "$@" >"$out" || failed "$out" "$@"
             times
         ) | awk 'NR == 2 {
                 s = 0
@@ -62,7 +74,7 @@ cpu_seconds() {
 rounds="${ROUNDS:-1}"
 before="${BEFORE:-}"
 [[ "$rounds" =~ ^[1-9][0-9]*$ ]] || { echo "ROUNDS=$rounds: a whole number of rounds, 1 or more" >&2; exit 1; }
-[[ -z "$before" || -x "$before" ]] || { echo "BEFORE=$before: not an executable kinecal" >&2; exit 1; }
+[[ -z "$before" || ( -f "$before" && -x "$before" ) ]] || { echo "BEFORE=$before: not an executable kinecal" >&2; exit 1; }
 
 # experiment_cpu BINARY TAG: the default experiment's CPU seconds with BINARY
 experiment_cpu() {
@@ -87,6 +99,7 @@ for ((r = 1; r <= rounds; r++)); do
         printf 'round %d: CPU seconds  before %s %s  kinecal %s %s  reference %s\n' "$r" "$b1" "$b2" "$k1" "$k2" "$p"
     else
         k_all+=("$k1")
+        printf 'round %d: CPU seconds  kinecal %s  reference %s\n' "$r" "$k1" "$p"
     fi
     p_all+=("$p")
 done
@@ -106,13 +119,17 @@ echo
 k_cpu="$(median "${k_all[@]}")"
 p_cpu="$(median "${p_all[@]}")"
 what="CPU seconds"
-((rounds > 1)) && what="CPU seconds, median of $rounds rounds"
+if ((rounds > 1)); then
+    what="CPU seconds, median of $rounds rounds"
+fi
 printf '%s  kinecal   %8.3f\n' "$what" "$k_cpu"
 printf '%s  reference %8.3f\n' "$what" "$p_cpu"
 r_ratios=() b_ratios=()
 for ((r = 0; r < rounds; r++)); do
     r_ratios+=("$(ratio "${p_all[r]}" "${k_all[r]}")")
-    [[ -n "$before" ]] && b_ratios+=("$(ratio "${b_all[r]}" "${k_all[r]}")")
+    if [[ -n "$before" ]]; then
+        b_ratios+=("$(ratio "${b_all[r]}" "${k_all[r]}")")
+    fi
 done
 echo "ratio reference / kinecal: ${r_ratios[*]}"
 if [[ -n "$before" ]]; then
