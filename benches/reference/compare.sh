@@ -81,6 +81,9 @@ experiment_cpu() {
     cpu_seconds "$tmp/$2.txt" "$1" experiment --force --out "$tmp/$2-experiment"
 }
 
+# mean A B: the round's figure of a build run twice
+mean() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", (a + b) / 2 }'; }
+
 k_all=() p_all=() b_all=()
 for ((r = 1; r <= rounds; r++)); do
     if [[ -n "$before" ]]; then
@@ -94,8 +97,8 @@ for ((r = 1; r <= rounds; r++)); do
     if [[ -n "$before" ]]; then
         k2="$(experiment_cpu "$kinecal" kinecal)"
         b2="$(experiment_cpu "$before" before)"
-        k_all+=("$(awk -v a="$k1" -v b="$k2" 'BEGIN { printf "%.3f", (a + b) / 2 }')")
-        b_all+=("$(awk -v a="$b1" -v b="$b2" 'BEGIN { printf "%.3f", (a + b) / 2 }')")
+        k_all+=("$(mean "$k1" "$k2")")
+        b_all+=("$(mean "$b1" "$b2")")
         printf 'round %d: CPU seconds  before %s %s  kinecal %s %s  reference %s\n' "$r" "$b1" "$b2" "$k1" "$k2" "$p"
     else
         k_all+=("$k1")
