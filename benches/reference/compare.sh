@@ -29,6 +29,12 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 python="${PYTHON:-python3}"
 kinecal="$root/target/release/kinecal"
+# the settings are checked first, before any build or run
+rounds="${ROUNDS:-1}"
+before="${BEFORE:-}"
+[[ "$rounds" =~ ^[0-9]+$ ]] && ((10#$rounds >= 1)) || { echo "ROUNDS=$rounds: a whole number of rounds, 1 or more" >&2; exit 1; }
+rounds=$((10#$rounds))
+[[ -z "$before" || ( -f "$before" && -x "$before" ) ]] || { echo "BEFORE=$before: not an executable kinecal" >&2; exit 1; }
 
 tmp="$(mktemp -d "${TMPDIR:-/tmp}/kinecal-compare.XXXXXX")"
 trap 'rm -rf -- "$tmp"' EXIT INT TERM
@@ -70,11 +76,6 @@ cpu_seconds() {
                 printf "%.2f\n", s }'
     fi
 }
-
-rounds="${ROUNDS:-1}"
-before="${BEFORE:-}"
-[[ "$rounds" =~ ^[1-9][0-9]*$ ]] || { echo "ROUNDS=$rounds: a whole number of rounds, 1 or more" >&2; exit 1; }
-[[ -z "$before" || ( -f "$before" && -x "$before" ) ]] || { echo "BEFORE=$before: not an executable kinecal" >&2; exit 1; }
 
 # experiment_cpu BINARY TAG: the default experiment's CPU seconds with BINARY
 experiment_cpu() {
